@@ -1,0 +1,5 @@
+import sys
+
+from kuri_customizer.cli import main
+
+sys.exit(main())

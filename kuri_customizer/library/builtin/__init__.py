@@ -1,0 +1,1 @@
+"""Deterministic generators of the built-in library, one module per modality."""

@@ -1,0 +1,87 @@
+"""Where user data lives: platformdirs' user data directory, ``KURI_CUSTOMIZER_HOME``, or
+``--data-dir``, in that order of increasing precedence.
+
+Layout under the data directory::
+
+    kuri.sqlite3        the catalog and every user event (kuri_customizer.store)
+    cache/              generated behavior data and thumbnails (kuri_customizer.library)
+    models/             trained feature and reward models (kuri_customizer.learning)
+    exports/            default place for bundles
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from kuri_customizer.errors import KuriError
+
+ENV_HOME = "KURI_CUSTOMIZER_HOME"
+APP_NAME = "kuri-customizer"
+
+
+def data_dir(override: str | os.PathLike[str] | None = None, *, create: bool = True) -> Path:
+    """Return the data directory, creating it when ``create``.
+
+    Raises:
+        KuriError: when the directory cannot be created or written.
+    """
+    if override is not None and str(override) != "":
+        path = Path(override).expanduser()
+    elif os.environ.get(ENV_HOME):
+        path = Path(os.environ[ENV_HOME]).expanduser()
+    else:
+        import platformdirs
+
+        path = Path(platformdirs.user_data_dir(APP_NAME, appauthor=False))
+    if create:
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise KuriError(f"data directory {path}: cannot create it ({exc.strerror})") from exc
+        if not os.access(path, os.W_OK):
+            raise KuriError(f"data directory {path}: not writable; pass --data-dir or set {ENV_HOME}")
+    return path.resolve()
+
+
+def database_path(root: Path) -> Path:
+    """The SQLite database inside a data directory."""
+    return root / "kuri.sqlite3"
+
+
+def cache_dir(root: Path) -> Path:
+    """Generated assets (behavior data, thumbnails)."""
+    path = root / "cache"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def models_dir(root: Path) -> Path:
+    """Trained models."""
+    path = root / "models"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temp file in the same folder + fsync + rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write UTF-8 ``text`` to ``path`` atomically."""
+    atomic_write_bytes(path, text.encode("utf-8"))
