@@ -11,6 +11,7 @@ Layout under the data directory::
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -41,7 +42,9 @@ def data_dir(override: str | os.PathLike[str] | None = None, *, create: bool = T
         except OSError as exc:
             raise KuriError(f"data directory {path}: cannot create it ({exc.strerror})") from exc
         if not os.access(path, os.W_OK):
-            raise KuriError(f"data directory {path}: not writable; pass --data-dir or set {ENV_HOME}")
+            raise KuriError(
+                f"data directory {path}: not writable; pass --data-dir or set {ENV_HOME}"
+            )
     return path.resolve()
 
 
@@ -75,10 +78,8 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
-        try:
+        with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-        except FileNotFoundError:
-            pass
         raise
 
 

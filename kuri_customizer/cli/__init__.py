@@ -24,6 +24,23 @@ app = typer.Typer(
 )
 
 
+def _version(value: bool) -> None:
+    if value:
+        from kuri_customizer import __version__
+
+        typer.echo(f"kuri-customizer {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """Personalize how a Kuri robot signals idle, searching, has_item and has_info."""
+
+
 def _register() -> None:
     from kuri_customizer.cli import (
         app_cmd,

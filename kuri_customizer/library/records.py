@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
 
 import numpy as np
 
@@ -89,7 +88,7 @@ class KineticData:
         return float(self.t[-1]) if len(self.trajectory) else 0.0
 
 
-BehaviorData = Union[VisualData, AuditoryData, KineticData]
+BehaviorData = VisualData | AuditoryData | KineticData
 
 # Working ranges of Kuri's head joints (radians), from design/KURI.md: the ones the robot's own
 # software uses and the study's movement library clips to.
