@@ -3,18 +3,26 @@
 - ``study_dir``: ../shared/clea-study, or a clear skip when it is absent (CI always has it).
 - ``library_home``: a data directory with the built-in library built once per test session
   (read-only: do not import into it or log events in it).
-- ``fresh_home``: a new writable data directory per test that already holds the built library.
+- ``fresh_home``: a new writable data directory per test that already holds the built library
+  (a copy of the database; the builtin thumbnail cache is shared through a symlink).
+
+The whole session runs with ``KURI_CUSTOMIZER_HOME`` pointing at a temporary directory, so no
+test touches the real user data directory.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
+import sqlite3
+import tempfile
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 STUDY_DIR = Path(os.environ.get("KURI_STUDY_DIR", REPO.parent / "shared" / "clea-study"))
+_SESSION_HOME: list[str] = []
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -26,6 +34,14 @@ def pytest_configure(config: pytest.Config) -> None:
         pass
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    home = tempfile.mkdtemp(prefix="kuri-test-home-")
+    _SESSION_HOME.append(home)
+    os.environ["KURI_CUSTOMIZER_HOME"] = home
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    for home in _SESSION_HOME:
+        shutil.rmtree(home, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
@@ -34,3 +50,36 @@ def study_dir() -> Path:
     if not (STUDY_DIR / "exploration" / "plays_and_options.csv").is_file():
         pytest.skip(f"study data not found at {STUDY_DIR} (needs ../shared/clea-study)")
     return STUDY_DIR
+
+
+@pytest.fixture(scope="session")
+def library_home(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A data dir with the whole builtin library (records + thumbnails) built once; read-only."""
+    from kuri_customizer.library import open_library
+
+    root = tmp_path_factory.mktemp("library_home")
+    lib = open_library(root, build=True, progress=False, workers=2)
+    lib.close()
+    return root
+
+
+@pytest.fixture
+def fresh_home(library_home: Path, tmp_path: Path) -> Path:
+    """A new writable data dir holding the built library (db copied, thumbnails shared)."""
+    from kuri_customizer import paths
+
+    root = tmp_path / "home"
+    root.mkdir()
+    src = sqlite3.connect(str(paths.database_path(library_home)))
+    dst = sqlite3.connect(str(paths.database_path(root)))
+    try:
+        src.backup(dst)
+    finally:
+        src.close()
+        dst.close()
+    shared = paths.cache_dir(library_home) / "thumbnails" / "builtin"
+    thumbs = paths.cache_dir(root) / "thumbnails"
+    thumbs.mkdir(parents=True, exist_ok=True)
+    if shared.is_dir():
+        (thumbs / "builtin").symlink_to(shared, target_is_directory=True)
+    return root

@@ -34,3 +34,13 @@ class PlayerOutput(Protocol):
     def on_stop(self, t: float, reason: str) -> None:
         """The playback ended (``finished``, ``stopped`` or ``error: ...``)."""
         ...
+
+
+class SoundStartListener(Protocol):
+    """Optional extra of an output (the recorder has it): told when a sink reported that the
+    sound actually started. The player calls it, after ``on_sound``, on every output that has
+    an ``on_sound_started`` method; outputs without it are unaffected."""
+
+    def on_sound_started(self, t: float, sink: str) -> None:
+        """Sink ``sink`` (its class name) reported the sound started at ``t`` (player clock)."""
+        ...

@@ -1,0 +1,303 @@
+"""One connected browser page: its scene, its player, its panels, bound to one user.
+
+Layout (right-hand control panel, top to bottom): Library (only while it builds), Who, Which
+signal, Robot (now playing, sound, play whole signal), then tabs Explore · Quick choice ·
+Rank · Suggestions · Finalize, and an About folder with the credits.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import html
+import threading
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+from kuri_customizer.app import panels
+from kuri_customizer.app.scene import RobotScene, SceneOutput
+from kuri_customizer.app.services import LibraryStatus, Services
+from kuri_customizer.app.session import ClientSession
+from kuri_customizer.errors import KuriError
+from kuri_customizer.names import MODALITIES, SIGNALS, parse_signal
+
+NEW_PROFILE = "(new profile)"
+
+ABOUT_MD = """
+**Kuri Customizer** lets you design how a Kuri robot signals that it is *idle*,
+*searching*, *has the item* or *has information* for you, from its chest screen (visual),
+its sounds (auditory) and its head movements (kinetic).
+
+Every option you try, every quick choice and ranking is saved on this computer and used to
+suggest behaviors you are likely to prefer (CLEA: Dennler, Nikolaidis & Matarić, HRI 2025).
+
+**Credits.** Icons of the visual library are from
+[Font Awesome Free](https://fontawesome.com) by Fonticons, Inc., licensed
+[CC BY 4.0](https://creativecommons.org/licenses/by/4.0/). 3D view by
+[viser](https://viser.studio). Physics by MuJoCo / PyBullet.
+"""
+
+
+class Page:
+    """The panels and scene of one client.
+
+    Args:
+        client: The viser ``ClientHandle``.
+        services: Access to the other layers.
+        default_user: Open this profile directly (``--user``).
+        on_change: Called with (page, user) after an event that other pages of the same user
+            should show (a finalization, a new current choice).
+    """
+
+    def __init__(
+        self,
+        client: Any,
+        services: Services,
+        *,
+        default_user: str | None = None,
+        on_change: Callable[[Page, str], None] | None = None,
+    ) -> None:
+        self.client = client
+        self.gui = client.gui
+        self.services = services
+        self.default_user = default_user
+        self._on_change = on_change
+        self.session = ClientSession(services, client=f"viser:{client.client_id}")
+        self.scene: RobotScene | None = None
+        self.output: SceneOutput | None = None
+        self.built = False
+        self._lock = threading.RLock()
+        self.errors: list[str] = []
+        self.gui.configure_theme(control_width="large", brand_color=(58, 110, 165))
+        self.gui.set_panel_label("Kuri Customizer")
+        self._build_scene()
+        self._build_library_status()
+
+    # --------------------------------------------------------------- plumbing
+    def guard(self, fn: Callable[..., Any]) -> Callable[..., None]:
+        """Wrap a callback: a KuriError becomes a notification, anything else is logged."""
+
+        def run(_event: Any = None) -> None:
+            try:
+                with self._lock:
+                    fn()
+            except KuriError as exc:
+                self.notify(str(exc), error=True)
+            except Exception as exc:  # keep the page alive; say what broke
+                self.errors.append(traceback.format_exc())
+                self.notify(f"{type(exc).__name__}: {exc}", error=True)
+
+        return run
+
+    def notify(self, message: str, *, error: bool = False) -> None:
+        """Show a short notification on this page."""
+        self.client.add_notification(
+            "Something went wrong" if error else "Saved",
+            message,
+            auto_close_seconds=6.0 if error else 2.5,
+            color="red" if error else "green",
+        )
+
+    def changed(self) -> None:
+        """Tell the other pages of this user that the stored state changed."""
+        if self._on_change is not None and self.session.user is not None:
+            self._on_change(self, self.session.user)
+
+    # ------------------------------------------------------------------ scene
+    def _build_scene(self) -> None:
+        try:
+            urdf, pose = self.services.robot_model()
+        except Exception as exc:  # robot layer absent: the panels still work
+            self.errors.append(f"robot model: {exc}")
+            return
+        self.scene = RobotScene(self.client, urdf=urdf, screen_pose=pose)
+        self.output = SceneOutput(
+            self.scene, set_audio_html=self._set_audio, on_status=self._set_status
+        )
+
+    def start_player(self) -> None:
+        """Create this page's player (physics backend + scene output); may take a second."""
+        if self.output is None:
+            return
+        try:
+            self.session.player = self.services.make_player([self.output])
+        except Exception as exc:
+            self.errors.append(f"player: {exc}")
+            self._set_status(f"The robot cannot move: {exc}")
+
+    def _set_audio(self, content: str) -> None:
+        if self.built:
+            self.audio.content = content
+
+    def _set_status(self, text: str) -> None:
+        if self.built:
+            self.status.content = html.escape(text)
+
+    # ---------------------------------------------------------------- library
+    def _build_library_status(self) -> None:
+        self.lib_folder = self.gui.add_folder("Library", order=0)
+        with self.lib_folder:
+            self.lib_md = self.gui.add_markdown(self.services.status.message)
+            self.lib_bar = self.gui.add_progress_bar(
+                100.0 * self.services.status.fraction, animated=True
+            )
+        if self.services.status.ready:
+            self.lib_folder.visible = False
+
+    def library_progress(self, status: LibraryStatus) -> None:
+        """Show the library's opening progress; builds the panels once it is ready."""
+        self.lib_md.content = status.error or status.message
+        self.lib_bar.value = max(1.0, 100.0 * status.fraction)
+        if status.ready and not self.built:
+            self.build()
+
+    # ------------------------------------------------------------------ build
+    def build(self) -> None:
+        """Build the panels (once the library is ready) and open the default user."""
+        with self._lock:
+            if self.built:
+                return
+            self.lib_folder.visible = False
+            gui = self.gui
+            with gui.add_folder("Who", order=1):
+                names = self.services.users()
+                self.who_dd = gui.add_dropdown(
+                    "Profile", [NEW_PROFILE, *names], initial_value=NEW_PROFILE
+                )
+                self.who_name = gui.add_text("New profile name", "")
+                self.who_open = gui.add_button("Open profile", icon="user")
+                self.who_md = gui.add_markdown("Choose your profile or type a new name.")
+            self.who_open.on_click(self.guard(self._open_profile))
+            self.who_dd.on_update(self.guard(self._profile_picked))
+
+            with gui.add_folder("Which signal", order=2):
+                self.signal_bg = gui.add_button_group("Signal", [s.label for s in SIGNALS])
+                self.signal_md = gui.add_markdown("")
+            self.signal_bg.on_click(self.guard(self._signal_clicked))
+
+            with gui.add_folder("Robot", order=3):
+                self.status = gui.add_markdown("The robot is ready.")
+                self.audio = gui.add_html("")
+                self.play_whole = gui.add_button("Play whole signal", icon="player-play")
+                self.stop_btn = gui.add_button("Stop", icon="player-stop", color="gray")
+                self.camera_btn = gui.add_button("Reset view", icon="camera", color="gray")
+            self.play_whole.on_click(self.guard(self._play_whole))
+            self.stop_btn.on_click(self.guard(self.session.stop))
+            self.camera_btn.on_click(self.guard(self._reset_camera))
+
+            self.tabs = gui.add_tab_group(order=4)
+            self.explore = panels.ExplorePanel(self)
+            self.quick = panels.QuickChoicePanel(self)
+            self.rank = panels.RankPanel(self)
+            self.suggest = panels.SuggestionsPanel(self)
+            self.final = panels.FinalizePanel(self)
+            with gui.add_folder("About", order=9, expand_by_default=False):
+                gui.add_markdown(ABOUT_MD)
+            self.built = True
+            self._set_enabled(False)
+        if self.default_user:
+            self.guard(lambda: self.open_user(self.default_user or ""))()
+
+    def _set_enabled(self, on: bool) -> None:
+        for h in (self.signal_bg, self.play_whole):
+            h.disabled = not on
+        for p in (self.explore, self.quick, self.rank, self.suggest, self.final):
+            p.set_enabled(on)
+
+    # ----------------------------------------------------------------- who
+    def _profile_picked(self) -> None:
+        if self.who_dd.value != NEW_PROFILE:
+            self.open_user(self.who_dd.value)
+
+    def _open_profile(self) -> None:
+        name = self.who_name.value.strip() or (
+            self.who_dd.value if self.who_dd.value != NEW_PROFILE else ""
+        )
+        self.open_user(name)
+
+    def open_user(self, name: str) -> None:
+        """Bind this page to ``name`` and show where that user was."""
+        self.session.select_user(name)
+        user = self.session.user or name
+        options = [NEW_PROFILE, *self.services.users()]
+        self.who_dd.options = options
+        if self.who_dd.value != user:
+            self.who_dd.value = user
+        self.who_name.value = ""
+        self.who_md.content = f"Designing as **{html.escape(user)}**."
+        self._set_enabled(True)
+        self.refresh_signal()
+        self.explore.show_modality(self.session.modality, search=True)
+        self.final.refresh()
+        self.quick.clear()
+        self.rank.clear()
+        self.suggest.clear()
+
+    # --------------------------------------------------------------- signal
+    def _signal_clicked(self) -> None:
+        signal = parse_signal(self.signal_bg.value)
+        if signal == self.session.signal:
+            return
+        self.session.select_signal(signal)
+        self.refresh_signal()
+        self.explore.show_modality(self.session.modality, search=True)
+        self.quick.clear()
+        self.rank.clear()
+        self.suggest.clear()
+        self.final.refresh()
+
+    def refresh_signal(self) -> None:
+        """Show the current signal, its description and which modalities are chosen."""
+        s = self.session.signal
+        if self.signal_bg.value != s.label:
+            self.signal_bg.value = s.label
+        finals = self.session.progress()
+        rows = []
+        for sig in SIGNALS:
+            marks = []
+            for m in MODALITIES:
+                per = finals.get(sig, {})
+                if m not in per:
+                    marks.append(f"{m.value} ·")
+                elif per[m] is None:
+                    marks.append(f"{m.value} ✗")
+                else:
+                    marks.append(f"{m.value} ✓")
+            name = f"**{sig.label}**" if sig == s else sig.label
+            done = sum(1 for m in MODALITIES if m in finals.get(sig, {}))
+            rows.append(f"| {name} | {done}/3 | {' '.join(marks)} |")
+        self.signal_md.content = (
+            f"*{s.description}*\n\n| signal | decided | modalities |\n|---|---|---|\n"
+            + "\n".join(rows)
+        )
+
+    # ---------------------------------------------------------------- robot
+    def _play_whole(self) -> None:
+        refs = self.session.play_whole_signal()
+        names = ", ".join(self.services.behavior(r).name for r in refs)
+        self._set_status(f"▶ Playing the whole {self.session.signal.label} signal: {names}")
+
+    def _reset_camera(self) -> None:
+        if self.scene is not None:
+            self.scene.reset_camera()
+
+    def refresh_from_store(self) -> None:
+        """Another page of the same user changed something: show it."""
+        with self._lock:
+            if not self.built or self.session.user is None:
+                return
+            self.session.reload_candidates()
+            self.refresh_signal()
+            self.final.refresh()
+
+    def close(self) -> None:
+        """The page closed: stop its player and end its store session."""
+        player = self.session.player
+        if player is not None:
+            with contextlib.suppress(Exception):
+                player.stop()
+            close = getattr(player, "close", None)
+            if close is not None:
+                with contextlib.suppress(Exception):
+                    close()
+        self.session.close()

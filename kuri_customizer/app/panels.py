@@ -1,0 +1,368 @@
+"""The tabbed panels of a page: Explore, Quick choice, Rank, Suggestions and Finalize.
+
+Each panel turns clicks into :class:`~kuri_customizer.app.session.ClientSession` calls and
+shows their result only after the call returned (the event is then committed).
+"""
+
+from __future__ import annotations
+
+import html
+from typing import TYPE_CHECKING, Any
+
+from kuri_customizer.app import media
+from kuri_customizer.library.records import Behavior
+from kuri_customizer.names import MODALITIES, Modality, parse_modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.app.page import Page
+
+ANY_TAG = "(any tag)"
+LETTERS = "ABCDE"
+MODALITY_HELP = {
+    Modality.VISUAL: "animations for the chest screen",
+    Modality.AUDITORY: "sounds",
+    Modality.KINETIC: "head and eyelid movements",
+}
+
+
+def option_button(page: Page, b: Behavior, *, label: str | None = None, order: float = 0) -> Any:
+    """A button with the behavior's thumbnail at its left (``data-ref`` names it)."""
+    btn = page.gui.add_button(label or b.name, hint=b.description or None, order=order)
+    uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
+    btn._icon_html = media.option_icon_html(uri, ref=str(b.ref))
+    return btn
+
+
+def card(page: Page, b: Behavior, *, title: str, order: float = 0) -> Any:
+    """A larger preview of ``b`` (thumbnail, title, description)."""
+    uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
+    return page.gui.add_html(
+        media.card_html(uri, title=title, subtitle=b.description, ref=str(b.ref)), order=order
+    )
+
+
+class _Panel:
+    """A tab whose lower part (``box``) is rebuilt for each new set of options."""
+
+    title = ""
+    icon: Any = None
+
+    def __init__(self, page: Page) -> None:
+        self.page = page
+        self.gui = page.gui
+        self.tab = page.tabs.add_tab(self.title, icon=self.icon)
+        self.box: Any = None
+        self.controls: list[Any] = []
+        with self.tab:
+            self.build()
+            self.new_box()
+
+    def build(self) -> None:
+        """Add the fixed controls."""
+
+    def new_box(self) -> None:
+        """Replace the rebuilt part with an empty container."""
+        if self.box is not None:
+            self.box.remove()
+        with self.tab:
+            self.box = self.gui.add_folder(None, order=100)
+
+    def clear(self) -> None:
+        """Forget the shown options."""
+        self.new_box()
+
+    def set_enabled(self, on: bool) -> None:
+        """Enable or disable the fixed controls."""
+        for c in self.controls:
+            c.disabled = not on
+
+
+class ExplorePanel(_Panel):
+    """Search, tag filter and up to 100 options to try per modality."""
+
+    title = "Explore"
+    icon = "search"
+
+    def build(self) -> None:
+        gui = self.gui
+        self.modality_bg = gui.add_button_group("Modality", [m.value for m in MODALITIES])
+        self.help = gui.add_markdown("")
+        self.query = gui.add_text("Search words", "", hint="e.g. heart, beep, nod")
+        self.tag = gui.add_dropdown("Tag", [ANY_TAG], initial_value=ANY_TAG)
+        self.search_btn = gui.add_button("Search", icon="search")
+        self.count = gui.add_markdown("")
+        self.controls = [self.modality_bg, self.query, self.tag, self.search_btn]
+        self.modality_bg.on_click(self.page.guard(self._modality_clicked))
+        self.search_btn.on_click(self.page.guard(self._search))
+        self.tag.on_update(self.page.guard(self._tag_changed))
+        self.buttons: dict[str, Any] = {}
+        self._showing: Modality | None = None
+
+    def _modality_clicked(self) -> None:
+        self.show_modality(parse_modality(self.modality_bg.value), search=True)
+
+    def show_modality(self, modality: Modality, *, search: bool) -> None:
+        """Switch to ``modality``: its tags, its remembered search, and (re)list the options."""
+        session = self.page.session
+        session.select_modality(modality)
+        self._showing = modality
+        if self.modality_bg.value != modality.value:
+            self.modality_bg.value = modality.value
+        query, tags = session.queries[modality]
+        self.help.content = (
+            f"Options for **{session.signal.label}**: {MODALITY_HELP[modality]}. "
+            "Click one to try it on the robot."
+        )
+        self.tag.options = [ANY_TAG, *self.page.services.tags(modality)]
+        self.tag.value = tags[0] if tags and tags[0] in self.tag.options else ANY_TAG
+        self.query.value = query
+        if search:
+            self.render(session.search(modality, query, tags))
+
+    def _tag_changed(self) -> None:
+        if self._showing is not None:
+            self._search()
+
+    def _search(self) -> None:
+        m = parse_modality(self.modality_bg.value)
+        tags = () if self.tag.value == ANY_TAG else (self.tag.value,)
+        self.render(self.page.session.search(m, self.query.value, tags))
+
+    def render(self, options: Any) -> None:
+        """Show ``options`` (an OptionSet already logged as presented)."""
+        behaviors = options.behaviors
+        query, tags = self.page.session.queries[self.page.session.modality]
+        what = " ".join(
+            x for x in (f"“{query}”" if query else "", f"tag {tags[0]}" if tags else "") if x
+        )
+        self.count.content = (
+            f"**{len(behaviors)}** options{' for ' + html.escape(what) if what else ''}"
+            + (" — click one to try it." if behaviors else ". Try other words or another tag.")
+        )
+        self.new_box()
+        self.buttons = {}
+        with self.page.client.atomic(), self.box:
+            for i, b in enumerate(behaviors):
+                btn = option_button(self.page, b, order=i)
+                btn.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
+                self.buttons[str(b.ref)] = btn
+
+    def _try(self, ref: Any) -> None:
+        self.page.session.try_option(ref, context="search")
+        self.page.final.refresh()
+        self.page.changed()
+
+
+class QuickChoicePanel(_Panel):
+    """Three options and "none of these"."""
+
+    title = "Quick choice"
+    icon = "list-check"
+
+    def build(self) -> None:
+        self.intro = self.gui.add_markdown(
+            "Not sure what to search for? Get three options of the current modality, try "
+            "them, and pick the one you like best — or none of them."
+        )
+        self.ask = self.gui.add_button("Show me three options", icon="arrows-shuffle")
+        self.ask.on_click(self.page.guard(self._ask))
+        self.controls = [self.ask]
+
+    def _ask(self) -> None:
+        q = self.page.session.new_quick_choice()
+        self.new_box()
+        with self.page.client.atomic(), self.box:
+            for i, b in enumerate(q.behaviors):
+                letter = LETTERS[i]
+                card(self.page, b, title=f"{letter} · {b.name}", order=3 * i)
+                t = option_button(self.page, b, label=f"Try {letter}", order=3 * i + 1)
+                t.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
+                c = self.gui.add_button(f"Choose {letter}", icon="check", order=3 * i + 2)
+                c.on_click(self.page.guard(lambda i=i: self._answer(i)))
+            none = self.gui.add_button("None of these", icon="x", color="gray", order=99)
+            none.on_click(self.page.guard(lambda: self._answer(None)))
+
+    def _try(self, ref: Any) -> None:
+        self.page.session.try_option(ref, context="query")
+        self.page.final.refresh()
+
+    def _answer(self, index: int | None) -> None:
+        choice = self.page.session.answer_quick_choice(index)
+        self.new_box()
+        with self.box:
+            if choice is None:
+                self.gui.add_markdown("Saved: **none of these**. Ask again for three more.")
+            else:
+                name = self.page.services.behavior(choice).name
+                self.gui.add_markdown(f"Saved: you chose **{html.escape(name)}**.")
+        self.page.final.refresh()
+        self.page.changed()
+
+
+class RankPanel(_Panel):
+    """Five options put in order from worst to best."""
+
+    title = "Rank"
+    icon = "sort-ascending"
+
+    def build(self) -> None:
+        self.gui.add_markdown(
+            "Try five options, then click **Pick** on them from the one you like **least** "
+            "to the one you like **most**."
+        )
+        self.start = self.gui.add_button("Rank five options", icon="list-numbers")
+        self.start.on_click(self.page.guard(self._start))
+        self.controls = [self.start]
+
+    def _start(self) -> None:
+        state = self.page.session.new_ranking()
+        self.new_box()
+        with self.page.client.atomic(), self.box:
+            for i, b in enumerate(state.options.behaviors):
+                letter = LETTERS[i]
+                card(self.page, b, title=f"{letter} · {b.name}", order=3 * i)
+                t = option_button(self.page, b, label=f"Try {letter}", order=3 * i + 1)
+                t.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
+                p = self.gui.add_button(f"Pick {letter}", icon="arrow-right", order=3 * i + 2)
+                p.on_click(self.page.guard(lambda ref=b.ref: self._pick(ref)))
+            self.order_md = self.gui.add_markdown("Order so far (worst → best): —", order=90)
+            reset = self.gui.add_button("Start over", color="gray", order=91)
+            reset.on_click(self.page.guard(self._reset))
+            self.save = self.gui.add_button("Save ranking", icon="device-floppy", order=92)
+            self.save.disabled = True
+            self.save.on_click(self.page.guard(self._save))
+
+    def _try(self, ref: Any) -> None:
+        self.page.session.try_option(ref, context="ranking")
+
+    def _letter(self, ref: Any) -> str:
+        rank = self.page.session.rank
+        assert rank is not None
+        return LETTERS[rank.options.refs.index(ref)]
+
+    def _pick(self, ref: Any) -> None:
+        order = self.page.session.rank_pick(ref)
+        self.order_md.content = "Order so far (worst → best): " + " → ".join(
+            self._letter(r) for r in order
+        )
+        self.save.disabled = len(order) < 5
+
+    def _reset(self) -> None:
+        self.page.session.rank_reset()
+        self.order_md.content = "Order so far (worst → best): —"
+        self.save.disabled = True
+
+    def _save(self) -> None:
+        order = self.page.session.submit_ranking()
+        names = [self.page.services.behavior(r).name for r in order]
+        self.new_box()
+        with self.box:
+            self.gui.add_markdown(
+                "Saved ranking (worst → best): " + " → ".join(html.escape(n) for n in names)
+            )
+        self.page.final.refresh()
+        self.page.changed()
+
+
+class SuggestionsPanel(_Panel):
+    """The learned top candidates with scores and why."""
+
+    title = "Suggestions"
+    icon = "bulb"
+
+    def build(self) -> None:
+        self.gui.add_markdown(
+            "Behaviors you are likely to prefer for this signal, learned from what you and "
+            "others tried and chose."
+        )
+        self.show = self.gui.add_button("Show suggestions", icon="bulb")
+        self.show.on_click(self.page.guard(self._show))
+        self.controls = [self.show]
+
+    def _show(self) -> None:
+        result = self.page.session.suggestions()
+        self.new_box()
+        with self.page.client.atomic(), self.box:
+            if isinstance(result, str):
+                self.gui.add_markdown(html.escape(result))
+                return
+            for i, s in enumerate(result):
+                b = self.page.services.behavior(s.ref)
+                btn = option_button(self.page, b, label=f"{b.name} · {s.score:.2f}", order=2 * i)
+                btn.on_click(self.page.guard(lambda ref=s.ref: self._try(ref)))
+                self.gui.add_markdown(f"*{html.escape(s.why or 'top predicted')}*", order=2 * i + 1)
+
+    def _try(self, ref: Any) -> None:
+        self.page.session.try_option(ref, context="suggestions")
+        self.page.final.refresh()
+
+
+class FinalizePanel(_Panel):
+    """One behavior (or none) per modality for the current signal, and the export."""
+
+    title = "Finalize"
+    icon = "circle-check"
+
+    def build(self) -> None:
+        gui = self.gui
+        self.summary = gui.add_markdown("")
+        self.keep: dict[Modality, Any] = {}
+        self.none: dict[Modality, Any] = {}
+        for m in MODALITIES:
+            self.keep[m] = gui.add_button(f"Keep {m.value}", icon="check")
+            self.none[m] = gui.add_button(f"No {m.value}", icon="x", color="gray")
+            self.keep[m].on_click(self.page.guard(lambda m=m: self._keep(m)))
+            self.none[m].on_click(self.page.guard(lambda m=m: self._none(m)))
+        gui.add_divider()
+        self.export_btn = gui.add_button("Export my signals", icon="download")
+        self.export_btn.on_click(self.page.guard(self._export))
+        self.export_md = gui.add_markdown("")
+        self.controls = [*self.keep.values(), *self.none.values(), self.export_btn]
+
+    def refresh(self) -> None:
+        """Show the current and final choice of every modality of the current signal."""
+        session = self.page.session
+        if session.user is None:
+            return
+        finals = session.progress().get(session.signal, {})
+        current = session.candidates[session.signal]
+        lines = [f"**{session.signal.label}** — the final choice per modality:\n"]
+        for m in MODALITIES:
+            if m in finals:
+                ref = finals[m]
+                shown = "none" if ref is None else self.page.services.behavior(ref).name
+                final = f"✓ **{html.escape(shown)}**"
+            else:
+                final = "not decided"
+            lines.append(f"- {m.value}: {final}")
+            cur = current.get(m)
+            if cur is None:
+                self.keep[m].label = f"Keep {m.value}: try one first"
+                self.keep[m].disabled = True
+            else:
+                self.keep[m].label = f"Keep {m.value}: {self.page.services.behavior(cur).name}"
+                self.keep[m].disabled = False
+        self.summary.content = "\n".join(lines)
+
+    def _keep(self, m: Modality) -> None:
+        session = self.page.session
+        ref = session.candidates[session.signal].get(m)
+        if ref is None:
+            self.page.notify(f"finalize: try a {m.value} option first", error=True)
+            return
+        session.finalize(m, ref)
+        self._done()
+
+    def _none(self, m: Modality) -> None:
+        self.page.session.finalize(m, None)
+        self._done()
+
+    def _done(self) -> None:
+        self.refresh()
+        self.page.refresh_signal()
+        self.page.changed()
+
+    def _export(self) -> None:
+        name, content, path = self.page.session.export()
+        self.page.client.send_file_download(name, content)
+        self.export_md.content = f"Exported to `{html.escape(str(path))}`."

@@ -1,0 +1,210 @@
+"""One page's 3D scene: Kuri on a floor, the chest screen, and the player output driving both.
+
+Everything here uses the per-client handles (``client.scene``), so each page has its own robot.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kuri_customizer.app import media
+from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL, AuditoryData
+
+CAMERA_POSITION = (1.05, -0.55, 0.62)
+"""Initial camera (metres, world frame): in front of Kuri, a little to its right, above."""
+CAMERA_LOOK_AT = (0.0, 0.0, 0.30)
+"""Point the initial camera looks at: Kuri's chest."""
+SCREEN_SIZE_M = 0.09
+"""Edge of the chest screen (KURI.md) when the model does not say."""
+
+
+def _screen_frame(pose: Any) -> tuple[np.ndarray, np.ndarray, float]:
+    """(position (3,), wxyz (4,), size m) from what ``robot.model.screen_pose()`` returns.
+
+    Accepts an object with ``position``/``wxyz`` (and optional ``size``/``width``), a
+    ``(position, wxyz[, size])`` tuple, or a 4×4 homogeneous transform.
+    """
+    import viser.transforms as tf
+
+    size = SCREEN_SIZE_M
+    if hasattr(pose, "position") and hasattr(pose, "wxyz"):
+        pos, wxyz = np.asarray(pose.position, float), np.asarray(pose.wxyz, float)
+        size = float(getattr(pose, "size", None) or getattr(pose, "width", None) or size)
+    elif isinstance(pose, dict):
+        pos, wxyz = np.asarray(pose["position"], float), np.asarray(pose["wxyz"], float)
+        size = float(pose.get("size", size))
+    elif isinstance(pose, (tuple, list)) and len(pose) in (2, 3):
+        pos, wxyz = np.asarray(pose[0], float), np.asarray(pose[1], float)
+        if len(pose) == 3:
+            size = float(pose[2])
+    else:
+        mat = np.asarray(pose, float)
+        pos = mat[:3, 3]
+        wxyz = tf.SO3.from_matrix(mat[:3, :3]).wxyz
+    return pos, wxyz, size
+
+
+def _drop_shadowed_frames(urdf: Any) -> None:
+    """Forget joint frames that a mesh of the same scene name replaced.
+
+    ViserUrdf names a link's frame and its visual geometry alike; when a visual is named like
+    its link (the model's fixed ``screen`` link), viser replaces the frame by the mesh, whose
+    pose is already baked in, and ``update_cfg`` would fail on the removed frame.
+    """
+    frames = list(getattr(urdf, "_joint_frames", []))
+    joints = list(getattr(urdf, "_joint_map_values", []))
+    if len(frames) != len(joints):
+        return
+    keep = [i for i, f in enumerate(frames) if not getattr(f._impl, "removed", False)]
+    if len(keep) != len(frames):
+        urdf._joint_frames = [frames[i] for i in keep]
+        urdf._joint_map_values = [joints[i] for i in keep]
+
+
+class RobotScene:
+    """Kuri, a floor and the chest screen in one client's scene.
+
+    Args:
+        client: The viser ``ClientHandle`` whose scene this is.
+        urdf: Path of the Kuri URDF.
+        screen_pose: What ``robot.model.screen_pose()`` returns.
+    """
+
+    def __init__(self, client: Any, *, urdf: Path, screen_pose: Any) -> None:
+        from viser.extras import ViserUrdf
+
+        self.client = client
+        scene = client.scene
+        scene.set_up_direction("+z")
+        scene.add_grid(
+            "/floor",
+            width=3.0,
+            height=3.0,
+            cell_size=0.25,
+            section_size=1.0,
+            plane_color=(236, 238, 240),
+            plane_opacity=1.0,
+            shadow_opacity=0.2,
+        )
+        self.urdf = ViserUrdf(client, Path(urdf), root_node_name="/kuri")
+        _drop_shadowed_frames(self.urdf)
+        names = list(self.urdf.get_actuated_joint_names())
+        self._index = [names.index(n) if n in names else -1 for n in JOINT_NAMES]
+        self._cfg = np.zeros(len(names))
+        pos, wxyz, size = _screen_frame(screen_pose)
+        self.screen = scene.add_image(
+            "/kuri_screen",
+            media.screen_placeholder(),
+            render_width=size,
+            render_height=size,
+            format="jpeg",
+            jpeg_quality=85,
+            position=pos,
+            wxyz=wxyz,
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        self.joints = JOINT_NEUTRAL.copy()
+        self.set_joints(JOINT_NEUTRAL)
+        self.frames_shown = 0
+        self.reset_camera()
+
+    def reset_camera(self) -> None:
+        """Frame Kuri with this client's camera."""
+        cam = self.client.camera
+        cam.up_direction = (0.0, 0.0, 1.0)
+        cam.position = CAMERA_POSITION
+        cam.look_at = CAMERA_LOOK_AT
+
+    def set_joints(self, q: np.ndarray) -> None:
+        """Pose the head: ``q`` is [pan, tilt, eyelids], radians, shape (3,)."""
+        q = np.asarray(q, dtype=float)
+        for k, i in enumerate(self._index):
+            if i >= 0:
+                self._cfg[i] = q[k]
+        self.urdf.update_cfg(self._cfg.copy())
+        self.joints = q.copy()
+
+    def show_frame(self, frame: np.ndarray) -> None:
+        """Show ``frame`` (H, W, 3) uint8 on the chest screen."""
+        self.screen.image = np.ascontiguousarray(frame[..., :3])
+        self.frames_shown += 1
+
+    def blank_screen(self) -> None:
+        """Turn the chest screen dark."""
+        self.screen.image = media.screen_placeholder()
+
+
+class SceneOutput:
+    """A ``PlayerOutput`` that renders a playback into one page.
+
+    Joints update the URDF, frames the screen plane, and the sound becomes an ``<audio
+    autoplay>`` element set by ``set_audio_html``.
+
+    Args:
+        scene: The page's robot scene.
+        set_audio_html: Puts an HTML snippet into the page's sound slot.
+        on_status: Receives a one-line playback status (at most 5 times a second).
+    """
+
+    def __init__(
+        self,
+        scene: RobotScene,
+        *,
+        set_audio_html: Callable[[str], None],
+        on_status: Callable[[str], None],
+    ) -> None:
+        self.scene = scene
+        self._set_audio_html = set_audio_html
+        self._on_status = on_status
+        self._label = ""
+        self._last_status = 0.0
+        self._play_id = 0
+        self._lock = threading.Lock()
+        self.max_joint_change = 0.0
+        """Largest |executed − neutral| seen in the current playback, radians."""
+
+    def on_start(self, info: dict) -> None:
+        """A playback begins."""
+        with self._lock:
+            self._label = str(info.get("label") or info.get("title") or "")
+            self.max_joint_change = 0.0
+        self._set_audio_html("")
+        self._on_status(f"▶ Playing {self._label}".strip())
+
+    def on_joints(self, t: float, commanded: np.ndarray, executed: np.ndarray) -> None:
+        """Move the head to the executed joints."""
+        self.scene.set_joints(executed)
+        change = float(np.max(np.abs(np.asarray(executed) - JOINT_NEUTRAL)))
+        self.max_joint_change = max(self.max_joint_change, change)
+        now = time.monotonic()
+        if now - self._last_status >= 0.2:
+            self._last_status = now
+            pan, tilt, lids = (float(v) for v in executed)
+            self._on_status(
+                f"▶ {self._label} · {t:4.1f} s · pan {pan:+.2f} · tilt {tilt:+.2f} · "
+                f"eyelids {lids:+.2f} rad"
+            )
+
+    def on_frame(self, t: float, index: int, frame: np.ndarray) -> None:
+        """Show a screen frame."""
+        self.scene.show_frame(frame)
+
+    def on_sound(self, t: float, sound: AuditoryData) -> float | None:
+        """Start the sound in the browser."""
+        with self._lock:
+            self._play_id += 1
+            play_id = self._play_id
+        self._set_audio_html(media.audio_html(sound, ref=self._label, play_id=play_id))
+        return t
+
+    def on_stop(self, t: float, reason: str) -> None:
+        """The playback ended."""
+        word = {"finished": "Finished", "stopped": "Stopped"}.get(reason, reason)
+        self._on_status(f"■ {word}: {self._label} ({t:.1f} s)")

@@ -1,0 +1,180 @@
+"""The app's server: one viser server, one :class:`~kuri_customizer.app.page.Page` per page.
+
+    from kuri_customizer.app.server import AppServer
+    app = AppServer(data_dir, port=8080).start()
+    print(app.url)
+
+Nothing goes to viser's shared ``server.scene`` / ``server.gui``: each connected page gets
+its own robot, player and panels through the per-client handles. When the server listens on
+a non-loopback address, a page must present the access token (it is part of the printed
+URL); a page without it receives no scene or GUI at all.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import secrets
+import threading
+import urllib.parse
+from pathlib import Path
+from typing import Any
+
+from kuri_customizer.app.page import Page
+from kuri_customizer.app.services import LibraryStatus, Services
+from kuri_customizer.errors import KuriError
+
+TOKEN_PATH = "/kuri-token-"
+
+
+def is_loopback(host: str) -> bool:
+    """True for 127.0.0.0/8, ::1 and ``localhost``."""
+    if host in ("localhost", "localhost.localdomain"):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+class AppServer:
+    """Serves the customization app.
+
+    Args:
+        data_dir: The user data directory.
+        host: Address to listen on (127.0.0.1 unless the user asks otherwise).
+        port: Preferred port; when busy the next free one is used (see :attr:`port`).
+        user: Open this profile on every new page (``--user``).
+        backend: Physics backend for the players.
+        speaker: Also play sounds on this machine's speaker.
+        token: Access token; generated when ``host`` is not loopback and none is given.
+        services: Ready-made services (tests).
+    """
+
+    def __init__(
+        self,
+        data_dir: Path,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        user: str | None = None,
+        backend: str = "mujoco",
+        speaker: bool = False,
+        token: str | None = None,
+        services: Services | None = None,
+    ) -> None:
+        if not 0 <= int(port) <= 65535:
+            raise KuriError(f"--port: {port} is not a port number; expected 0-65535")
+        if backend not in ("mujoco", "pybullet"):
+            raise KuriError(f"--backend: unknown {backend!r}; expected mujoco or pybullet")
+        self.host = host
+        self.requested_port = int(port)
+        self.user = user
+        self.services = services or Services(Path(data_dir), backend=backend, speaker=speaker)
+        if token is None and not is_loopback(host):
+            token = secrets.token_urlsafe(16)
+        if token is not None and not token.replace("-", "").replace("_", "").isalnum():
+            raise KuriError("--token: use letters, digits, '-' and '_' only")
+        self.token = token
+        self.pages: dict[int, Page] = {}
+        self.rejected: list[int] = []
+        self._lock = threading.RLock()
+        self.server: Any = None
+        self._opener: threading.Thread | None = None
+
+    # ------------------------------------------------------------------- life
+    def start(self, *, open_library: bool = True) -> AppServer:
+        """Start listening; the library opens (or builds) in the background."""
+        import viser
+
+        self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+        if open_library and not self.services.status.ready:
+            self._opener = threading.Thread(
+                target=self.services.open,
+                kwargs={"progress": self._progress},
+                name="kuri-library",
+                daemon=True,
+            )
+            self._opener.start()
+        elif self.services.store is None:
+            self.services.open(progress=self._progress)
+        return self
+
+    def stop(self) -> None:
+        """Stop every page's player and the server."""
+        with self._lock:
+            pages = list(self.pages.values())
+            self.pages.clear()
+        for page in pages:
+            page.close()
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    @property
+    def port(self) -> int:
+        """The port actually bound (the next free one when the requested one was busy)."""
+        return int(self.server.get_port())
+
+    @property
+    def url(self) -> str:
+        """The address to open in a browser (with the token when one is required)."""
+        host = self.host
+        if host in ("0.0.0.0", "::", ""):
+            host = "127.0.0.1"
+        shown = f"[{host}]" if ":" in host else host
+        base = f"http://{shown}:{self.port}/"
+        if self.token is None:
+            return base
+        ws = f"ws://{shown}:{self.port}{TOKEN_PATH}{self.token}"
+        return base + "?websocket=" + urllib.parse.quote(ws, safe=":/")
+
+    def wait_library(self, timeout: float | None = None) -> bool:
+        """Block until the library is open (True) or ``timeout`` passed."""
+        return self.services.wait_ready(timeout) and self.services.status.ready
+
+    # ---------------------------------------------------------------- clients
+    def _authorized(self, client: Any) -> bool:
+        if self.token is None:
+            return True
+        try:
+            conn = self.server._websock_server._live_connections[client.client_id]
+            path = str(conn.request.path)
+        except (AttributeError, KeyError):
+            return False
+        return secrets.compare_digest(path.partition("?")[0], TOKEN_PATH + self.token)
+
+    def _connect(self, client: Any) -> None:
+        if not self._authorized(client):
+            self.rejected.append(client.client_id)
+            return
+        page = Page(client, self.services, default_user=self.user, on_change=self._changed)
+        with self._lock:
+            self.pages[client.client_id] = page
+        if self.services.status.ready:
+            page.build()
+        threading.Thread(target=page.start_player, daemon=True).start()
+
+    def _disconnect(self, client: Any) -> None:
+        with self._lock:
+            page = self.pages.pop(client.client_id, None)
+        if page is not None:
+            page.close()
+
+    def _progress(self, status: LibraryStatus) -> None:
+        with self._lock:
+            pages = list(self.pages.values())
+        for page in pages:
+            page.guard(lambda page=page: page.library_progress(status))()
+
+    def _changed(self, source: Page, user: str) -> None:
+        with self._lock:
+            peers = [p for p in self.pages.values() if p is not source and p.session.user == user]
+        for page in peers:
+            page.guard(page.refresh_from_store)()
+
+    def page_of(self, user: str) -> list[Page]:
+        """The pages bound to ``user`` (tests, diagnostics)."""
+        with self._lock:
+            return [p for p in self.pages.values() if p.session.user == user]

@@ -1,0 +1,442 @@
+"""The only place the app touches the other layers (library, store, robot, learning, export).
+
+Everything the page needs from below goes through :class:`Services`, so the panels and the
+per-client controller stay free of SQL, math and simulation. Optional layers (learning, export,
+a local speaker) are imported inside the methods that use them; when one is missing the method
+says so in words the page can show.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from kuri_customizer import paths
+from kuri_customizer.errors import KuriError
+from kuri_customizer.library.records import Behavior
+from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
+
+RESULT_LIMIT = 100
+"""The most options one explore list shows (the study's search list length)."""
+
+
+@dataclass(frozen=True)
+class Suggestion:
+    """One suggested behavior with its score and the reason it is suggested."""
+
+    ref: BehaviorRef
+    """The suggested behavior."""
+    score: float
+    """Predicted preference (higher is better; the scale is the reward model's)."""
+    why: str
+    """Short human-readable reason ("resembles X that you chose")."""
+
+
+@dataclass
+class LibraryStatus:
+    """Progress of opening (and on first start, building) the behavior library."""
+
+    ready: bool = False
+    """True once the catalog is open and searchable."""
+    message: str = "Opening the behavior library…"
+    """What is happening, for the page."""
+    fraction: float = 0.0
+    """0..1 progress when known."""
+    error: str | None = None
+    """One-line error when opening failed."""
+
+
+class Services:
+    """Library, store, robot and learning as the app sees them.
+
+    Args:
+        data_dir: The user data directory.
+        backend: Physics backend name for the players ("mujoco" or "pybullet").
+        speaker: Also play sounds on this machine's speaker.
+        library: An already opened library (tests); opened in :meth:`open` otherwise.
+        store: An already opened store (tests).
+        player_factory: ``f(outputs) -> player`` (tests); a real ``SignalPlayer`` otherwise.
+    """
+
+    def __init__(
+        self,
+        data_dir: Path,
+        *,
+        backend: str = "mujoco",
+        speaker: bool = False,
+        library: Any = None,
+        store: Any = None,
+        player_factory: Callable[[list[Any]], Any] | None = None,
+    ) -> None:
+        self.data_dir = Path(data_dir)
+        self.backend = backend
+        self.speaker = speaker
+        self.library = library
+        self.store = store
+        self._player_factory = player_factory
+        self.status = LibraryStatus(ready=library is not None)
+        self._ready = threading.Event()
+        if library is not None:
+            self._ready.set()
+        self._trainer: Any = None
+        self._lock = threading.RLock()
+
+    # ----------------------------------------------------------------- opening
+    def open(self, *, progress: Callable[[LibraryStatus], None] | None = None) -> None:
+        """Open the store and the library (building it on first start); blocking.
+
+        Args:
+            progress: Called with the status whenever it changes (from this thread).
+        """
+
+        def report(message: str, fraction: float) -> None:
+            self.status.message = message
+            self.status.fraction = fraction
+            if progress is not None:
+                progress(self.status)
+
+        try:
+            if self.store is None:
+                from kuri_customizer.store import Store
+
+                self.store = Store.open(self.data_dir)
+            if self.library is None:
+                from kuri_customizer.library import open_library
+
+                report("Opening the behavior library (the first start builds it)…", 0.0)
+                self.library = open_library(
+                    self.data_dir,
+                    build=True,
+                    progress=True,
+                    on_progress=lambda stage, done, total: report(
+                        f"Building the behavior library (first start only): {stage} "
+                        f"{done:,}/{total:,}",
+                        done / total if total else 0.0,
+                    ),
+                )
+            counts = ", ".join(f"{self.library.count(m):,} {m.value}" for m in MODALITIES)
+            self.status.ready = True
+            report(f"Library ready: {counts} behaviors.", 1.0)
+        except KuriError as exc:
+            self.status.error = str(exc)
+            report(f"Could not open the library: {exc}", 0.0)
+        finally:
+            self._ready.set()
+
+    def wait_ready(self, timeout: float | None = None) -> bool:
+        """Block until :meth:`open` finished (successfully or not)."""
+        return self._ready.wait(timeout)
+
+    # ----------------------------------------------------------------- library
+    def search(
+        self, modality: Modality, query: str = "", tags: Sequence[str] = ()
+    ) -> list[Behavior]:
+        """Up to :data:`RESULT_LIMIT` behaviors of ``modality`` by relevance."""
+        return list(
+            self.library.search(query, modality=modality, tags=tuple(tags), limit=RESULT_LIMIT)
+        )
+
+    def tags(self, modality: Modality, *, limit: int = 60) -> list[str]:
+        """The most used tags of a modality, most used first."""
+        pairs = sorted(self.library.all_tags(modality), key=lambda p: (-p[1], p[0]))
+        return [tag for tag, _ in pairs[:limit]]
+
+    def behavior(self, ref: BehaviorRef) -> Behavior:
+        """The record of ``ref`` (NotFoundError when unknown)."""
+        return self.library.get(ref)
+
+    def load(self, ref: BehaviorRef) -> Any:
+        """The data of ``ref`` (VisualData, AuditoryData or KineticData)."""
+        return self.library.load(ref)
+
+    def thumbnail_path(self, ref: BehaviorRef) -> Path:
+        """The cached PNG summary of ``ref``."""
+        return Path(self.library.thumbnail(ref))
+
+    # ------------------------------------------------------------------- store
+    def user(self, name: str) -> str:
+        """Create (if needed) the profile ``name``; returns its name."""
+        return self.store.user(name, create=True).name
+
+    def users(self) -> list[str]:
+        """Every profile name."""
+        return [u.name if hasattr(u, "name") else str(u) for u in self.store.list_users()]
+
+    def ui_state(self, user: str) -> dict:
+        """Where ``user`` was on the page."""
+        return dict(self.store.ui_state(user) or {})
+
+    def set_ui_state(self, user: str, state: dict) -> None:
+        """Remember where ``user`` is on the page."""
+        self.store.set_ui_state(user, state)
+
+    def start_session(self, user: str, *, client: str) -> int:
+        """Record that a page started working for ``user``; returns the session id."""
+        return int(self.store.start_session(user, client=client))
+
+    def end_session(self, session_id: int) -> None:
+        """Record that the page closed."""
+        self.store.end_session(session_id)
+
+    def log_search(
+        self, user: str, signal: Signal, modality: Modality, query: str, tags, *, session=None
+    ) -> int:
+        """Commit a search; returns its id."""
+        return int(
+            self.store.log_search(user, signal, modality, query, list(tags), session=session)
+        )
+
+    def log_presented(
+        self,
+        user: str,
+        signal: Signal,
+        modality: Modality,
+        refs,
+        *,
+        context: str,
+        search_id: int | None = None,
+        session: int | None = None,
+    ) -> int:
+        """Commit the set of options a page shows; returns its id."""
+        return int(
+            self.store.log_presented(
+                user,
+                signal,
+                modality,
+                list(refs),
+                context=context,
+                search_id=search_id,
+                session=session,
+            )
+        )
+
+    def log_try(self, user: str, presented_id: int, ref: BehaviorRef) -> int:
+        """Commit an exploratory action (a try on the robot)."""
+        event = int(self.store.log_try(user, presented_id, ref))
+        self._notify_trainer(user, ref.modality)
+        return event
+
+    def log_query_answer(
+        self, user, signal, modality, options, choice, *, presented_id=None, session=None
+    ) -> int:
+        """Commit a quick-choice answer (``choice`` None = none of these)."""
+        return int(
+            self.store.log_query_answer(
+                user,
+                signal,
+                modality,
+                list(options),
+                choice,
+                presented_id=presented_id,
+                session=session,
+            )
+        )
+
+    def log_ranking(self, user, signal, modality, worst_to_best, *, session=None) -> int:
+        """Commit a ranking, worst first."""
+        return int(
+            self.store.log_ranking(user, signal, modality, list(worst_to_best), session=session)
+        )
+
+    def finalize(self, user: str, signal: Signal, modality: Modality, ref, *, session=None) -> int:
+        """Commit the final choice (or None) of one modality of one signal."""
+        return int(self.store.finalize(user, signal, modality, ref, session=session))
+
+    def final_signals(self, user: str) -> dict[Signal, dict[Modality, BehaviorRef | None]]:
+        """Every finalized modality per signal (a modality absent = not decided yet)."""
+        return self.store.final_signals(user)
+
+    def first_unfinished_signal(self, user: str) -> Signal:
+        """The first signal with a modality not finalized yet (idle when all are done)."""
+        finals = self.final_signals(user)
+        for signal in SIGNALS:
+            if any(m not in finals.get(signal, {}) for m in MODALITIES):
+                return signal
+        return SIGNALS[0]
+
+    # ------------------------------------------------------------------- robot
+    def make_player(self, outputs: list[Any]) -> Any:
+        """A signal player driving the physics backend, with ``outputs`` attached."""
+        if self._player_factory is not None:
+            return self._player_factory(outputs)
+        from kuri_customizer.robot.player import SignalPlayer
+
+        outs = list(outputs)
+        if self.speaker:
+            outs.append(self._speaker_output())
+        return SignalPlayer(backend=self.backend, outputs=outs, control_hz=30.0, realtime=True)
+
+    def _speaker_output(self) -> Any:
+        import importlib
+
+        try:
+            audio = importlib.import_module("kuri_customizer.robot.audio")
+        except ImportError as exc:
+            raise KuriError(
+                "--speaker: kuri_customizer.robot.audio is not available; drop --speaker"
+            ) from exc
+        for name in ("SpeakerOutput", "SimpleAudioOutput", "LocalSpeakerOutput"):
+            if hasattr(audio, name):
+                return getattr(audio, name)()
+        raise KuriError("--speaker: kuri_customizer.robot.audio has no speaker output")
+
+    def robot_model(self) -> tuple[Path, Any]:
+        """The Kuri URDF path and the chest screen pose (see :func:`screen_pose`)."""
+        from kuri_customizer.robot import model
+
+        pose = model.screen_pose()
+        # The pose is in body_link; the scene's root is the floor (base_footprint).
+        lift = float(getattr(model, "BODY_LINK_HEIGHT", 0.045))
+        position = [float(pose.position[0]), float(pose.position[1]), pose.position[2] + lift]
+        size = pose.size[0] if isinstance(pose.size, (tuple, list)) else pose.size
+        return model.urdf_path(), {"position": position, "wxyz": pose.wxyz, "size": size}
+
+    # ---------------------------------------------------------------- learning
+    def rerank(self, user: str, signal: Signal, behaviors: list[Behavior]) -> list[Behavior]:
+        """``behaviors`` ordered by predicted preference once evidence exists (else as is)."""
+        suggester = self._suggester(user, signal, behaviors[0].modality) if behaviors else None
+        if suggester is None or not hasattr(suggester, "score"):
+            return behaviors
+        try:
+            scores = suggester.score([b.ref for b in behaviors])
+        except Exception:  # no evidence yet, or the model is still training
+            return behaviors
+        order = sorted(range(len(behaviors)), key=lambda i: -float(scores[i]))
+        return [behaviors[i] for i in order]
+
+    def suggestions(
+        self, user: str, signal: Signal, modality: Modality, *, k: int = 5
+    ) -> list[Suggestion] | str:
+        """The top ``k`` suggestions, or a sentence saying what suggestions still need."""
+        suggester = self._suggester(user, signal, modality)
+        if suggester is None:
+            return (
+                "Suggestions need the learning models (kuri_customizer.learning.suggest) and "
+                "at least a few tries, quick choices or a ranking for this signal."
+            )
+        try:
+            raw = suggester.suggest(k=k)
+        except KuriError as exc:
+            return str(exc)
+        except Exception as exc:  # model not trained yet, no evidence: say it on the page
+            return f"Suggestions are not available yet ({type(exc).__name__}: {exc})."
+        out = []
+        for item in raw:
+            ref = BehaviorRef.parse(getattr(item, "ref", None) or item[0])
+            score = float(getattr(item, "score", item[1] if isinstance(item, tuple) else 0.0))
+            why = str(getattr(item, "why", "") or getattr(item, "reason", "") or "")
+            out.append(Suggestion(ref, score, why))
+        if not out:
+            return "No suggestions yet: try a few options or answer a quick choice first."
+        return out
+
+    def _suggester(self, user: str, signal: Signal, modality: Modality) -> Any:
+        try:
+            from kuri_customizer.learning.suggest import Suggester
+        except ImportError:
+            return None
+        try:
+            return Suggester(
+                self.data_dir,
+                self.library,
+                self.store,
+                user=user,
+                signal=signal,
+                modality=modality,
+            )
+        except Exception:
+            return None
+
+    def quick_query(
+        self, user: str, signal: Signal, modality: Modality, pool: list[Behavior], *, seed: int
+    ) -> list[Behavior]:
+        """Three options for a quick choice: informative ones when the learning layer can
+        pick them, else three spread over ``pool`` (deterministic given ``seed``)."""
+        import numpy as np
+
+        if len(pool) < 3:
+            raise KuriError(f"quick choice: need at least 3 {modality.value} options to ask")
+        try:
+            from kuri_customizer.learning.queries import select_query
+
+            picked = select_query(
+                self.data_dir,
+                self.library,
+                self.store,
+                user=user,
+                signal=signal,
+                modality=modality,
+                candidates=[b.ref for b in pool],
+                size=3,
+                rng=np.random.default_rng(seed),
+            )
+            by_ref = {b.ref: b for b in pool}
+            chosen = [by_ref.get(BehaviorRef.parse(r)) or self.behavior(r) for r in picked]
+            if len(chosen) == 3:
+                return chosen
+        except Exception:  # layer absent or no model yet: fall back to a random triple
+            pass
+        rng = np.random.default_rng(seed)
+        idx = rng.choice(len(pool), size=3, replace=False)
+        return [pool[int(i)] for i in idx]
+
+    def _notify_trainer(self, user: str, modality: Modality) -> None:
+        with self._lock:
+            if self._trainer is False:
+                return
+            if self._trainer is None:
+                try:
+                    from kuri_customizer.learning.worker import BackgroundTrainer
+
+                    self._trainer = BackgroundTrainer(self.data_dir)
+                except Exception:
+                    self._trainer = False
+                    return
+        for method in ("notify", "notify_exploration", "request"):
+            fn = getattr(self._trainer, method, None)
+            if fn is not None:
+                with contextlib.suppress(Exception):
+                    fn(user=user, modality=modality)
+                return
+
+    # ------------------------------------------------------------------ export
+    def export(self, user: str) -> tuple[str, bytes, Path]:
+        """Export ``user``'s final signals; returns (file name, content, saved path).
+
+        Uses ``kuri_customizer.export.bundle.export_bundle`` when it exists, else writes a JSON
+        of the choices to ``exports/`` in the data directory.
+        """
+        out_dir = self.data_dir / "exports"
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        export_bundle: Any = None
+        with contextlib.suppress(ImportError):
+            from kuri_customizer.export.bundle import export_bundle
+        if export_bundle is not None:
+            target = out_dir / f"kuri-signals-{user}-{stamp}.zip"
+            result = export_bundle(self.data_dir, user, target, zip=True, library=self.library)
+            path = Path(result) if result is not None else target
+            if path.is_file():
+                return path.name, path.read_bytes(), path
+        finals = self.final_signals(user)
+        doc = {
+            "user": user,
+            "exported": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            "signals": {
+                s.value: {
+                    m.value: (str(finals[s][m]) if finals[s][m] is not None else None)
+                    for m in MODALITIES
+                    if m in finals.get(s, {})
+                }
+                for s in SIGNALS
+            },
+        }
+        path = out_dir / f"kuri-signals-{user}-{stamp}.json"
+        text = json.dumps(doc, indent=2) + "\n"
+        paths.atomic_write_text(path, text)
+        return path.name, text.encode("utf-8"), path

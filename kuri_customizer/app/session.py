@@ -1,0 +1,442 @@
+"""The per-page controller: who is designing which signal, what the page shows, every event.
+
+A :class:`ClientSession` knows nothing of widgets. Each method commits its event through
+:class:`~kuri_customizer.app.services.Services` before it returns, so whatever the page shows
+afterwards as done is on disk. Where the user is (signal, modality, searches, current choices)
+is kept in the store's ``ui_state`` so a closed tab or a restarted server resumes there.
+"""
+
+from __future__ import annotations
+
+import threading
+import zlib
+from dataclasses import dataclass, field
+from typing import Any
+
+from kuri_customizer.app.services import Services
+from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.library.records import Behavior
+from kuri_customizer.names import (
+    MODALITIES,
+    SIGNALS,
+    BehaviorRef,
+    Modality,
+    Signal,
+    parse_modality,
+    parse_signal,
+)
+
+RANK_SIZE = 5
+"""Options in one ranking."""
+
+
+@dataclass
+class OptionSet:
+    """Options a page shows together and the presented-set row that logged them."""
+
+    context: str
+    """``search``, ``query``, ``ranking`` or ``suggestions``."""
+    behaviors: list[Behavior] = field(default_factory=list)
+    """In display order."""
+    presented_id: int | None = None
+    """Store row of the presented set (None before it is shown)."""
+
+    @property
+    def refs(self) -> list[BehaviorRef]:
+        """The shown refs in display order."""
+        return [b.ref for b in self.behaviors]
+
+
+@dataclass
+class RankState:
+    """A ranking in progress: five options and the order clicked so far (worst first)."""
+
+    options: OptionSet
+    """The five options."""
+    order: list[BehaviorRef] = field(default_factory=list)
+    """Clicked so far, worst first."""
+
+
+class ClientSession:
+    """Everything one page does, bound to one user at a time.
+
+    Args:
+        services: The app's access to the other layers.
+        player: Something with ``play(visual=, auditory=, kinetic=, info=)`` and ``stop()``;
+            set later with :attr:`player` when the scene is ready.
+    """
+
+    def __init__(self, services: Services, *, player: Any = None, client: str = "") -> None:
+        self.services = services
+        self.player = player
+        self.client = client
+        self.user: str | None = None
+        self.session_id: int | None = None
+        self.signal: Signal = SIGNALS[0]
+        self.modality: Modality = MODALITIES[0]
+        self.queries: dict[Modality, tuple[str, tuple[str, ...]]] = {
+            m: ("", ()) for m in MODALITIES
+        }
+        self.results: dict[Modality, OptionSet] = {m: OptionSet("search") for m in MODALITIES}
+        self.quick: OptionSet | None = None
+        self.rank: RankState | None = None
+        self.suggested: OptionSet | None = None
+        self.candidates: dict[Signal, dict[Modality, BehaviorRef]] = {s: {} for s in SIGNALS}
+        self.now_playing: list[BehaviorRef] = []
+        self._asked = 0
+        self._lock = threading.RLock()
+
+    # ------------------------------------------------------------ who / which
+    def select_user(self, name: str) -> None:
+        """Open (creating it if needed) the profile ``name`` and resume where it was."""
+        name = " ".join(str(name).split())
+        if not name:
+            raise ValidationError("user: enter a name for the profile")
+        with self._lock:
+            user = self.services.user(name)
+            if user != self.user:
+                self.close()
+                self.session_id = self.services.start_session(user, client=self.client)
+            self.user = user
+            state = self.services.ui_state(self.user)
+            self._restore(state)
+            if "signal" not in state:
+                self.signal = self.services.first_unfinished_signal(self.user)
+            self._reset_views()
+            self._save()
+
+    def close(self) -> None:
+        """The page closed (or switched user): end its store session and stop the robot."""
+        if self.session_id is not None:
+            self.services.end_session(self.session_id)
+            self.session_id = None
+
+    def _restore(self, state: dict) -> None:
+        try:
+            self.signal = parse_signal(state.get("signal", SIGNALS[0]))
+            self.modality = parse_modality(state.get("modality", MODALITIES[0]))
+        except KuriError:
+            self.signal, self.modality = SIGNALS[0], MODALITIES[0]
+        self.queries = {m: ("", ()) for m in MODALITIES}
+        for key, value in (state.get("searches") or {}).items():
+            try:
+                m = parse_modality(key)
+                self.queries[m] = (str(value.get("query", "")), tuple(value.get("tags", ())))
+            except (KuriError, AttributeError):
+                continue
+        self.candidates = {s: {} for s in SIGNALS}
+        for s_key, per in (state.get("candidates") or {}).items():
+            for m_key, ref in (per or {}).items():
+                try:
+                    self.candidates[parse_signal(s_key)][parse_modality(m_key)] = BehaviorRef.parse(
+                        ref
+                    )
+                except KuriError:
+                    continue
+
+    def reload_candidates(self) -> None:
+        """Take the current choices from the store (another page of this user saved them)."""
+        with self._lock:
+            if self.user is None:
+                return
+            signal, modality, queries = self.signal, self.modality, self.queries
+            self._restore(self.services.ui_state(self.user))
+            self.signal, self.modality, self.queries = signal, modality, queries
+
+    def _reset_views(self) -> None:
+        self.results = {m: OptionSet("search") for m in MODALITIES}
+        self.quick = None
+        self.rank = None
+        self.suggested = None
+
+    def ui_state(self) -> dict:
+        """Where this page is, as stored."""
+        return {
+            "view": "explore",
+            "signal": self.signal.value,
+            "modality": self.modality.value,
+            "searches": {
+                m.value: {"query": q, "tags": list(t)} for m, (q, t) in self.queries.items()
+            },
+            "candidates": {
+                s.value: {m.value: str(r) for m, r in per.items()}
+                for s, per in self.candidates.items()
+                if per
+            },
+        }
+
+    def _save(self) -> None:
+        if self.user is not None:
+            self.services.set_ui_state(self.user, self.ui_state())
+
+    def _need_user(self) -> str:
+        if self.user is None:
+            raise ValidationError("user: choose who you are first (Who panel)")
+        return self.user
+
+    def select_signal(self, signal: Signal | str) -> None:
+        """Design ``signal`` next."""
+        with self._lock:
+            self._need_user()
+            self.signal = parse_signal(signal)
+            self._reset_views()
+            self._save()
+
+    def select_modality(self, modality: Modality | str) -> None:
+        """Show the explore list of ``modality``."""
+        with self._lock:
+            self._need_user()
+            self.modality = parse_modality(modality)
+            self._save()
+
+    def progress(self) -> dict[Signal, dict[Modality, BehaviorRef | None]]:
+        """Finalized choices per signal (absent modality = not decided)."""
+        if self.user is None:
+            return {}
+        return self.services.final_signals(self.user)
+
+    # ----------------------------------------------------------------- explore
+    def search(self, modality: Modality | str, query: str = "", tags=()) -> OptionSet:
+        """Search, log the search and the presented list, and return the list."""
+        with self._lock:
+            user = self._need_user()
+            m = parse_modality(modality)
+            query, tags = str(query or "").strip(), tuple(t for t in tags if t)
+            search_id = self.services.log_search(
+                user, self.signal, m, query, tags, session=self.session_id
+            )
+            found = self.services.search(m, query, tags)
+            found = self.services.rerank(user, self.signal, found)
+            options = OptionSet("search", found)
+            if found:
+                options.presented_id = self.services.log_presented(
+                    user,
+                    self.signal,
+                    m,
+                    options.refs,
+                    context="search",
+                    search_id=search_id,
+                    session=self.session_id,
+                )
+            self.results[m] = options
+            self.queries[m] = (query, tags)
+            self.modality = m
+            self._save()
+            return options
+
+    def restore_search(self, modality: Modality | str) -> OptionSet:
+        """Run the modality's remembered search again (a new page view of the list)."""
+        m = parse_modality(modality)
+        query, tags = self.queries[m]
+        return self.search(m, query, tags)
+
+    def _find(self, ref: BehaviorRef, context: str) -> OptionSet:
+        sets: list[OptionSet | None] = []
+        if context == "search":
+            sets = [self.results[ref.modality]]
+        elif context == "query":
+            sets = [self.quick]
+        elif context == "ranking":
+            sets = [self.rank.options if self.rank else None]
+        elif context == "suggestions":
+            sets = [self.suggested]
+        for s in sets:
+            if s is not None and s.presented_id is not None and ref in s.refs:
+                return s
+        raise ValidationError(f"try: {ref} is not among the {context} options on this page")
+
+    def try_option(self, ref: BehaviorRef | str, *, context: str = "search") -> int:
+        """Log an exploratory action on a shown option, make it the current choice of its
+        modality, and play it on the robot (stopping what played before)."""
+        with self._lock:
+            user = self._need_user()
+            ref = BehaviorRef.parse(ref)
+            shown = self._find(ref, context)
+            assert shown.presented_id is not None
+            event = self.services.log_try(user, shown.presented_id, ref)
+            self.candidates[self.signal][ref.modality] = ref
+            self._save()
+        self.play([ref])
+        return event
+
+    def play(self, refs: list[BehaviorRef]) -> None:
+        """Play ``refs`` (at most one per modality) together on the robot."""
+        if self.player is None:
+            return
+        data: dict[str, Any] = {}
+        for ref in refs:
+            data[ref.modality.value] = self.services.load(ref)
+        names = ", ".join(self.services.behavior(r).name for r in refs)
+        self.player.stop()
+        self.now_playing = list(refs)
+        self.player.play(
+            visual=data.get("visual"),
+            auditory=data.get("auditory"),
+            kinetic=data.get("kinetic"),
+            info={"label": names, "refs": [str(r) for r in refs]},
+        )
+
+    def whole_signal(self) -> list[BehaviorRef]:
+        """The current choice per modality: finalized, else the last tried or chosen."""
+        finals = self.progress().get(self.signal, {})
+        out: list[BehaviorRef] = []
+        for m in MODALITIES:
+            if m in finals:
+                final = finals[m]
+                if final is not None:
+                    out.append(final)
+            elif m in self.candidates[self.signal]:
+                out.append(self.candidates[self.signal][m])
+        return out
+
+    def play_whole_signal(self) -> list[BehaviorRef]:
+        """Play the current visual + auditory + kinetic choice together."""
+        refs = self.whole_signal()
+        if not refs:
+            raise ValidationError(
+                f"play whole signal: nothing chosen for {self.signal.label} yet; try options first"
+            )
+        self.play(refs)
+        return refs
+
+    def stop(self) -> None:
+        """Stop the robot."""
+        if self.player is not None:
+            self.player.stop()
+
+    # ------------------------------------------------------------ quick choice
+    def new_quick_choice(self, modality: Modality | str | None = None) -> OptionSet:
+        """Pick three options of ``modality`` and log them as shown (context ``query``)."""
+        with self._lock:
+            user = self._need_user()
+            m = parse_modality(modality or self.modality)
+            pool = self.results[m].behaviors or self.services.search(m, "", ())
+            # Deterministic per (user, signal, modality, how many were asked on this page).
+            self._asked += 1
+            key = f"{user}|{self.signal.value}|{m.value}|{self._asked}"
+            seed = zlib.crc32(key.encode())
+            picked = self.services.quick_query(user, self.signal, m, pool, seed=seed)
+            q = OptionSet("query", picked)
+            q.presented_id = self.services.log_presented(
+                user, self.signal, m, q.refs, context="query", session=self.session_id
+            )
+            self.quick = q
+            return q
+
+    def answer_quick_choice(self, index: int | None) -> BehaviorRef | None:
+        """Log the answer (``index`` 0–2, or None for "none of these")."""
+        with self._lock:
+            user = self._need_user()
+            if self.quick is None:
+                raise ValidationError("quick choice: ask for three options first")
+            q = self.quick
+            if index is not None and not 0 <= index < len(q.behaviors):
+                raise ValidationError(f"quick choice: option {index} is not one of the three")
+            choice = None if index is None else q.refs[index]
+            m = q.behaviors[0].modality
+            self.services.log_query_answer(
+                user,
+                self.signal,
+                m,
+                q.refs,
+                choice,
+                presented_id=q.presented_id,
+                session=self.session_id,
+            )
+            if choice is not None:
+                self.candidates[self.signal][m] = choice
+                self._save()
+            self.quick = None
+            return choice
+
+    # ------------------------------------------------------------------ rank
+    def new_ranking(self, modality: Modality | str | None = None) -> RankState:
+        """Five options of ``modality`` to order: tried ones first, then the top results."""
+        with self._lock:
+            user = self._need_user()
+            m = parse_modality(modality or self.modality)
+            pool = self.results[m].behaviors or self.services.search(m, "", ())
+            picked: list[Behavior] = []
+            cand = self.candidates[self.signal].get(m)
+            for b in pool:
+                if b.ref == cand:
+                    picked.append(b)
+            for b in pool:
+                if len(picked) >= RANK_SIZE:
+                    break
+                if b not in picked:
+                    picked.append(b)
+            if len(picked) < RANK_SIZE:
+                raise ValidationError(f"rank: need {RANK_SIZE} {m.value} options to rank")
+            opts = OptionSet("ranking", picked)
+            opts.presented_id = self.services.log_presented(
+                user, self.signal, m, opts.refs, context="ranking", session=self.session_id
+            )
+            self.rank = RankState(opts)
+            return self.rank
+
+    def rank_pick(self, ref: BehaviorRef | str) -> list[BehaviorRef]:
+        """Add ``ref`` as the next worst-to-best position; returns the order so far."""
+        with self._lock:
+            if self.rank is None:
+                raise ValidationError("rank: start a ranking first")
+            ref = BehaviorRef.parse(ref)
+            if ref not in self.rank.options.refs:
+                raise ValidationError(f"rank: {ref} is not one of the five options")
+            if ref not in self.rank.order:
+                self.rank.order.append(ref)
+            return list(self.rank.order)
+
+    def rank_reset(self) -> None:
+        """Clear the order clicked so far."""
+        with self._lock:
+            if self.rank is not None:
+                self.rank.order.clear()
+
+    def submit_ranking(self) -> list[BehaviorRef]:
+        """Log the completed ranking (worst first) and return it."""
+        with self._lock:
+            user = self._need_user()
+            if self.rank is None or len(self.rank.order) != RANK_SIZE:
+                raise ValidationError(f"rank: order all {RANK_SIZE} options before saving")
+            order = list(self.rank.order)
+            self.services.log_ranking(
+                user, self.signal, order[0].modality, order, session=self.session_id
+            )
+            self.candidates[self.signal][order[-1].modality] = order[-1]
+            self._save()
+            self.rank = None
+            return order
+
+    # ------------------------------------------------------------ suggestions
+    def suggestions(self, modality: Modality | str | None = None):
+        """Suggestions for the current signal, shown as a set, or what they still need."""
+        with self._lock:
+            user = self._need_user()
+            m = parse_modality(modality or self.modality)
+            result = self.services.suggestions(user, self.signal, m)
+            if isinstance(result, str):
+                self.suggested = None
+                return result
+            opts = OptionSet("suggestions", [self.services.behavior(s.ref) for s in result])
+            opts.presented_id = self.services.log_presented(
+                user, self.signal, m, opts.refs, context="suggestions", session=self.session_id
+            )
+            self.suggested = opts
+            return result
+
+    # ---------------------------------------------------------------- finalize
+    def finalize(self, modality: Modality | str, ref: BehaviorRef | str | None) -> None:
+        """Commit the final behavior (or None) of ``modality`` for the current signal."""
+        with self._lock:
+            user = self._need_user()
+            m = parse_modality(modality)
+            parsed = None if ref is None else BehaviorRef.parse(ref)
+            if parsed is not None and parsed.modality != m:
+                raise ValidationError(f"finalize: {parsed} is not a {m.value} behavior")
+            self.services.finalize(user, self.signal, m, parsed, session=self.session_id)
+            self._save()
+
+    def export(self):
+        """Export the user's final signals; returns (file name, bytes, path)."""
+        return self.services.export(self._need_user())

@@ -1,0 +1,437 @@
+"""The deployment bundle: a user's finalized signals and every asset they need.
+
+    path = export_bundle(data_dir, "alice", Path("alice-bundle"), zip=False)
+    visual, auditory, kinetic = load_bundle_signal(path, "searching")
+
+Layout (a folder, or the same tree in one ``.zip``)::
+
+    signals.json                          versioned index (signals.schema.json)
+    assets/visual/<ref>/animation.gif     looping GIF
+    assets/visual/<ref>/animation.webm    when the installed OpenCV has a VP8/VP9 writer
+    assets/visual/<ref>/frame_0000.png …  every frame, lossless
+    assets/auditory/<ref>/sound.wav       16-bit PCM mono
+    assets/kinetic/<ref>/movement.csv     time,pan,tilt,eyelids (s, rad)
+
+``<ref>`` is the behavior reference with ``/`` and ``:`` made file-safe (``study__auditory_5``).
+A bundle is assembled in a temp folder beside the target and renamed into place, so no partial
+bundle ever appears at the target path.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from kuri_customizer import paths
+from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
+from kuri_customizer.export import media
+from kuri_customizer.export.schema import BUNDLE_FORMAT, SCHEMA_VERSION, read_signals_json
+from kuri_customizer.library.records import (
+    JOINT_MAX,
+    JOINT_MIN,
+    JOINT_NAMES,
+    JOINT_VELOCITY_LIMIT,
+    AuditoryData,
+    KineticData,
+    VisualData,
+)
+from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, parse_signal
+
+SIGNALS_JSON = "signals.json"
+
+
+def safe_ref_name(ref: BehaviorRef) -> str:
+    """A file-system-safe folder name for a ref (``study/auditory:5`` → ``study__auditory_5``)."""
+    text = str(ref).replace("/", "__").replace(":", "_")
+    return "".join(ch if ch.isalnum() or ch in "_.-" else "_" for ch in text)
+
+
+def model_fingerprint(data_dir: Path) -> str | None:
+    """SHA-256 (16 hex) over the names and contents of the trained models, None when none."""
+    root = Path(data_dir) / "models"
+    if not root.is_dir():
+        return None
+    files = sorted(p for p in root.rglob("*") if p.is_file() and not p.name.startswith("."))
+    if not files:
+        return None
+    h = hashlib.sha256()
+    for p in files:
+        h.update(str(p.relative_to(root)).encode())
+        with open(p, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def _utc_now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+
+
+def _assets(ref: BehaviorRef, data: Any, *, webm: bool) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """Files (relative path → bytes) and the JSON fields of one behavior's data."""
+    base = f"assets/{ref.modality.value}/{safe_ref_name(ref)}"
+    files: dict[str, bytes] = {}
+    if ref.modality is Modality.VISUAL:
+        if not isinstance(data, VisualData) or data.frames.ndim != 4 or len(data.frames) == 0:
+            raise KuriError(f"{ref}: the library returned no animation frames")
+        entry: dict[str, Any] = {
+            "fps": float(data.fps),
+            "frame_count": int(len(data.frames)),
+            "height": int(data.frames.shape[1]),
+            "width": int(data.frames.shape[2]),
+        }
+        gif = f"{base}/animation.gif"
+        files[gif] = media.gif_bytes(data)
+        frame_names = []
+        for i, frame in enumerate(data.frames):
+            name = f"{base}/frame_{i:04d}.png"
+            files[name] = media.png_bytes(frame)
+            frame_names.append(name)
+        names: dict[str, Any] = {"gif": gif, "frames": frame_names}
+        if webm:
+            blob = media.webm_bytes(data)
+            if blob:
+                names["webm"] = f"{base}/animation.webm"
+                files[f"{base}/animation.webm"] = blob
+        entry["files"] = names
+        entry["duration_s"] = float(data.duration_s)
+    elif ref.modality is Modality.AUDITORY:
+        if not isinstance(data, AuditoryData) or len(data.waveform) == 0:
+            raise KuriError(f"{ref}: the library returned no sound")
+        wav = f"{base}/sound.wav"
+        files[wav] = media.wav_bytes(data)
+        entry = {
+            "sample_rate": int(data.sample_rate),
+            "samples": int(len(data.waveform)),
+            "duration_s": float(data.duration_s),
+            "files": {"wav": wav},
+        }
+    else:
+        if not isinstance(data, KineticData) or len(data.trajectory) < 2:
+            raise KuriError(f"{ref}: the library returned no movement")
+        path = f"{base}/movement.csv"
+        files[path] = media.kinetic_csv(data).encode()
+        entry = {
+            "samples": int(len(data.trajectory)),
+            "duration_s": float(data.duration_s),
+            "files": {"csv": path},
+        }
+    return entry, files
+
+
+def build_bundle_files(
+    user: str,
+    choices: dict,
+    library: Any,
+    *,
+    model_fp: str | None = None,
+    webm: bool = True,
+) -> dict[str, bytes]:
+    """Every file of a bundle (relative path → bytes) for ``choices`` (as
+    ``Store.final_signals``); signals or modalities that are absent become null.
+
+    Raises:
+        NotFoundError: a chosen behavior is not in the library.
+    """
+    files: dict[str, bytes] = {}
+    signals: dict[str, dict[str, Any]] = {}
+    done: dict[BehaviorRef, dict[str, Any]] = {}
+    for signal in SIGNALS:
+        per = choices.get(signal, {})
+        signals[signal.value] = {}
+        for modality in MODALITIES:
+            ref = per.get(modality)
+            if ref is None:
+                signals[signal.value][modality.value] = None
+                continue
+            ref = BehaviorRef.parse(ref)
+            if ref not in done:
+                try:
+                    behavior = library.get(ref)
+                    data = library.load(ref)
+                except NotFoundError:
+                    raise
+                except KuriError as exc:
+                    raise KuriError(f"{signal.value}.{modality.value} ({ref}): {exc}") from exc
+                entry, blobs = _assets(ref, data, webm=webm)
+                files.update(blobs)
+                done[ref] = {
+                    "ref": str(ref),
+                    "name": behavior.name,
+                    "tags": list(behavior.tags),
+                    "description": behavior.description,
+                    **entry,
+                }
+            signals[signal.value][modality.value] = done[ref]
+    doc = {
+        "format": BUNDLE_FORMAT,
+        "schema_version": SCHEMA_VERSION,
+        "user": user,
+        "created": _utc_now(),
+        "generator": "kuri-customizer",
+        "library_version": getattr(library, "version", None),
+        "model_fingerprint": model_fp,
+        "joints": {
+            "names": list(JOINT_NAMES),
+            "min": [float(x) for x in JOINT_MIN],
+            "max": [float(x) for x in JOINT_MAX],
+            "velocity_limit": [float(x) for x in JOINT_VELOCITY_LIMIT],
+        },
+        "signals": signals,
+    }
+    files[SIGNALS_JSON] = (json.dumps(doc, indent=2) + "\n").encode()
+    return files
+
+
+def write_bundle_files(files: dict[str, bytes], out_path: Path, *, zip: bool = False) -> Path:
+    """Write ``files`` as a folder (or a ``.zip``) at ``out_path`` atomically.
+
+    The tree is built in a hidden temp folder beside the target, fsynced and renamed; an
+    existing bundle at the target is replaced only once the new one is complete.
+
+    Raises:
+        KuriError: when the target's folder cannot be written, or the target is something
+            other than a bundle (a non-empty folder without signals.json, or a plain file
+            where a folder goes).
+    """
+    out_path = Path(out_path)
+    parent = out_path.parent.resolve()
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise KuriError(f"{out_path}: cannot create its folder ({exc.strerror})") from exc
+    if zip:
+        import io
+
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for name in sorted(files):
+                zf.writestr(name, files[name])
+        if out_path.is_dir():
+            raise KuriError(f"{out_path}: is a folder; give a .zip file path")
+        try:
+            paths.atomic_write_bytes(out_path, buf.getvalue())
+        except OSError as exc:
+            raise KuriError(f"{out_path}: cannot write it ({exc.strerror})") from exc
+        return out_path
+    if out_path.exists():
+        if not out_path.is_dir():
+            raise KuriError(f"{out_path}: exists and is not a folder")
+        if any(out_path.iterdir()) and not (out_path / SIGNALS_JSON).is_file():
+            raise KuriError(f"{out_path}: a non-empty folder that is not a bundle; not replacing")
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_path.name}.", suffix=".tmp", dir=parent))
+    except OSError as exc:
+        raise KuriError(f"{out_path}: cannot write beside it ({exc.strerror})") from exc
+    try:
+        for name, blob in files.items():
+            target = tmp / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with open(target, "wb") as fh:
+                fh.write(blob)
+                fh.flush()
+                os.fsync(fh.fileno())
+        old = None
+        if out_path.exists():
+            old = parent / f".{out_path.name}.old-{os.getpid()}"
+            os.replace(out_path, old)
+        os.replace(tmp, out_path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        _fsync_dir(parent)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise KuriError(f"{out_path}: cannot write the bundle ({exc.strerror or exc})") from exc
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_path
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def export_bundle(
+    data_dir: Path,
+    user: str,
+    out_path: Path,
+    *,
+    zip: bool = False,
+    library: Any = None,
+    webm: bool = True,
+) -> Path:
+    """Write the bundle of ``user``'s finalized signals to ``out_path``; returns it.
+
+    Args:
+        data_dir: the data directory holding the store and the library.
+        user: an existing user's name.
+        out_path: the bundle folder (or ``.zip`` file when ``zip``).
+        zip: write one ``.zip`` instead of a folder.
+        library: an open library (default: ``open_library(data_dir)``).
+        webm: also write WebM when the installed OpenCV can.
+
+    Raises:
+        NotFoundError: unknown user, or a chosen behavior missing from the library.
+        KuriError: when the target cannot be written.
+    """
+    from kuri_customizer.store import Store
+
+    with Store.open(data_dir) as store:
+        name = store.user(user, create=False).name
+        choices = store.final_signals(name)
+    own_library = library is None
+    if own_library:
+        from kuri_customizer.library import open_library
+
+        library = open_library(data_dir, build=True, progress=False)
+    try:
+        files = build_bundle_files(
+            name, choices, library, model_fp=model_fingerprint(Path(data_dir)), webm=webm
+        )
+    finally:
+        if own_library and hasattr(library, "close"):
+            library.close()
+    return write_bundle_files(files, out_path, zip=zip)
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+
+class BundleReader:
+    """Read-only access to a bundle's files, whether a folder, a ``.zip`` or a signals.json."""
+
+    def __init__(self, path: Path) -> None:
+        """Open ``path``.
+
+        Raises:
+            NotFoundError: nothing at ``path``. ValidationError: not a bundle.
+        """
+        self.path = Path(path)
+        self._zip: zipfile.ZipFile | None = None
+        if self.path.is_dir():
+            self.root: Path | None = self.path
+        elif self.path.is_file() and zipfile.is_zipfile(self.path):
+            try:
+                self._zip = zipfile.ZipFile(self.path)
+            except (zipfile.BadZipFile, OSError) as exc:
+                raise ValidationError(f"{self.path}: not a readable zip ({exc})") from None
+            self.root = None
+        elif self.path.is_file():
+            self.root = self.path.parent
+        else:
+            raise NotFoundError(f"{self.path}: no bundle here (expected a folder, .zip or json)")
+
+    @property
+    def json_name(self) -> str:
+        """The index file's name inside the bundle."""
+        if self._zip is None and self.path.is_file():
+            return self.path.name
+        return SIGNALS_JSON
+
+    def exists(self, name: str) -> bool:
+        """Whether relative file ``name`` is in the bundle (and stays inside it)."""
+        try:
+            self.read(name)
+        except (NotFoundError, ValidationError):
+            return False
+        return True
+
+    def read(self, name: str) -> bytes:
+        """The bytes of relative file ``name``.
+
+        Raises:
+            NotFoundError: missing. ValidationError: a path leaving the bundle.
+        """
+        parts = Path(name).parts
+        if not name or Path(name).is_absolute() or ".." in parts:
+            raise ValidationError(f"{name!r}: file paths must be relative and stay in the bundle")
+        if self._zip is not None:
+            try:
+                return self._zip.read(name)
+            except KeyError:
+                raise NotFoundError(f"{name}: missing from {self.path}") from None
+            except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+                raise ValidationError(f"{name}: unreadable in {self.path} ({exc})") from None
+        assert self.root is not None
+        target = (self.root / name).resolve()
+        if self.root.resolve() not in target.parents:
+            raise ValidationError(f"{name!r}: file paths must stay in the bundle")
+        try:
+            return target.read_bytes()
+        except FileNotFoundError:
+            raise NotFoundError(f"{name}: missing from {self.path}") from None
+        except IsADirectoryError:
+            raise ValidationError(f"{name}: is a folder, expected a file") from None
+        except OSError as exc:
+            raise ValidationError(f"{name}: unreadable ({exc.strerror})") from None
+
+    def close(self) -> None:
+        """Close the zip, if any."""
+        if self._zip is not None:
+            self._zip.close()
+
+    def __enter__(self) -> BundleReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def load_bundle_signal(
+    path: Path | str, signal: str
+) -> tuple[VisualData | None, AuditoryData | None, KineticData | None]:
+    """The three behaviors of ``signal`` from a bundle (folder, .zip or signals.json).
+
+    Visual frames come from the lossless PNGs; a modality left out is None.
+
+    Raises:
+        NotFoundError: no bundle at ``path`` or a file it names is missing.
+        ValidationError: the bundle or one of its files is malformed.
+    """
+    sig = parse_signal(signal)
+    with BundleReader(Path(path)) as reader:
+        doc = read_signals_json(reader.read(reader.json_name), where=reader.json_name)
+        entry = doc["signals"][sig.value]
+        visual = auditory = kinetic = None
+        if entry["visual"] is not None:
+            v = entry["visual"]
+            import numpy as np
+
+            frames = [media.read_png(reader.read(n), where=n) for n in v["files"]["frames"]]
+            if len({f.shape for f in frames}) != 1:
+                raise ValidationError(f"signals.{sig.value}.visual: frames differ in size")
+            visual = VisualData(frames=np.stack(frames), fps=float(v["fps"]))
+        if entry["auditory"] is not None:
+            a = entry["auditory"]
+            name = a["files"]["wav"]
+            auditory = media.read_wav(reader.read(name), where=name, expected_samples=a["samples"])
+        if entry["kinetic"] is not None:
+            name = entry["kinetic"]["files"]["csv"]
+            kinetic = media.read_kinetic_csv(reader.read(name), where=name)
+    return visual, auditory, kinetic
+
+
+def bundle_gif(path: Path | str, signal: str) -> bytes | None:
+    """The GIF bytes of ``signal``'s animation in a bundle, None when it has no visual."""
+    sig = parse_signal(signal)
+    with BundleReader(Path(path)) as reader:
+        doc = read_signals_json(reader.read(reader.json_name), where=reader.json_name)
+        visual = doc["signals"][sig.value]["visual"]
+        return None if visual is None else reader.read(visual["files"]["gif"])

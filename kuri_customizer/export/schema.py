@@ -1,0 +1,125 @@
+"""The versioned format of ``signals.json`` and its JSON Schema (signals.schema.json)."""
+
+from __future__ import annotations
+
+import functools
+import json
+from pathlib import Path
+from typing import Any
+
+from kuri_customizer.errors import ValidationError
+from kuri_customizer.names import BehaviorRef, Modality
+
+BUNDLE_FORMAT = "kuri-customizer-bundle"
+"""Value of the ``format`` field."""
+SCHEMA_VERSION = 1
+"""The signals.json schema version this code writes and reads."""
+SCHEMA_PATH = Path(__file__).with_name("signals.schema.json")
+
+
+@functools.lru_cache(maxsize=1)
+def load_schema() -> dict[str, Any]:
+    """The JSON Schema of signals.json (shipped in the package)."""
+    return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+
+
+def _where(path: Any) -> str:
+    parts = [str(p) for p in path]
+    return ".".join(parts) if parts else "(top level)"
+
+
+def parse_json(data: bytes, *, where: str) -> Any:
+    """Decode JSON bytes.
+
+    Raises:
+        ValidationError: naming ``where``, the line and column.
+    """
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValidationError(f"{where}: not UTF-8 text ({exc.reason})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValidationError(
+            f"{where}: invalid JSON at line {exc.lineno} column {exc.colno} ({exc.msg})"
+        ) from None
+    except RecursionError:
+        raise ValidationError(f"{where}: JSON nested too deeply") from None
+
+
+def schema_problems(doc: Any) -> list[tuple[str, str]]:
+    """Every schema violation of a parsed signals.json as ``(field, message)``.
+
+    A wrong ``schema_version`` is reported alone (the rest would be noise).
+    """
+    import jsonschema
+
+    if not isinstance(doc, dict):
+        return [("(top level)", f"expected a JSON object, got {type(doc).__name__}")]
+    version = doc.get("schema_version")
+    if version != SCHEMA_VERSION or isinstance(version, bool):
+        return [
+            (
+                "schema_version",
+                f"{version!r} is not supported; expected {SCHEMA_VERSION} "
+                "(export the bundle again with this version)",
+            )
+        ]
+    validator = jsonschema.Draft202012Validator(load_schema())
+    out = []
+    try:
+        errors = sorted(validator.iter_errors(doc), key=lambda e: list(map(str, e.absolute_path)))
+    except RecursionError:
+        return [("(top level)", "JSON nested too deeply")]
+    for err in errors:
+        message = " ".join(err.message.split())
+        if len(message) > 160:
+            message = message[:157] + "..."
+        out.append((_where(err.absolute_path), message))
+    if not out:
+        out.extend(_semantic_problems(doc))
+    return out
+
+
+def _semantic_problems(doc: dict[str, Any]) -> list[tuple[str, str]]:
+    """What the schema cannot say: refs parse and match their slot's modality."""
+    out = []
+    for signal, per in doc["signals"].items():
+        for modality, entry in per.items():
+            if entry is None:
+                continue
+            where = f"signals.{signal}.{modality}.ref"
+            try:
+                ref = BehaviorRef.parse(entry["ref"], field=where)
+            except ValidationError as exc:
+                out.append((where, str(exc)))
+                continue
+            if ref.modality is not Modality(modality):
+                out.append(
+                    (where, f"{ref} is a {ref.modality.value} behavior in the {modality} slot")
+                )
+            if modality == "visual" and len(entry["files"]["frames"]) != entry["frame_count"]:
+                out.append(
+                    (
+                        f"signals.{signal}.visual.files.frames",
+                        f"{len(entry['files']['frames'])} frames listed; frame_count says "
+                        f"{entry['frame_count']}",
+                    )
+                )
+    return out
+
+
+def read_signals_json(data: bytes, *, where: str = "signals.json") -> dict[str, Any]:
+    """Parse and check a signals.json; returns the document.
+
+    Raises:
+        ValidationError: the first problem, naming its field.
+    """
+    doc = parse_json(data, where=where)
+    problems = schema_problems(doc)
+    if problems:
+        field, message = problems[0]
+        more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
+        raise ValidationError(f"{where}: {field}: {message}{more}")
+    return doc

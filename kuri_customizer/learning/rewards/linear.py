@@ -1,0 +1,328 @@
+"""Linear Bayesian reward R(ξ) = w·Φ(ξ) with a sequential Monte-Carlo posterior.
+
+Prior: w uniform on the unit ball of R^d. Likelihood: the softmax (Boltzmann) user of
+:mod:`.evidence` with rationality β. The posterior is a cloud of weighted particles updated
+by sequential Monte Carlo with resample-move steps (Chopin 2002; Del Moral et al. 2006):
+
+1. each new answer reweights the particles by its likelihood — tempered when one update
+   carries a lot of evidence, so the effective sample size never falls below a threshold;
+2. when the effective sample size falls below ``ess_threshold·N`` the particles are
+   resampled (systematic) and rejuvenated by Metropolis moves that target the *exact*
+   posterior given every answer so far (proposal covariance = particle covariance).
+
+Unlike a fixed set of prior samples (the CLEA study's 10,000), the particles follow the
+posterior as it shrinks, so the estimate stays accurate at d = 128. Every likelihood is
+computed in log space with log-sum-exp.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+from kuri_customizer.errors import ValidationError
+from kuri_customizer.learning.rewards.evidence import (
+    ChoiceFactor,
+    Evidence,
+    FactorTable,
+    factors_of,
+    logsumexp_rows,
+)
+from kuri_customizer.learning.rewards.mcmc import (
+    MALA_TARGET_ACCEPT,
+    mala_moves,
+    proposal_factor,
+    sample_unit_ball,
+)
+
+FORMAT = "kuri-linear-bayes-reward/1"
+_MAX_TEMPER_ROUNDS = 64
+
+
+def _systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    n = weights.shape[0]
+    positions = (rng.random() + np.arange(n)) / n
+    cum = np.cumsum(weights)
+    cum[-1] = 1.0
+    return np.searchsorted(cum, positions)
+
+
+class LinearBayesReward:
+    """Posterior over a linear reward's weights, kept as SMC particles.
+
+    Args:
+        dim: feature dimension d.
+        n_particles: number of particles N.
+        rng: randomness (resampling, moves, prior draws).
+        beta: rationality of the softmax user model.
+        ess_threshold: resample when the effective sample size drops below this·N.
+        n_moves: Metropolis moves per particle after each resampling.
+    """
+
+    def __init__(
+        self,
+        dim: int,
+        *,
+        n_particles: int = 512,
+        rng: np.random.Generator,
+        beta: float = 20.0,
+        ess_threshold: float = 0.5,
+        n_moves: int = 4,
+    ) -> None:
+        if dim < 1:
+            raise ValidationError(f"dim: expected ≥ 1, got {dim}")
+        if n_particles < 2:
+            raise ValidationError(f"n_particles: expected ≥ 2, got {n_particles}")
+        if not np.isfinite(beta) or beta <= 0:
+            raise ValidationError(f"beta: expected a positive number, got {beta}")
+        if not 0.0 < ess_threshold <= 1.0:
+            raise ValidationError(f"ess_threshold: expected (0, 1], got {ess_threshold}")
+        self.dim = int(dim)
+        self.n_particles = int(n_particles)
+        self.beta = float(beta)
+        self.ess_threshold = float(ess_threshold)
+        self.n_moves = int(n_moves)
+        self._rng = rng
+        self._w = sample_unit_ball(self.n_particles, self.dim, rng)
+        self._logw = np.zeros(self.n_particles)
+        self._table = FactorTable(self.dim)
+        self._lp = np.zeros((self.n_particles, 0))
+        self._scale = 1.0 / np.sqrt(self.dim)
+        self.n_resamples = 0
+        """How many resample-move steps ran so far."""
+        self.last_accept_rate = float("nan")
+        """Acceptance rate of the last batch of Metropolis moves."""
+
+    # ----------------------------------------------------------------- posterior state
+    @property
+    def samples(self) -> np.ndarray:
+        """Shape (N, d): the particles (weighted by :attr:`weights`)."""
+        return self._w
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Shape (N,): normalized particle weights (sum to 1)."""
+        return np.exp(self._logw - logsumexp_rows(self._logw, axis=0))
+
+    @property
+    def ess(self) -> float:
+        """Effective sample size 1 / Σ weight²."""
+        wt = self.weights
+        return float(1.0 / np.sum(wt * wt))
+
+    @property
+    def mean_w(self) -> np.ndarray:
+        """Shape (d,): posterior mean of w."""
+        return self.weights @ self._w
+
+    @property
+    def cov_w(self) -> np.ndarray:
+        """Shape (d, d): posterior covariance of w."""
+        wt = self.weights
+        c = self._w - wt @ self._w
+        return (c * wt[:, None]).T @ c
+
+    @property
+    def n_factors(self) -> int:
+        """How many choice factors the posterior conditions on."""
+        return self._table.n_factors
+
+    # --------------------------------------------------------------------- scoring
+    def _check_features(self, features: np.ndarray) -> np.ndarray:
+        f = np.asarray(features, dtype=np.float64)
+        if f.ndim == 1:
+            f = f[None, :]
+        if f.ndim != 2 or f.shape[1] != self.dim:
+            raise ValidationError(f"features: expected shape (N, {self.dim}), got {f.shape}")
+        return f
+
+    def expected_reward(self, features: np.ndarray) -> np.ndarray:
+        """Posterior mean of R for each row of ``features`` (N, d) → (N,) (= mean_w·Φ)."""
+        return self._check_features(features) @ self.mean_w
+
+    def uncertainty(self, features: np.ndarray) -> np.ndarray:
+        """Posterior standard deviation of R for each row (N, d) → (N,): √(Φᵀ Σ_w Φ)."""
+        f = self._check_features(features)
+        var = np.einsum("ij,ij->i", f @ self.cov_w, f)
+        return np.sqrt(np.maximum(var, 0.0))
+
+    def reward_samples(self, features: np.ndarray, *, n: int | None = None) -> np.ndarray:
+        """β·R of each row under ``n`` equally weighted posterior draws, shape (n, N).
+
+        The draws are a systematic resample of the particles (deterministic given the
+        weights), so query selection sees the posterior, not the raw weighted cloud.
+        """
+        f = self._check_features(features)
+        return self.beta * (self.posterior_draws(n=n) @ f.T)
+
+    def posterior_draws(self, *, n: int | None = None) -> np.ndarray:
+        """Shape (n, d): equally weighted draws (systematic resample; default n = N)."""
+        n = self.n_particles if n is None else int(n)
+        wt = self.weights
+        positions = (0.5 + np.arange(n)) / n
+        cum = np.cumsum(wt)
+        cum[-1] = 1.0
+        return self._w[np.searchsorted(cum, positions)]
+
+    def alignment(self, w_true: np.ndarray) -> float:
+        """Posterior mean of cos(w_true, w) (Sadigh et al. 2017; Bıyık et al. 2019)."""
+        t = np.asarray(w_true, dtype=np.float64).reshape(-1)
+        if t.shape[0] != self.dim:
+            raise ValidationError(f"w_true: expected dimension {self.dim}, got {t.shape[0]}")
+        tn = np.linalg.norm(t)
+        if tn == 0 or not np.isfinite(tn):
+            raise ValidationError("w_true: expected a finite non-zero vector")
+        cos = (self._w @ t) / (np.maximum(np.linalg.norm(self._w, axis=1), 1e-300) * tn)
+        return float(self.weights @ cos)
+
+    # ---------------------------------------------------------------------- update
+    def update(self, evidence: Evidence | Iterable[Evidence]) -> None:
+        """Condition the posterior on new evidence (one item or several at once)."""
+        self.update_factors(factors_of(evidence))
+
+    def update_factors(self, factors: list[ChoiceFactor]) -> None:
+        """Condition on raw choice factors (see :class:`ChoiceFactor`)."""
+        if not factors:
+            return
+        new = self._table.extend(factors)
+        lp_new = new.factor_log_probs(self._w, beta=self.beta)
+        self._lp = np.hstack([self._lp, lp_new])
+        n_old = self._table.n_factors - new.n_factors
+        ll_new = lp_new @ new.weights
+        temper = 0.0
+        rounds = 0
+        while temper < 1.0:
+            rounds += 1
+            step = 1.0 if rounds >= _MAX_TEMPER_ROUNDS else self._next_temper(ll_new, temper)
+            self._logw = self._logw + (step - temper) * ll_new
+            temper = step
+            self._logw -= logsumexp_rows(self._logw, axis=0)
+            if self.ess < self.ess_threshold * self.n_particles or temper < 1.0:
+                eff = self._table.weights.copy()
+                eff[n_old:] *= temper
+                self._resample_move(eff)
+                ll_new = self._lp[:, n_old:] @ new.weights
+
+    def _next_temper(self, ll_new: np.ndarray, current: float) -> float:
+        """Largest exponent ≤ 1 keeping the ESS above the threshold (bisection)."""
+        target = self.ess_threshold * self.n_particles
+
+        def ess_at(t: float) -> float:
+            lw = self._logw + (t - current) * ll_new
+            lw = lw - logsumexp_rows(lw, axis=0)
+            return float(1.0 / np.sum(np.exp(2.0 * lw)))
+
+        if ess_at(1.0) >= target:
+            return 1.0
+        lo, hi = current, 1.0
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            if ess_at(mid) >= target:
+                lo = mid
+            else:
+                hi = mid
+        return max(lo, current + 1e-6 * (1.0 - current)) if lo > current else hi
+
+    def _resample_move(self, effective_weights: np.ndarray) -> None:
+        chol = proposal_factor(self._w, self.weights)
+        idx = _systematic_resample(self.weights, self._rng)
+        self._w = self._w[idx]
+        self._lp = self._lp[idx]
+        self._logw = np.zeros(self.n_particles)
+        self._w, self._lp, stats = mala_moves(
+            self._w,
+            self._table,
+            effective_weights,
+            beta=self.beta,
+            chol=chol,
+            step=self._scale,
+            n_moves=self.n_moves,
+            rng=self._rng,
+        )
+        self.last_accept_rate = stats.accept_rate
+        self._scale = float(
+            np.clip(
+                self._scale * np.exp(2.0 * (stats.accept_rate - MALA_TARGET_ACCEPT)), 1e-4, 10.0
+            )
+        )
+        self.n_resamples += 1
+
+    def rejuvenate(self, *, n_moves: int) -> None:
+        """Resample and run ``n_moves`` extra Metropolis moves (e.g. in a background task)."""
+        saved = self.n_moves
+        self.n_moves = int(n_moves)
+        try:
+            self._resample_move(self._table.weights.copy())
+        finally:
+            self.n_moves = saved
+
+    # ------------------------------------------------------------- copy & persistence
+    def copy(self) -> LinearBayesReward:
+        """An independent copy (its own generator state, particles and evidence)."""
+        out = LinearBayesReward.from_dict(self.to_dict(), rng=np.random.default_rng())
+        out._rng = np.random.default_rng(self._rng.bit_generator.random_raw())
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able state: hyper-parameters, particles, log-weights and evidence."""
+        return {
+            "format": FORMAT,
+            "dim": self.dim,
+            "n_particles": self.n_particles,
+            "beta": self.beta,
+            "ess_threshold": self.ess_threshold,
+            "n_moves": self.n_moves,
+            "scale": self._scale,
+            "n_resamples": self.n_resamples,
+            "particles": self._w.tolist(),
+            "log_weights": self._logw.tolist(),
+            "factors": [
+                {"options": f.options.tolist(), "chosen": int(f.chosen), "weight": float(f.weight)}
+                for f in self._table.factors
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, rng: np.random.Generator) -> LinearBayesReward:
+        """Rebuild a posterior saved by :meth:`to_dict`.
+
+        Raises:
+            ValidationError: naming the field that is missing or malformed.
+        """
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise ValidationError(f"linear reward: expected format {FORMAT!r}")
+        try:
+            out = cls(
+                int(data["dim"]),
+                n_particles=int(data["n_particles"]),
+                rng=rng,
+                beta=float(data["beta"]),
+                ess_threshold=float(data["ess_threshold"]),
+                n_moves=int(data["n_moves"]),
+            )
+            w = np.asarray(data["particles"], dtype=np.float64)
+            logw = np.asarray(data["log_weights"], dtype=np.float64)
+            factors = [
+                ChoiceFactor(
+                    np.asarray(f["options"], dtype=np.float64), int(f["chosen"]), float(f["weight"])
+                )
+                for f in data["factors"]
+            ]
+            scale = float(data["scale"])
+            n_res = int(data.get("n_resamples", 0))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValidationError(f"linear reward: missing or malformed field ({exc})") from exc
+        if w.shape != (out.n_particles, out.dim) or logw.shape != (out.n_particles,):
+            raise ValidationError("linear reward: particles/log_weights have the wrong shape")
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(logw))):
+            raise ValidationError("linear reward: particles/log_weights must be finite")
+        out._w = w
+        out._logw = logw
+        if factors:
+            out._table.extend(factors)
+            out._lp = out._table.factor_log_probs(w, beta=out.beta)
+        out._scale = scale
+        out.n_resamples = n_res
+        return out

@@ -1,0 +1,416 @@
+"""Ranked, diverse, explained suggestions per user, signal and modality (thin glue).
+
+    from kuri_customizer.learning.suggest import Suggester, library_features_provider
+    sug = Suggester(store, library_features_provider(data_dir, lib, user="alice"), user="alice", seed=0)
+    for s in sug.suggest("idle", "kinetic", top=5):
+        print(s.ref, s.score, s.uncertainty, s.explanation.text if s.explanation else "")
+
+Per (signal, modality) the suggester keeps a :class:`LinearBayesReward` over the current
+library features (centred, scaled to mean norm 1). Its evidence comes from the store: quick
+choices (3 options + "none of these"), rankings, and (only when ``exploration_weight`` > 0)
+tries as weak evidence. :meth:`Suggester.sync` applies the events logged since the last call
+incrementally — one SMC update, then the whole library is re-scored with mean_w·Φ and the
+posterior covariance, no retraining and no full MCMC refresh. When the features change (a
+retrained CLEA model) the posterior is rebuilt from the stored events.
+
+"Rejected" items, never suggested: every option of a "none of these" answer and the worst
+item of each ranking.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kuri_customizer.errors import ValidationError
+from kuri_customizer.learning.queries import select_query
+from kuri_customizer.learning.rewards.evidence import (
+    DEFAULT_RANKING_MODE,
+    Choice,
+    Evidence,
+    Exploration,
+    Ranking,
+    RankingMode,
+)
+from kuri_customizer.learning.rewards.linear import LinearBayesReward
+from kuri_customizer.names import (
+    MODALITIES,
+    BehaviorRef,
+    Modality,
+    Signal,
+    parse_modality,
+    parse_signal,
+)
+
+FeaturesProvider = Callable[[Modality, Signal], tuple[Sequence[BehaviorRef], np.ndarray]]
+"""(modality, signal) → (refs in library order, features (N, d)) of the whole library."""
+
+
+def library_features_provider(
+    data_dir: Path, lib: Any, *, user: str | None = None
+) -> FeaturesProvider:
+    """The app's features: :func:`kuri_customizer.learning.embeddings.library_embeddings`."""
+
+    def provide(modality: Modality, signal: Signal) -> tuple[Sequence[BehaviorRef], np.ndarray]:
+        from kuri_customizer.learning.embeddings import library_embeddings
+
+        return library_embeddings(data_dir, lib, modality, user=user, signal=signal)
+
+    return provide
+
+
+@dataclass(frozen=True)
+class Explanation:
+    """Why an item is suggested: the most similar behavior with a known provenance."""
+
+    ref: BehaviorRef
+    """The exemplar."""
+    similarity: float
+    """Cosine similarity of the two in feature space (−1..1)."""
+    source: str
+    """``you chose``, ``you ranked high``, ``you tried``, ``you finalized`` or ``finalized by NAME``."""
+
+    @property
+    def text(self) -> str:
+        """One line for the panel."""
+        return (
+            f"resembles {self.ref} that {self.source.removeprefix('you ')}"
+            if self.source.startswith("you ")
+            else f"resembles {self.ref}, {self.source}"
+        )
+
+
+@dataclass(frozen=True)
+class Suggestion:
+    """One suggested behavior."""
+
+    ref: BehaviorRef
+    """The behavior."""
+    score: float
+    """Posterior expected reward (features normalized to mean norm 1)."""
+    uncertainty: float
+    """Posterior standard deviation of the reward."""
+    explanation: Explanation | None
+    """The nearest behavior this user chose/tried or others finalized, if any."""
+
+
+@dataclass(frozen=True)
+class SignalSuggestion:
+    """Whole-signal suggestions."""
+
+    best: dict[Modality, Suggestion | None]
+    """The best behavior per modality (None where the library has none)."""
+    from_users: list[tuple[str, dict[Modality, BehaviorRef | None], float]]
+    """Other users' finalized signals (user, choices, mean standardized score), best first."""
+
+
+@dataclass
+class _State:
+    refs: list[BehaviorRef]
+    index: dict[BehaviorRef, int]
+    raw: np.ndarray  # the provider's array (identity tells a feature change)
+    feats: np.ndarray  # (N, d) normalized
+    model: LinearBayesReward
+    seen: set[tuple[str, int]] = field(default_factory=set)
+    tried: dict[int, set[BehaviorRef]] = field(default_factory=dict)
+    chosen: dict[BehaviorRef, str] = field(default_factory=dict)
+    rejected: set[BehaviorRef] = field(default_factory=set)
+    n_evidence: int = 0
+    scores: np.ndarray | None = None
+    sigma: np.ndarray | None = None
+
+
+class Suggester:
+    """Suggestions for one user, from the store's events and the library's features.
+
+    Args:
+        store: a :class:`kuri_customizer.store.Store` (or anything with its read methods).
+        features: the features provider (see :data:`FeaturesProvider`).
+        user: the user's name.
+        seed: seeds every posterior.
+        beta: rationality of the user model.
+        n_particles: SMC particles per posterior.
+        exploration_weight: weight of a try as evidence (0 = tries are ignored; default).
+        ranking_mode: ``plackett_luce`` (default) or ``pairs``.
+    """
+
+    def __init__(
+        self,
+        store: Any,
+        features: FeaturesProvider,
+        *,
+        user: str,
+        seed: int = 0,
+        beta: float = 20.0,
+        n_particles: int = 512,
+        exploration_weight: float = 0.0,
+        ranking_mode: RankingMode = DEFAULT_RANKING_MODE,
+    ) -> None:
+        self.store = store
+        self.features = features
+        self.user = user
+        self.seed = int(seed)
+        self.beta = float(beta)
+        self.n_particles = int(n_particles)
+        self.exploration_weight = float(exploration_weight)
+        self.ranking_mode: RankingMode = ranking_mode
+        self._states: dict[tuple[Signal, Modality], _State] = {}
+
+    # ------------------------------------------------------------------ state
+    def _state(self, signal: Signal, modality: Modality) -> _State:
+        refs_raw, raw = self.features(modality, signal)
+        st = self._states.get((signal, modality))
+        if st is not None and st.raw is raw:
+            return st
+        refs = [BehaviorRef.parse(r) for r in refs_raw]
+        feats = np.asarray(raw, dtype=np.float64)
+        if feats.ndim != 2 or feats.shape[0] != len(refs):
+            raise ValidationError(
+                f"features for {modality.value}: expected ({len(refs)}, d), got {feats.shape}"
+            )
+        if not np.all(np.isfinite(feats)):
+            raise ValidationError(f"features for {modality.value}: contain NaN or inf")
+        feats = feats - feats.mean(axis=0, keepdims=True)
+        scale = float(np.mean(np.linalg.norm(feats, axis=1))) if len(refs) else 1.0
+        feats = feats / (scale if scale > 0 else 1.0)
+        key = (list(MODALITIES).index(modality) + 1) * 10 + list(Signal).index(signal)
+        model = LinearBayesReward(
+            feats.shape[1],
+            n_particles=self.n_particles,
+            rng=np.random.default_rng([self.seed, key]),
+            beta=self.beta,
+        )
+        st = _State(refs, {r: i for i, r in enumerate(refs)}, raw, feats, model)
+        self._states[(signal, modality)] = st
+        self._sync(st, signal, modality)
+        return st
+
+    def model(self, signal: Signal | str, modality: Modality | str) -> LinearBayesReward:
+        """The current posterior for (signal, modality), synced with the store."""
+        return self.sync(signal, modality).model
+
+    def sync(self, signal: Signal | str, modality: Modality | str) -> _State:
+        """Apply every event logged since the last call; re-score the library."""
+        sig, mod = parse_signal(signal), parse_modality(modality)
+        st = self._state(sig, mod)
+        self._sync(st, sig, mod)
+        return st
+
+    def _sync(self, st: _State, signal: Signal, modality: Modality) -> None:
+        evidence: list[Evidence] = []
+        for qa in self.store.query_answers(user=self.user, signal=signal, modality=modality):
+            if ("q", qa.id) in st.seen:
+                continue
+            st.seen.add(("q", qa.id))
+            idx = [st.index.get(r) for r in qa.options]
+            if any(i is None for i in idx):
+                continue
+            if qa.choice is None:
+                st.rejected.update(qa.options)
+                evidence.append(Choice(st.feats[idx], None))
+            elif qa.choice in qa.options:
+                st.chosen.setdefault(qa.choice, "you chose")
+                evidence.append(Choice(st.feats[idx], list(qa.options).index(qa.choice)))
+        for rk in self.store.rankings(user=self.user, signal=signal, modality=modality):
+            if ("r", rk.id) in st.seen:
+                continue
+            st.seen.add(("r", rk.id))
+            idx = [st.index.get(r) for r in rk.worst_to_best]
+            if len(idx) < 2 or any(i is None for i in idx):
+                continue
+            st.rejected.add(rk.worst_to_best[0])
+            st.chosen.setdefault(rk.worst_to_best[-1], "you ranked high")
+            evidence.append(Ranking(st.feats[idx], mode=self.ranking_mode))
+        for ps in self.store.presented_sets(user=self.user, signal=signal, modality=modality):
+            done = st.tried.setdefault(ps.id, set())
+            for r in ps.explored:
+                if r in done:
+                    continue
+                done.add(r)
+                st.chosen.setdefault(r, "you tried")
+                ign = [st.index[x] for x in ps.ignored if x in st.index]
+                if self.exploration_weight > 0 and r in st.index and ign:
+                    evidence.append(
+                        Exploration(
+                            st.feats[st.index[r]], st.feats[ign], weight=self.exploration_weight
+                        )
+                    )
+        if evidence:
+            st.model.update(evidence)
+            st.n_evidence += len(evidence)
+        if evidence or st.scores is None:
+            st.scores = st.model.expected_reward(st.feats)
+            st.sigma = st.model.uncertainty(st.feats)
+
+    # -------------------------------------------------------------- scoring
+    def scores(
+        self, signal: Signal | str, modality: Modality | str
+    ) -> tuple[list[BehaviorRef], np.ndarray, np.ndarray]:
+        """(refs, expected reward (N,), uncertainty (N,)) of the whole library, synced."""
+        st = self.sync(signal, modality)
+        assert st.scores is not None and st.sigma is not None
+        return st.refs, st.scores, st.sigma
+
+    def n_evidence(self, signal: Signal | str, modality: Modality | str) -> int:
+        """How many answers/rankings (and weighted tries) the posterior holds."""
+        return self.sync(signal, modality).n_evidence
+
+    def order(
+        self, signal: Signal | str, modality: Modality | str, refs: Sequence[BehaviorRef]
+    ) -> list[BehaviorRef]:
+        """``refs`` sorted best first once evidence exists (unchanged before; unknown refs last)."""
+        st = self.sync(signal, modality)
+        if st.n_evidence == 0 or st.scores is None:
+            return list(refs)
+        scores = st.scores
+        return sorted(refs, key=lambda r: -scores[st.index[r]] if r in st.index else np.inf)
+
+    def next_query(
+        self, signal: Signal | str, modality: Modality | str, *, k: int = 3, pool_size: int = 500
+    ) -> list[BehaviorRef]:
+        """The k options of the next quick choice, by expected information gain."""
+        st = self.sync(signal, modality)
+        rng = np.random.default_rng([self.seed, st.n_evidence, len(st.seen)])
+        excl = np.array([st.index[r] for r in st.rejected if r in st.index], dtype=np.int64)
+        idx = select_query(st.model, st.feats, k=k, pool_size=pool_size, rng=rng, exclude=excl)
+        return [st.refs[i] for i in idx]
+
+    def _exemplars(
+        self, st: _State, signal: Signal, modality: Modality
+    ) -> list[tuple[BehaviorRef, str]]:
+        out: list[tuple[BehaviorRef, str]] = [(r, src) for r, src in st.chosen.items()]
+        mine = (
+            self.store.final_signals(self.user).get(signal, {}).get(modality)
+            if self._has_user(self.user)
+            else None
+        )
+        if mine is not None:
+            out.insert(0, (mine, "you finalized"))
+        for u in self.store.list_users():
+            if u.name == self.user:
+                continue
+            ref = self.store.final_signals(u.name).get(signal, {}).get(modality)
+            if ref is not None:
+                out.append((ref, f"finalized by {u.name}"))
+        return [(r, src) for r, src in out if r in st.index]
+
+    def _has_user(self, name: str) -> bool:
+        return any(u.name == name for u in self.store.list_users())
+
+    def suggest(
+        self,
+        signal: Signal | str,
+        modality: Modality | str,
+        *,
+        top: int = 5,
+        diversity: float = 0.3,
+        n_candidates: int = 200,
+        max_similarity: float = 0.95,
+    ) -> list[Suggestion]:
+        """The top behaviors for this user, diverse and explained.
+
+        Greedy maximal marginal relevance (Carbonell & Goldstein 1998) over the
+        ``n_candidates`` best items: each pick maximizes (1 − diversity)·z(score) −
+        diversity·(max cosine similarity to the picks so far)·3, and an item more similar
+        than ``max_similarity`` to a pick is skipped (no near-duplicates). Rejected items
+        never appear. Before any evidence the score is the mean similarity to the
+        behaviors other users finalized for this signal (0 when there are none).
+        """
+        if top < 1:
+            raise ValidationError(f"top: expected ≥ 1, got {top}")
+        if not 0.0 <= diversity <= 1.0:
+            raise ValidationError(f"diversity: expected 0..1, got {diversity}")
+        sig, mod = parse_signal(signal), parse_modality(modality)
+        st = self.sync(sig, mod)
+        assert st.scores is not None and st.sigma is not None
+        n = len(st.refs)
+        if n == 0:
+            return []
+        exemplars = self._exemplars(st, sig, mod)
+        unit = st.feats / np.maximum(np.linalg.norm(st.feats, axis=1, keepdims=True), 1e-12)
+        scores = st.scores.copy()
+        if st.n_evidence == 0:
+            pop = [st.index[r] for r, src in exemplars if src.startswith("finalized by")]
+            scores = (unit @ unit[pop].T).mean(axis=1) if pop else np.zeros(n)
+        allowed = np.ones(n, dtype=bool)
+        for r in st.rejected:
+            if r in st.index:
+                allowed[st.index[r]] = False
+        ids = np.flatnonzero(allowed)
+        cand = ids[np.argsort(-scores[ids], kind="stable")[: max(n_candidates, top)]]
+        z = scores[cand]
+        z = (z - z.mean()) / (z.std() + 1e-12)
+        picked: list[int] = []
+        max_sim = np.full(cand.size, -1.0)
+        live = np.ones(cand.size, dtype=bool)
+        while len(picked) < top and live.any():
+            value = (1.0 - diversity) * z - diversity * 3.0 * np.maximum(max_sim, 0.0)
+            value[~live] = -np.inf
+            j = int(np.argmax(value))
+            picked.append(j)
+            live[j] = False
+            sim = unit[cand] @ unit[cand[j]]
+            max_sim = np.maximum(max_sim, sim)
+            live &= sim < max_similarity
+        ex_idx = np.array([st.index[r] for r, _ in exemplars], dtype=np.int64)
+        out = []
+        for j in picked:
+            i = int(cand[j])
+            out.append(
+                Suggestion(
+                    st.refs[i],
+                    float(st.scores[i]),
+                    float(st.sigma[i]),
+                    self._explain(unit, i, ex_idx, exemplars, st),
+                )
+            )
+        return out
+
+    @staticmethod
+    def _explain(
+        unit: np.ndarray,
+        i: int,
+        ex_idx: np.ndarray,
+        exemplars: list[tuple[BehaviorRef, str]],
+        st: _State,
+    ) -> Explanation | None:
+        mask = ex_idx != i
+        if not mask.any():
+            return None
+        sims = unit[ex_idx[mask]] @ unit[i]
+        j = int(np.argmax(sims))
+        ref, src = [e for e, m in zip(exemplars, mask, strict=True) if m][j]
+        return Explanation(ref, float(sims[j]), src)
+
+    def suggest_signal(self, signal: Signal | str, *, top_users: int = 3) -> SignalSuggestion:
+        """Best behavior per modality + other users' finalized signals scored for this user."""
+        sig = parse_signal(signal)
+        best: dict[Modality, Suggestion | None] = {}
+        standardized: dict[Modality, tuple[dict[BehaviorRef, int], np.ndarray]] = {}
+        for mod in MODALITIES:
+            picks = self.suggest(sig, mod, top=1)
+            best[mod] = picks[0] if picks else None
+            st = self.sync(sig, mod)
+            assert st.scores is not None
+            sc = st.scores
+            standardized[mod] = (st.index, (sc - sc.mean()) / (sc.std() + 1e-12))
+        ranked: list[tuple[str, dict[Modality, BehaviorRef | None], float]] = []
+        for u in self.store.list_users():
+            if u.name == self.user:
+                continue
+            choices = self.store.final_signals(u.name).get(sig)
+            if not choices:
+                continue
+            vals = [
+                float(standardized[m][1][standardized[m][0][r]])
+                for m, r in choices.items()
+                if r is not None and r in standardized[m][0]
+            ]
+            if vals:
+                ranked.append((u.name, dict(choices), float(np.mean(vals))))
+        ranked.sort(key=lambda t: -t[2])
+        return SignalSuggestion(best, ranked[:top_users])

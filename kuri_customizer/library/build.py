@@ -1,0 +1,253 @@
+"""Building the builtin catalog: records per modality, then thumbnails, resumable.
+
+Each builtin modality is written in one transaction that also stores its source's version
+with ``complete = 1``; a build killed mid-way leaves the previous state (or nothing), and the
+next open rebuilds just that modality. Thumbnails are written file by file (atomic renames)
+into a folder named after the version; an interrupted thumbnail pass resumes where it stopped
+and ``thumbs_complete`` is set when every file is there.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import shutil
+import sys
+import time
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+from kuri_customizer.library import thumbnails
+from kuri_customizer.library.catalog import Library, ProgressCallback
+from kuri_customizer.names import BUILTIN, MODALITIES, Modality
+
+# Where each builtin source lives; a module that is not there yet is skipped.
+SOURCE_CLASSES: dict[Modality, tuple[str, str]] = {
+    Modality.VISUAL: ("kuri_customizer.library.builtin.visual", "VisualSource"),
+    Modality.AUDITORY: ("kuri_customizer.library.builtin.auditory", "AuditorySource"),
+    Modality.KINETIC: ("kuri_customizer.library.builtin.kinetic", "KineticSource"),
+}
+CHUNK = 48
+
+
+def make_source(modality: Modality) -> Any | None:
+    """Instantiate the builtin source of ``modality``; None when its module is absent."""
+    module_name, cls_name = SOURCE_CLASSES[modality]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == module_name:
+            return None
+        raise
+    cls = getattr(module, cls_name, None)
+    return cls() if cls is not None else None
+
+
+def available_sources(lib: Library) -> list[Any]:
+    """The builtin sources that exist, in modality order."""
+    out = []
+    for m in MODALITIES:
+        try:
+            out.append(lib.source(m))
+        except Exception as exc:  # noqa: BLE001 - a missing generator must not stop the others
+            from kuri_customizer.errors import NotFoundError
+
+            if not isinstance(exc, NotFoundError):
+                raise
+    return out
+
+
+def _state(lib: Library, modality: Modality) -> tuple[str | None, bool, bool]:
+    rows = lib.execute(
+        "SELECT version, complete, thumbs_complete FROM lib_sources WHERE collection=? AND modality=?",
+        (BUILTIN, modality.value),
+    )
+    if not rows:
+        return None, False, False
+    v, done, tdone = rows[0]
+    return v, bool(done), bool(tdone)
+
+
+def build_builtin(
+    lib: Library,
+    *,
+    progress: bool = True,
+    on_progress: ProgressCallback | None = None,
+    workers: int = 2,
+    force: bool = False,
+    thumbs: bool = True,
+) -> dict[str, Any]:
+    """Bring every builtin modality up to date; returns what was done per modality.
+
+    Args:
+        lib: the library to build into.
+        progress: show a tqdm bar on stderr.
+        on_progress: ``on_progress(stage, done, total)``.
+        workers: processes rendering thumbnails (1 = in this process).
+        force: rebuild records and thumbnails even when current.
+        thumbs: also render missing thumbnails.
+    """
+    report: dict[str, Any] = {}
+    for source in available_sources(lib):
+        m = source.modality
+        version, complete, thumbs_complete = _state(lib, m)
+        t0 = time.perf_counter()
+        did: dict[str, Any] = {"version": source.version}
+        if force or not complete or version != source.version:
+            n = write_records(lib, source, on_progress=on_progress)
+            did["records"] = n
+            thumbs_complete = False
+        if thumbs and (force or not thumbs_complete):
+            did["thumbnails"] = build_thumbnails(
+                lib, source, progress=progress, on_progress=on_progress, workers=workers
+            )
+        did["seconds"] = round(time.perf_counter() - t0, 3)
+        report[m.value] = did
+    return report
+
+
+def write_records(lib: Library, source: Any, *, on_progress: ProgressCallback | None = None) -> int:
+    """Replace the builtin records of ``source.modality`` in one transaction."""
+    m: Modality = source.modality
+    entries = source.entries()
+    stage = f"{m.value} records"
+    if on_progress:
+        on_progress(stage, 0, len(entries))
+    rows = []
+    tag_rows = []
+    for e in entries:
+        tags = list(dict.fromkeys(str(t).strip().lower() for t in e.tags if str(t).strip()))
+        rows.append(
+            (
+                BUILTIN,
+                0,
+                m.value,
+                int(e.id),
+                e.name,
+                json.dumps(tags),
+                e.description,
+                BUILTIN,
+                json.dumps(e.recipe, sort_keys=True),
+                float(e.duration_s),
+            )
+        )
+        tag_rows.append(tags)
+    with lib.transaction() as conn:
+        conn.execute("DELETE FROM lib_behaviors WHERE collection=? AND modality=?", (BUILTIN, m.value))
+        insert_rows(conn, rows, tag_rows, m.value)
+        conn.execute(
+            "INSERT OR REPLACE INTO lib_sources "
+            "(collection, modality, version, complete, thumbs_complete, count, origin, updated) "
+            "VALUES (?, ?, ?, 1, 0, ?, ?, ?)",
+            (BUILTIN, m.value, source.version, len(rows), type(source).__module__, time.time()),
+        )
+    if on_progress:
+        on_progress(stage, len(entries), len(entries))
+    return len(rows)
+
+
+def insert_rows(conn: Any, rows: list[tuple], tag_rows: list[list[str]], modality: str) -> None:
+    """Insert behavior rows (lib_behaviors column order without rowid) and their tags."""
+    sql = (
+        "INSERT INTO lib_behaviors (collection, coll_order, modality, id, name, tags, description, "
+        "source, recipe, duration_s) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+    )
+    tag_sql = "INSERT OR IGNORE INTO lib_tags (tag, bid, modality) VALUES (?, ?, ?)"
+    for row, tags in zip(rows, tag_rows):
+        cur = conn.execute(sql, row)
+        bid = cur.lastrowid
+        conn.executemany(tag_sql, [(t, bid, modality) for t in tags])
+
+
+def build_thumbnails(
+    lib: Library,
+    source: Any,
+    *,
+    progress: bool = True,
+    on_progress: ProgressCallback | None = None,
+    workers: int = 2,
+) -> int:
+    """Render the missing thumbnails of ``source``'s modality; returns how many were rendered."""
+    from tqdm import tqdm
+
+    m: Modality = source.modality
+    version = lib.source_version(BUILTIN, m)
+    if version is None:
+        return 0
+    folder = thumbnails.builtin_folder(lib.data_dir, m, version)
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = lib.execute(
+        "SELECT id, recipe FROM lib_behaviors WHERE collection=? AND modality=? ORDER BY id",
+        (BUILTIN, m.value),
+    )
+    todo = [(int(i), json.loads(r)) for i, r in rows if not (folder / f"{int(i)}.png").is_file()]
+    stage = f"{m.value} thumbnails"
+    total, done = len(rows), len(rows) - len(todo)
+    bar = tqdm(total=total, initial=done, desc=stage, unit="thumb", disable=not progress, file=sys.stderr)
+    if on_progress:
+        on_progress(stage, done, total)
+    chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
+    default_cls = SOURCE_CLASSES[m][1]
+    parallel = workers > 1 and len(chunks) > 1 and type(source).__name__ == default_cls
+    try:
+        if parallel:
+            import multiprocessing as mp
+
+            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+                futures = [pool.submit(_render_chunk, m.value, str(folder), c) for c in chunks]
+                for fut in as_completed(futures):
+                    n = fut.result()
+                    done += n
+                    bar.update(n)
+                    if on_progress:
+                        on_progress(stage, done, total)
+        else:
+            for c in chunks:
+                n = render_entries(source, folder, c)
+                done += n
+                bar.update(n)
+                if on_progress:
+                    on_progress(stage, done, total)
+    finally:
+        bar.close()
+    with lib.transaction() as conn:
+        conn.execute(
+            "UPDATE lib_sources SET thumbs_complete=1 WHERE collection=? AND modality=? AND version=?",
+            (BUILTIN, m.value, version),
+        )
+    _remove_stale(folder)
+    return len(todo)
+
+
+def _remove_stale(folder: Any) -> None:
+    """Delete thumbnail folders of older versions of the same modality."""
+    prefix = folder.name.split("-")[0] + "-"
+    for other in folder.parent.iterdir():
+        if other.is_dir() and other.name.startswith(prefix) and other != folder:
+            shutil.rmtree(other, ignore_errors=True)
+
+
+_WORKER_SOURCES: dict[str, Any] = {}
+
+
+def _render_chunk(modality: str, folder: str, items: list[tuple[int, dict]]) -> int:
+    from pathlib import Path
+
+    m = Modality(modality)
+    if modality not in _WORKER_SOURCES:
+        _WORKER_SOURCES[modality] = make_source(m)
+    return render_entries(_WORKER_SOURCES[modality], Path(folder), items)
+
+
+def render_entries(source: Any, folder: Any, items: Iterable[tuple[int, dict]]) -> int:
+    """Render and write thumbnails ``folder/<id>.png`` for ``(id, recipe)`` items."""
+    n = 0
+    for ident, recipe in items:
+        path = folder / f"{ident}.png"
+        if path.is_file():
+            continue
+        data = thumbnails.data_for_thumbnail(source, recipe)
+        thumbnails.write_thumbnail(path, source.modality, data)
+        n += 1
+    return n

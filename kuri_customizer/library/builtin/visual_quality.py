@@ -1,0 +1,80 @@
+"""Quality measures of the visual library: perceptual hashes and near-duplicates.
+
+Near-duplicate, precisely: behavior A is a near-duplicate when some other behavior B has
+perceptual hashes (``imagehash.phash``, 64 bits, of the 128-px frame in grayscale) of its
+first, middle and last frames each within Hamming distance ``NEAR_DUP_BITS`` (4) of A's
+corresponding frame. The rate is the fraction of behaviors that are near-duplicates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from kuri_customizer.library.builtin.visual import frame_count, render_frames
+
+NEAR_DUP_BITS = 4
+"""Hamming distance (of 64) at or below which two frame hashes count as the same picture."""
+HASH_SIZE = 128
+"""Frame side the hashes are computed at (the library's default size)."""
+
+
+def phash64(frame: np.ndarray) -> int:
+    """64-bit perceptual hash of one frame, shape (H, W, 3) uint8."""
+    import imagehash
+    from PIL import Image
+
+    bits = imagehash.phash(Image.fromarray(frame)).hash.flatten()
+    return int(np.packbits(bits.astype(np.uint8)).view(">u8")[0])
+
+
+def key_frame_hashes(recipe: dict, *, size: int = HASH_SIZE) -> tuple[int, int, int]:
+    """Hashes of the first, middle and last frames of a recipe's animation."""
+    total = frame_count(recipe)
+    frames = render_frames(recipe, [0, total // 2, total - 1], size=size)
+    return phash64(frames[0]), phash64(frames[1]), phash64(frames[2])
+
+
+def near_duplicates(
+    hashes: np.ndarray, *, max_bits: int = NEAR_DUP_BITS, block: int = 512
+) -> np.ndarray:
+    """Flag behaviors that have a near-duplicate elsewhere in the set.
+
+    Args:
+        hashes: shape (N, K) uint64, K frame hashes per behavior.
+        max_bits: Hamming threshold per frame.
+        block: rows compared at a time (memory ~ block × N × K × 8 bytes).
+
+    Returns:
+        Shape (N,) bool: True where some other row matches on all K hashes.
+    """
+    h = np.ascontiguousarray(hashes, dtype=np.uint64)
+    n = len(h)
+    flags = np.zeros(n, bool)
+    for lo in range(0, n, block):
+        part = h[lo : lo + block]
+        dist = np.bitwise_count(part[:, None, :] ^ h[None, :, :])  # (b, N, K)
+        close = (dist <= max_bits).all(axis=2)
+        close[np.arange(len(part)), np.arange(lo, lo + len(part))] = False
+        flags[lo : lo + len(part)] = close.any(axis=1)
+    return flags
+
+
+def near_duplicate_pairs(
+    hashes: np.ndarray, ids: Sequence[int], *, max_bits: int = NEAR_DUP_BITS
+) -> list[tuple[int, int]]:
+    """The (id_a, id_b) pairs with id_a < id_b that are near-duplicates (for inspection)."""
+    h = np.ascontiguousarray(hashes, dtype=np.uint64)
+    out = []
+    for i in range(len(h)):
+        close = (np.bitwise_count(h[i + 1 :] ^ h[i]) <= max_bits).all(axis=1)
+        out.extend((ids[i], ids[i + 1 + int(j)]) for j in np.flatnonzero(close))
+    return out
+
+
+def hash_recipes(recipes: Iterable[dict], *, size: int = HASH_SIZE) -> np.ndarray:
+    """Key-frame hashes of many recipes, shape (N, 3) uint64."""
+    return np.array([key_frame_hashes(r, size=size) for r in recipes], dtype=np.uint64).reshape(
+        -1, 3
+    )

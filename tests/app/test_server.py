@@ -1,0 +1,207 @@
+"""A real ViserServer with raw websocket clients (no browser): per-client pages and state."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from kuri_customizer.app.server import AppServer, is_loopback
+from kuri_customizer.errors import KuriError
+from kuri_customizer.library.records import JOINT_NEUTRAL
+from kuri_customizer.names import Modality, Signal
+
+
+class Client:
+    """A websocket client that keeps reading (so the server never blocks on it)."""
+
+    def __init__(self, url: str) -> None:
+        import msgspec
+        import viser
+        from websockets.sync.client import connect
+
+        self.ws = connect(url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None)
+        # viser counts a client as connected after its first camera message.
+        self.ws.send(
+            msgspec.msgpack.encode(
+                {
+                    "type": "ViewerCameraMessage",
+                    "wxyz": (1.0, 0.0, 0.0, 0.0),
+                    "position": (1.0, 0.0, 0.5),
+                    "fov": 1.0,
+                    "near": 0.01,
+                    "far": 100.0,
+                    "image_height": 480,
+                    "image_width": 640,
+                    "look_at": (0.0, 0.0, 0.3),
+                    "up_direction": (0.0, 0.0, 1.0),
+                }
+            )
+        )
+        self.received = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.ws.recv(timeout=0.2)
+                self.received += 1
+            except TimeoutError:
+                continue
+            except Exception:
+                return
+
+    def close(self) -> None:
+        self._stop.set()
+        self.ws.close()
+        self._thread.join(timeout=2)
+
+
+def wait_for(predicate, timeout: float = 10.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError("condition not met in time")
+
+
+@pytest.fixture
+def app(fake_services):
+    server = AppServer(fake_services.data_dir, port=0, services=fake_services).start()
+    yield server
+    server.stop()
+
+
+def connect_page(app: AppServer, url: str | None = None):
+    before = set(app.pages)
+    client = Client(url or f"ws://127.0.0.1:{app.port}")
+    new = wait_for(lambda: set(app.pages) - before)
+    page = app.pages[next(iter(new))]
+    wait_for(lambda: page.built and page.session.player is not None)
+    return client, page
+
+
+def test_two_users_get_their_own_robot_and_state(app):
+    c1, alice = connect_page(app)
+    c2, bob = connect_page(app)
+    try:
+        alice.open_user("alice")
+        bob.open_user("bob")
+        assert alice.scene is not bob.scene
+        assert alice.session.player is not bob.session.player
+        shown = alice.session.results[Modality.KINETIC].refs or alice.session.search(
+            Modality.KINETIC, ""
+        ).refs
+        alice.explore.show_modality(Modality.KINETIC, search=True)
+        ref = alice.session.results[Modality.KINETIC].refs[0]
+        alice.explore._try(ref)
+        assert alice.scene is not None and bob.scene is not None
+        assert not np.allclose(alice.scene.joints, JOINT_NEUTRAL)  # alice's head moved
+        assert np.allclose(bob.scene.joints, JOINT_NEUTRAL)  # bob's did not
+        assert alice.output is not None and alice.output.max_joint_change > 0.1
+        assert app.services.store.presented_sets(user="bob") != []
+        assert all(p.user == "alice" for p in app.services.store.presented_sets(user="alice"))
+        assert shown
+    finally:
+        c1.close()
+        c2.close()
+
+
+def test_the_page_lists_exactly_the_presented_set(app):
+    c, page = connect_page(app)
+    try:
+        page.open_user("carol")
+        page.explore.query.value = "beep"
+        page.explore._search()
+        shown = page.session.results[Modality.VISUAL].refs
+        assert list(page.explore.buttons) == [str(r) for r in shown]
+        sets = app.services.store.presented_sets(user="carol", modality=Modality.VISUAL)
+        assert list(sets[-1].shown) == shown
+        assert "data-ref" in page.explore.buttons[str(shown[0])]._icon_html
+    finally:
+        c.close()
+
+
+def test_two_tabs_of_one_user_share_state(app):
+    c1, tab1 = connect_page(app)
+    c2, tab2 = connect_page(app)
+    try:
+        tab1.open_user("dana")
+        tab2.open_user("dana")
+        tab1.explore.show_modality(Modality.AUDITORY, search=True)
+        ref = tab1.session.results[Modality.AUDITORY].refs[2]
+        tab1.explore._try(ref)
+        tab1.final._keep(Modality.AUDITORY)
+        assert tab2.session.candidates[Signal.IDLE][Modality.AUDITORY] == ref
+        assert "auditory ✓" in tab2.signal_md.content
+        assert "✓" in tab2.final.summary.content
+    finally:
+        c1.close()
+        c2.close()
+
+
+def test_visual_try_updates_the_screen_and_sound_makes_an_audio_element(app):
+    c, page = connect_page(app)
+    try:
+        page.open_user("erin")
+        page.explore.show_modality(Modality.VISUAL, search=True)
+        page.explore._try(page.session.results[Modality.VISUAL].refs[0])
+        assert page.scene is not None and page.scene.frames_shown == 8
+        page.explore.show_modality(Modality.AUDITORY, search=True)
+        page.explore._try(page.session.results[Modality.AUDITORY].refs[0])
+        assert "<audio" in page.audio.content and 'data-duration="0.5000"' in page.audio.content
+        page.explore.show_modality(Modality.KINETIC, search=True)
+        page.explore._try(page.session.results[Modality.KINETIC].refs[0])
+        assert page.audio.content == ""  # a new try silences the previous sound
+    finally:
+        c.close()
+
+
+def test_default_user_opens_on_first_unfinished_signal(fake_services):
+    fake_services.store.user("fay", create=True)
+    for m in Modality:
+        fake_services.store.finalize("fay", "idle", m, None)
+    server = AppServer(fake_services.data_dir, port=0, user="fay", services=fake_services)
+    server.start()
+    try:
+        c, page = connect_page(server)
+        assert page.session.user == "fay"
+        assert page.session.signal == Signal.SEARCHING
+        assert len(page.explore.buttons) == 100
+        c.close()
+    finally:
+        server.stop()
+
+
+def test_non_loopback_host_requires_the_token(fake_services):
+    server = AppServer(fake_services.data_dir, host="0.0.0.0", port=0, services=fake_services)
+    assert server.token
+    server.start()
+    try:
+        assert "kuri-token-" in server.url and server.token in server.url
+        bad = Client(f"ws://127.0.0.1:{server.port}/")
+        wait_for(lambda: server.rejected)
+        assert server.pages == {}
+        time.sleep(0.3)
+        assert bad.received == 0  # no scene, no GUI
+        bad.close()
+        good, page = connect_page(server, f"ws://127.0.0.1:{server.port}/kuri-token-{server.token}")
+        assert page.built
+        good.close()
+    finally:
+        server.stop()
+
+
+def test_loopback_and_bad_options():
+    assert is_loopback("127.0.0.1") and is_loopback("localhost") and is_loopback("::1")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.2")
+    with pytest.raises(KuriError, match="--backend"):
+        AppServer(".", backend="bullet")
+    with pytest.raises(KuriError, match="--port"):
+        AppServer(".", port=70000)

@@ -1,0 +1,158 @@
+"""The per-page controller: every event is in the store when the call returns."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from kuri_customizer.app.session import ClientSession
+from kuri_customizer.errors import KuriError
+from kuri_customizer.names import BehaviorRef, Modality, Signal
+
+
+def make_session(services, name: str = "alice") -> ClientSession:
+    session = ClientSession(services, client="test")
+    session.player = services.make_player([])
+    session.select_user(name)
+    return session
+
+
+def test_search_logs_the_presented_list_and_tries_split_it(fake_services):
+    s = make_session(fake_services)
+    shown = s.search(Modality.VISUAL, "heart")
+    assert 0 < len(shown.behaviors) <= 100
+    a, b = shown.refs[1], shown.refs[4]
+    s.try_option(a)
+    s.try_option(b)
+    s.try_option(a)
+    (row,) = fake_services.store.presented_sets(user="alice")
+    assert list(row.shown) == shown.refs
+    assert list(row.explored) == [a, b]
+    assert set(row.ignored) == set(shown.refs) - {a, b}
+    assert set(row.explored).isdisjoint(row.ignored)
+    assert len(row.tries) == 3
+    assert s.candidates[Signal.IDLE][Modality.VISUAL] == a
+    assert len(s.player.plays) == 3
+
+
+def test_full_list_is_capped_at_one_hundred(fake_services):
+    s = make_session(fake_services)
+    shown = s.search(Modality.KINETIC, "")
+    assert len(shown.behaviors) == 100
+    (row,) = fake_services.store.presented_sets(user="alice", modality=Modality.KINETIC)
+    assert len(row.shown) == 100 and not row.explored
+
+
+def test_trying_an_option_that_was_not_shown_is_refused(fake_services):
+    s = make_session(fake_services)
+    s.search(Modality.VISUAL, "heart")
+    with pytest.raises(KuriError, match="not among"):
+        s.try_option(BehaviorRef.builtin("visual", 1))  # "star 1": not in the heart list
+
+
+def test_quick_choice_and_none_of_these_are_logged(fake_services):
+    s = make_session(fake_services)
+    s.search(Modality.AUDITORY, "")
+    q = s.new_quick_choice(Modality.AUDITORY)
+    assert len(q.refs) == 3 and len(set(q.refs)) == 3
+    s.try_option(q.refs[0], context="query")
+    chosen = s.answer_quick_choice(2)
+    assert chosen == q.refs[2]
+    q2 = s.new_quick_choice(Modality.AUDITORY)
+    assert s.answer_quick_choice(None) is None
+    answers = fake_services.store.query_answers(user="alice")
+    assert [a.choice for a in answers] == [q.refs[2], None]
+    assert list(answers[1].options) == q2.refs
+    sets = fake_services.store.presented_sets(user="alice", modality=Modality.AUDITORY)
+    query_sets = [p for p in sets if p.context == "query"]
+    assert list(query_sets[0].explored) == [q.refs[0]]
+    with pytest.raises(KuriError, match="ask for three"):
+        s.answer_quick_choice(0)
+
+
+def test_ranking_needs_all_five_and_is_saved_worst_first(fake_services):
+    s = make_session(fake_services)
+    s.search(Modality.KINETIC, "nod")
+    state = s.new_ranking(Modality.KINETIC)
+    refs = state.options.refs
+    assert len(refs) == 5
+    for r in reversed(refs[1:]):
+        s.rank_pick(r)
+    with pytest.raises(KuriError, match="all 5"):
+        s.submit_ranking()
+    s.rank_pick(refs[0])
+    order = s.submit_ranking()
+    (ranking,) = fake_services.store.rankings(user="alice")
+    assert list(ranking.worst_to_best) == order == [*reversed(refs[1:]), refs[0]]
+
+
+def test_finalize_and_resume_in_a_new_session(fake_services):
+    s = make_session(fake_services)
+    s.select_signal("has_item")
+    s.search(Modality.VISUAL, "star", ("star",))
+    ref = s.results[Modality.VISUAL].refs[0]
+    s.try_option(ref)
+    s.finalize(Modality.VISUAL, ref)
+    s.finalize(Modality.AUDITORY, None)
+    s.select_modality(Modality.KINETIC)
+    finals = fake_services.final_signals("alice")
+    assert finals[Signal.HAS_ITEM] == {Modality.VISUAL: ref, Modality.AUDITORY: None}
+    s.close()
+
+    again = make_session(fake_services)  # a restarted page of the same user
+    assert again.signal == Signal.HAS_ITEM
+    assert again.modality == Modality.KINETIC
+    assert again.queries[Modality.VISUAL] == ("star", ("star",))
+    assert again.candidates[Signal.HAS_ITEM][Modality.VISUAL] == ref
+    assert again.whole_signal() == [ref]
+    json.dumps(again.ui_state())  # what is stored is plain JSON
+
+
+def test_new_user_starts_on_first_unfinished_signal(fake_services):
+    store = fake_services.store
+    store.user("bob", create=True)
+    for m in Modality:
+        store.finalize("bob", "idle", m, None)
+    s = make_session(fake_services, "bob")
+    assert s.signal == Signal.SEARCHING
+
+
+def test_play_whole_signal_plays_each_modality_once(fake_services):
+    s = make_session(fake_services)
+    with pytest.raises(KuriError, match="nothing chosen"):
+        s.play_whole_signal()
+    for m in Modality:
+        shown = s.search(m, "")
+        s.try_option(shown.refs[0])
+    refs = s.play_whole_signal()
+    assert sorted(r.modality.value for r in refs) == ["auditory", "kinetic", "visual"]
+    last = s.player.plays[-1]
+    assert all(last[m.value] is not None for m in Modality)
+
+
+def test_export_writes_json_of_the_choices(fake_services, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_bundle(name, *args, **kwargs):
+        if name == "kuri_customizer.export.bundle":
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_bundle)
+    s = make_session(fake_services)
+    s.finalize(Modality.KINETIC, "kinetic:3")
+    name, content, path = s.export()
+    doc = json.loads(content)
+    assert path.is_file() and name.endswith(".json")
+    assert doc["signals"]["idle"] == {"kinetic": "kinetic:3"}
+
+
+def test_user_name_is_required(fake_services):
+    s = ClientSession(fake_services)
+    with pytest.raises(KuriError, match="user"):
+        s.select_user("  ")
+    with pytest.raises(KuriError, match="Who"):
+        s.search(Modality.VISUAL, "")
