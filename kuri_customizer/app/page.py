@@ -170,12 +170,14 @@ class Page:
             self.who_open.on_click(self.guard(self._open_profile))
             self.who_dd.on_update(self.guard(self._profile_picked))
 
-            with gui.add_folder("Which signal", order=2):
+            self.signal_folder = gui.add_folder("Which signal", order=2)
+            with self.signal_folder:
                 self.signal_bg = gui.add_button_group("Signal", [s.label for s in SIGNALS])
                 self.signal_md = gui.add_markdown("")
             self.signal_bg.on_click(self.guard(self._signal_clicked))
 
-            with gui.add_folder("Robot", order=3):
+            self.robot_folder = gui.add_folder("Robot", order=3)
+            with self.robot_folder:
                 self.status = gui.add_markdown("The robot is ready.")
                 self.audio = gui.add_html("")
                 self.play_whole = gui.add_button("Play whole signal", icon="player-play")
@@ -199,10 +201,9 @@ class Page:
             self.guard(lambda: self.open_user(self.default_user or ""))()
 
     def _set_enabled(self, on: bool) -> None:
-        for h in (self.signal_bg, self.play_whole):
-            h.disabled = not on
-        for p in (self.explore, self.quick, self.rank, self.suggest, self.final):
-            p.set_enabled(on)
+        """Show the signal, robot and activity panels only once a profile is open."""
+        for h in (self.signal_folder, self.robot_folder, self.tabs):
+            h.visible = on
 
     # ----------------------------------------------------------------- who
     def _profile_picked(self) -> None:
@@ -235,7 +236,8 @@ class Page:
 
     # --------------------------------------------------------------- signal
     def _signal_clicked(self) -> None:
-        signal = parse_signal(self.signal_bg.value)
+        by_label = {s.label: s for s in SIGNALS}
+        signal = by_label.get(self.signal_bg.value) or parse_signal(self.signal_bg.value)
         if signal == self.session.signal:
             return
         self.session.select_signal(signal)

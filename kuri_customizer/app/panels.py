@@ -52,10 +52,9 @@ class _Panel:
         self.gui = page.gui
         self.tab = page.tabs.add_tab(self.title, icon=self.icon)
         self.box: Any = None
-        self.controls: list[Any] = []
         with self.tab:
             self.build()
-            self.new_box()
+        self.new_box()
 
     def build(self) -> None:
         """Add the fixed controls."""
@@ -70,11 +69,6 @@ class _Panel:
     def clear(self) -> None:
         """Forget the shown options."""
         self.new_box()
-
-    def set_enabled(self, on: bool) -> None:
-        """Enable or disable the fixed controls."""
-        for c in self.controls:
-            c.disabled = not on
 
 
 class ExplorePanel(_Panel):
@@ -91,7 +85,6 @@ class ExplorePanel(_Panel):
         self.tag = gui.add_dropdown("Tag", [ANY_TAG], initial_value=ANY_TAG)
         self.search_btn = gui.add_button("Search", icon="search")
         self.count = gui.add_markdown("")
-        self.controls = [self.modality_bg, self.query, self.tag, self.search_btn]
         self.modality_bg.on_click(self.page.guard(self._modality_clicked))
         self.search_btn.on_click(self.page.guard(self._search))
         self.tag.on_update(self.page.guard(self._tag_changed))
@@ -166,7 +159,6 @@ class QuickChoicePanel(_Panel):
         )
         self.ask = self.gui.add_button("Show me three options", icon="arrows-shuffle")
         self.ask.on_click(self.page.guard(self._ask))
-        self.controls = [self.ask]
 
     def _ask(self) -> None:
         q = self.page.session.new_quick_choice()
@@ -212,7 +204,6 @@ class RankPanel(_Panel):
         )
         self.start = self.gui.add_button("Rank five options", icon="list-numbers")
         self.start.on_click(self.page.guard(self._start))
-        self.controls = [self.start]
 
     def _start(self) -> None:
         state = self.page.session.new_ranking()
@@ -277,7 +268,6 @@ class SuggestionsPanel(_Panel):
         )
         self.show = self.gui.add_button("Show suggestions", icon="bulb")
         self.show.on_click(self.page.guard(self._show))
-        self.controls = [self.show]
 
     def _show(self) -> None:
         result = self.page.session.suggestions()
@@ -317,7 +307,6 @@ class FinalizePanel(_Panel):
         self.export_btn = gui.add_button("Export my signals", icon="download")
         self.export_btn.on_click(self.page.guard(self._export))
         self.export_md = gui.add_markdown("")
-        self.controls = [*self.keep.values(), *self.none.values(), self.export_btn]
 
     def refresh(self) -> None:
         """Show the current and final choice of every modality of the current signal."""

@@ -148,6 +148,7 @@ class AppServer:
     def _connect(self, client: Any) -> None:
         if not self._authorized(client):
             self.rejected.append(client.client_id)
+            self._hang_up(client)
             return
         page = Page(client, self.services, default_user=self.user, on_change=self._changed)
         with self._lock:
@@ -155,6 +156,16 @@ class AppServer:
         if self.services.status.ready:
             page.build()
         threading.Thread(target=page.start_player, daemon=True).start()
+
+    def _hang_up(self, client: Any) -> None:
+        """Close the websocket of a page that did not present the token."""
+        import asyncio
+
+        conn = getattr(self.server._websock_server, "_live_connections", {}).get(client.client_id)
+        if conn is not None:
+            asyncio.run_coroutine_threadsafe(
+                conn.close(1008, "access token required"), self.server.get_event_loop()
+            )
 
     def _disconnect(self, client: Any) -> None:
         with self._lock:

@@ -62,6 +62,9 @@ class Services:
         library: An already opened library (tests); opened in :meth:`open` otherwise.
         store: An already opened store (tests).
         player_factory: ``f(outputs) -> player`` (tests); a real ``SignalPlayer`` otherwise.
+        suggester_factory: ``f(user) -> suggester`` (tests); the learning layer's
+            ``Suggester`` otherwise.
+        learning: False leaves suggestions and preference order out (tests, slow machines).
     """
 
     def __init__(
@@ -73,6 +76,8 @@ class Services:
         library: Any = None,
         store: Any = None,
         player_factory: Callable[[list[Any]], Any] | None = None,
+        suggester_factory: Callable[[str], Any] | None = None,
+        learning: bool = True,
     ) -> None:
         self.data_dir = Path(data_dir)
         self.backend = backend
@@ -86,6 +91,14 @@ class Services:
             self._ready.set()
         self._trainer: Any = None
         self._lock = threading.RLock()
+        self._learn_lock = threading.Lock()
+        self._suggesters: dict[str, Any] = {}
+        self._warmed: set[tuple[str, Signal, Modality]] = set()
+        self._warming: set[tuple[str, Signal, Modality]] = set()
+        self._learn_errors: dict[tuple[str, Signal, Modality], str] = {}
+        self._pool: Any = None
+        self._suggester_factory = suggester_factory
+        self.learning = learning
 
     # ----------------------------------------------------------------- opening
     def open(self, *, progress: Callable[[LibraryStatus], None] | None = None) -> None:
@@ -273,18 +286,9 @@ class Services:
         return SignalPlayer(backend=self.backend, outputs=outs, control_hz=30.0, realtime=True)
 
     def _speaker_output(self) -> Any:
-        import importlib
+        from kuri_customizer.robot.speaker import SpeakerOutput
 
-        try:
-            audio = importlib.import_module("kuri_customizer.robot.audio")
-        except ImportError as exc:
-            raise KuriError(
-                "--speaker: kuri_customizer.robot.audio is not available; drop --speaker"
-            ) from exc
-        for name in ("SpeakerOutput", "SimpleAudioOutput", "LocalSpeakerOutput"):
-            if hasattr(audio, name):
-                return getattr(audio, name)()
-        raise KuriError("--speaker: kuri_customizer.robot.audio has no speaker output")
+        return SpeakerOutput()
 
     def robot_model(self) -> tuple[Path, Any]:
         """The Kuri URDF path and the chest screen pose (see :func:`screen_pose`)."""
@@ -298,90 +302,142 @@ class Services:
         return model.urdf_path(), {"position": position, "wxyz": pose.wxyz, "size": size}
 
     # ---------------------------------------------------------------- learning
+    # The learning layer can be slow the first time a (user, signal, modality) is used (it
+    # computes the library's features); that happens on one background thread, and until it
+    # is done the page keeps relevance order, random quick choices and says suggestions are
+    # being prepared. Nothing here blocks a click on the learning layer.
+    def _suggester(self, user: str) -> Any:
+        with self._lock:
+            if user in self._suggesters:
+                return self._suggesters[user]
+            if not self.learning:
+                return None
+            if self._suggester_factory is not None:
+                self._suggesters[user] = self._suggester_factory(user)
+                return self._suggesters[user]
+            try:
+                from kuri_customizer.learning.suggest import Suggester, library_features_provider
+            except ImportError:
+                suggester = None
+            else:
+                suggester = Suggester(
+                    self.store,
+                    library_features_provider(self.data_dir, self.library, user=user),
+                    user=user,
+                    seed=0,
+                )
+            self._suggesters[user] = suggester
+            return suggester
+
+    def _warm(self, user: str, signal: Signal, modality: Modality) -> Any:
+        """The user's suggester when it is ready for (signal, modality) and not busy, else
+        None (and a warm-up is scheduled)."""
+        suggester = self._suggester(user)
+        if suggester is None:
+            return None
+        key = (user, signal, modality)
+        with self._lock:
+            ready = key in self._warmed
+            if not ready and key not in self._warming:
+                self._warming.add(key)
+                self._executor().submit(self._warm_up, suggester, key)
+        return suggester if ready else None
+
+    def _executor(self) -> Any:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with self._lock:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="kuri-learn")
+            return self._pool
+
+    def _warm_up(self, suggester: Any, key: tuple[str, Signal, Modality]) -> None:
+        try:
+            with self._learn_lock:
+                suggester.sync(key[1], key[2])
+            with self._lock:
+                self._warmed.add(key)
+        except Exception as exc:  # a missing model: say it in the Suggestions panel
+            with self._lock:
+                self._learn_errors[key] = f"{type(exc).__name__}: {exc}"
+        finally:
+            with self._lock:
+                self._warming.discard(key)
+
+    def learning_ready(self, user: str, signal: Signal, modality: Modality) -> bool:
+        """True once suggestions for (user, signal, modality) can be computed at once."""
+        with self._lock:
+            return (user, signal, modality) in self._warmed
+
     def rerank(self, user: str, signal: Signal, behaviors: list[Behavior]) -> list[Behavior]:
         """``behaviors`` ordered by predicted preference once evidence exists (else as is)."""
-        suggester = self._suggester(user, signal, behaviors[0].modality) if behaviors else None
-        if suggester is None or not hasattr(suggester, "score"):
+        if not behaviors:
+            return behaviors
+        suggester = self._warm(user, signal, behaviors[0].modality)
+        if suggester is None or not self._learn_lock.acquire(timeout=0.5):
             return behaviors
         try:
-            scores = suggester.score([b.ref for b in behaviors])
-        except Exception:  # no evidence yet, or the model is still training
+            order = suggester.order(signal, behaviors[0].modality, [b.ref for b in behaviors])
+        except Exception:  # keep relevance order when the model cannot score
             return behaviors
-        order = sorted(range(len(behaviors)), key=lambda i: -float(scores[i]))
-        return [behaviors[i] for i in order]
+        finally:
+            self._learn_lock.release()
+        by_ref = {b.ref: b for b in behaviors}
+        return [by_ref[r] for r in order if r in by_ref]
 
     def suggestions(
         self, user: str, signal: Signal, modality: Modality, *, k: int = 5
     ) -> list[Suggestion] | str:
         """The top ``k`` suggestions, or a sentence saying what suggestions still need."""
-        suggester = self._suggester(user, signal, modality)
-        if suggester is None:
+        if self._suggester(user) is None:
             return (
-                "Suggestions need the learning models (kuri_customizer.learning.suggest) and "
-                "at least a few tries, quick choices or a ranking for this signal."
+                "Suggestions need the learning layer (kuri_customizer.learning), which is "
+                "turned off or not installed here."
             )
-        try:
-            raw = suggester.suggest(k=k)
-        except KuriError as exc:
-            return str(exc)
-        except Exception as exc:  # model not trained yet, no evidence: say it on the page
-            return f"Suggestions are not available yet ({type(exc).__name__}: {exc})."
+        suggester = self._warm(user, signal, modality)
+        if suggester is None:
+            with self._lock:
+                error = self._learn_errors.pop((user, signal, modality), None)
+            if error:
+                return f"Suggestions are not available: {error}"
+            return (
+                "Preparing suggestions: the features of the library are being computed "
+                "(the first time takes a while). Press the button again in a moment."
+            )
+        with self._learn_lock:
+            raw = suggester.suggest(signal, modality, top=k)
+            evidence = suggester.n_evidence(signal, modality)
         out = []
         for item in raw:
-            ref = BehaviorRef.parse(getattr(item, "ref", None) or item[0])
-            score = float(getattr(item, "score", item[1] if isinstance(item, tuple) else 0.0))
-            why = str(getattr(item, "why", "") or getattr(item, "reason", "") or "")
-            out.append(Suggestion(ref, score, why))
+            expl = getattr(item, "explanation", None)
+            why = expl.text if expl is not None else ""
+            if evidence == 0 and not why:
+                why = "no preferences from you yet: try options, answer a quick choice or rank"
+            out.append(Suggestion(BehaviorRef.parse(item.ref), float(item.score), why))
         if not out:
             return "No suggestions yet: try a few options or answer a quick choice first."
         return out
 
-    def _suggester(self, user: str, signal: Signal, modality: Modality) -> Any:
-        try:
-            from kuri_customizer.learning.suggest import Suggester
-        except ImportError:
-            return None
-        try:
-            return Suggester(
-                self.data_dir,
-                self.library,
-                self.store,
-                user=user,
-                signal=signal,
-                modality=modality,
-            )
-        except Exception:
-            return None
-
     def quick_query(
         self, user: str, signal: Signal, modality: Modality, pool: list[Behavior], *, seed: int
     ) -> list[Behavior]:
-        """Three options for a quick choice: informative ones when the learning layer can
-        pick them, else three spread over ``pool`` (deterministic given ``seed``)."""
+        """Three options for a quick choice: the most informative ones once the learning
+        layer is ready, else three spread over ``pool`` (deterministic given ``seed``)."""
         import numpy as np
 
+        suggester = self._warm(user, signal, modality)
+        if suggester is not None and self._learn_lock.acquire(timeout=2.0):
+            try:
+                refs = suggester.next_query(signal, modality, k=3)
+                picked = [self.behavior(r) for r in refs]
+                if len(picked) == 3 and len(set(refs)) == 3:
+                    return picked
+            except Exception:  # fall back to a random triple below
+                pass
+            finally:
+                self._learn_lock.release()
         if len(pool) < 3:
             raise KuriError(f"quick choice: need at least 3 {modality.value} options to ask")
-        try:
-            from kuri_customizer.learning.queries import select_query
-
-            picked = select_query(
-                self.data_dir,
-                self.library,
-                self.store,
-                user=user,
-                signal=signal,
-                modality=modality,
-                candidates=[b.ref for b in pool],
-                size=3,
-                rng=np.random.default_rng(seed),
-            )
-            by_ref = {b.ref: b for b in pool}
-            chosen = [by_ref.get(BehaviorRef.parse(r)) or self.behavior(r) for r in picked]
-            if len(chosen) == 3:
-                return chosen
-        except Exception:  # layer absent or no model yet: fall back to a random triple
-            pass
         rng = np.random.default_rng(seed)
         idx = rng.choice(len(pool), size=3, replace=False)
         return [pool[int(i)] for i in idx]

@@ -1,9 +1,176 @@
-"""Commands of this area (being built; see the owning issue)."""
+"""``kuri-customizer evaluate``: the CLEA paper's evaluation on real study data and simulated users.
+
+    kuri-customizer evaluate --study ../shared/clea-study --population study --modality kinetic --out eval/
+    kuri-customizer evaluate --quick --out eval-quick/
+
+Writes CSVs of every number, Markdown tables (methods × dims per modality), PNG plots and a
+summary with p-values into ``--out`` (see docs/evaluation.md).
+"""
 
 from __future__ import annotations
 
+import shlex
+import sys
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from kuri_customizer.cli.common import DataDirOpt, resolve_data_dir
+from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.names import parse_modality
+
+
+def _csv_list(text: str | None, *, field: str) -> list[str]:
+    if text is None:
+        return []
+    items = [t.strip() for t in text.replace(" ", ",").split(",") if t.strip()]
+    if not items:
+        raise ValidationError(f"{field}: expected a comma-separated list")
+    return items
+
+
+def evaluate(
+    out: Annotated[Path, typer.Option("--out", help="Folder for the results (created).")],
+    study: Annotated[
+        Path | None,
+        typer.Option("--study", help="The study's folder, or a `study export` folder."),
+    ] = None,
+    population: Annotated[
+        str, typer.Option("--population", help="simulated, study or both.")
+    ] = "both",
+    modality: Annotated[
+        str | None,
+        typer.Option("--modality", help="visual, auditory or kinetic (default: all)."),
+    ] = None,
+    methods: Annotated[
+        str | None,
+        typer.Option(
+            "--methods",
+            help="Comma-separated: random,ae,vae,clea,clea+ae,clea+vae,tags,text,oracle.",
+        ),
+    ] = None,
+    dims: Annotated[
+        str | None, typer.Option("--dims", help="Feature sizes, e.g. 8,16,32,64,128.")
+    ] = None,
+    seeds: Annotated[
+        int | None, typer.Option("--seeds", help="Seeded 70/30 splits per participant.")
+    ] = None,
+    epochs: Annotated[
+        int | None, typer.Option("--epochs", help="Max epochs of the triplet methods.")
+    ] = None,
+    recon_epochs: Annotated[
+        int | None, typer.Option("--recon-epochs", help="Epochs of ae / vae.")
+    ] = None,
+    max_train_seconds: Annotated[
+        float | None, typer.Option("--max-train-seconds", help="Cap per trained model.")
+    ] = None,
+    queries: Annotated[
+        int | None, typer.Option("--queries", help="Queries per alignment curve.")
+    ] = None,
+    participants: Annotated[
+        int | None,
+        typer.Option("--participants", help="Evaluate at most this many per modality."),
+    ] = None,
+    quick: Annotated[
+        bool, typer.Option("--quick", help="A small run (≤ 5 min): simulated kinetic.")
+    ] = False,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
+    data_dir: DataDirOpt = None,
+) -> None:
+    """Run the paper's evaluation (completeness, simplicity, minimality, explainability, noise,
+    time weighting) and write CSV / Markdown / PNG results."""
+    import dataclasses
+
+    import torch
+
+    from kuri_customizer.evaluation.features import ALL_METHODS
+    from kuri_customizer.evaluation.report import write_report
+    from kuri_customizer.evaluation.runner import EvalSettings, quick_settings, run_evaluation
+
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    pops = {"both": ("study", "simulated"), "study": ("study",), "simulated": ("simulated",)}
+    if population not in pops:
+        raise ValidationError(
+            f"--population: expected simulated, study or both, got {population!r}"
+        )
+    base = quick_settings() if quick else EvalSettings()
+    changes: dict = {}
+    if quick and population != "both" or not quick:
+        changes["populations"] = pops[population]
+    if modality is not None:
+        changes["modalities"] = (parse_modality(modality, field="--modality"),)
+    if methods is not None:
+        ms = tuple(_csv_list(methods, field="--methods"))
+        bad = [m for m in ms if m not in ALL_METHODS]
+        if bad:
+            raise ValidationError(
+                f"--methods: unknown {', '.join(bad)}; expected some of {', '.join(ALL_METHODS)}"
+            )
+        changes["methods"] = ms
+    if dims is not None:
+        try:
+            ds = tuple(int(d) for d in _csv_list(dims, field="--dims"))
+        except ValueError:
+            raise ValidationError(f"--dims: expected integers, got {dims!r}") from None
+        if any(not 1 <= d <= 1024 for d in ds):
+            raise ValidationError("--dims: each must be 1-1024")
+        changes["dims"] = ds
+    for name, value, lo in (
+        ("seeds", seeds, 1),
+        ("n_queries", queries, 1),
+        ("max_participants", participants, 1),
+    ):
+        if value is not None:
+            if value < lo:
+                raise ValidationError(
+                    f"--{name.replace('n_', '').replace('max_', '')}: must be ≥ {lo}"
+                )
+            changes[name] = value
+    train = base.train
+    tchanges = {
+        k: v
+        for k, v in (
+            ("epochs", epochs),
+            ("recon_epochs", recon_epochs),
+            ("max_seconds", max_train_seconds),
+        )
+        if v is not None
+    }
+    if tchanges:
+        train = dataclasses.replace(train, **tchanges)
+        changes["train"] = train
+    settings = dataclasses.replace(base, **changes)
+    if "study" in settings.populations and study is None:
+        if population == "both":
+            settings = dataclasses.replace(settings, populations=("simulated",))
+            typer.echo("note: no --study DIR; evaluating simulated populations only", err=True)
+        else:
+            raise KuriError(
+                "--population study needs --study DIR (the study's folder or a `study export` folder)"
+            )
+    if study is not None and not study.is_dir():
+        raise KuriError(f"--study {study}: not a folder")
+    home = resolve_data_dir(data_dir)
+    results = run_evaluation(
+        settings, data_dir=home, study_dir=study, progress=not no_progress,
+        log=lambda msg: typer.echo(msg, err=True),
+    )  # fmt: skip
+    if not results.parts:
+        raise KuriError("nothing was evaluated: " + "; ".join(results.skipped or ["no dataset"]))
+    command = (
+        "kuri-customizer evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+        if len(sys.argv) > 2
+        else ""
+    )
+    files = write_report(results, out, command=command)
+    for skipped in results.skipped:
+        typer.echo(f"skipped: {skipped}", err=True)
+    typer.echo(
+        f"wrote {len(files)} files to {out} ({results.seconds / 60:.1f} min); see {out / 'report.md'}"
+    )
 
 
 def register(app: typer.Typer) -> None:
-    """Add this area's commands to app."""
+    """Add ``evaluate`` to the CLI."""
+    app.command("evaluate")(evaluate)

@@ -1,9 +1,188 @@
-"""Commands of this area (being built; see the owning issue)."""
+"""Commands of the learning area: ``train`` feature models and ``embed`` the library.
+
+    kuri-customizer train --modality kinetic --method clea --dim 16 --source study \\
+        --study ../shared/clea-study --epochs 300 --json
+    kuri-customizer train --modality all --method ae --source local --user alice
+    kuri-customizer embed --model population.kinetic.all.clea.d16 --json
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
 import typer
+
+from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
+from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.names import MODALITIES, SIGNALS, Modality, Signal, parse_modality, parse_signal
+
+
+def _modalities(text: str) -> list[Modality]:
+    return list(MODALITIES) if text == "all" else [parse_modality(text, field="--modality")]
+
+
+def _signals(text: str) -> list[Signal | None]:
+    if text == "all":
+        return [None]
+    if text == "each":
+        return list(SIGNALS)
+    return [parse_signal(text, field="--signal")]
+
+
+def train_cmd(
+    modality: Annotated[str, typer.Option("--modality", help="visual, auditory, kinetic or all.")] = "kinetic",
+    signal: Annotated[
+        str, typer.Option("--signal", help="A signal, 'all' (one model for all signals) or 'each'.")
+    ] = "all",
+    method: Annotated[
+        str, typer.Option("--method", help="random, ae, vae, clea, clea+ae or clea+vae.")
+    ] = "clea",
+    dim: Annotated[int, typer.Option("--dim", help="Feature size d (8, 16, 32, 64, 128).")] = 16,
+    source: Annotated[str, typer.Option("--source", help="study, local or both.")] = "study",
+    study: Annotated[
+        Optional[Path], typer.Option("--study", help="The study data folder (for study/both).")
+    ] = None,
+    collection: Annotated[
+        Optional[str],
+        typer.Option("--collection", help="Collection holding the study's visual/auditory ids (default study)."),
+    ] = None,
+    user: Annotated[Optional[str], typer.Option("--user", help="Local sets of this user only.")] = None,
+    epochs: Annotated[int, typer.Option("--epochs", help="Maximum epochs.")] = 100,
+    nproc: Annotated[int, typer.Option("--nproc", help="Processes (DDP, gloo, CPU).")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+    queries: Annotated[
+        bool, typer.Option("--queries/--no-queries", help="Train on 3-option query sets too.")
+    ] = True,
+    patience: Annotated[int, typer.Option("--patience", help="Early-stopping patience (0 = off).")] = 30,
+    threads: Annotated[int, typer.Option("--threads", help="Torch threads per process.")] = 2,
+    data_dir: DataDirOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Train feature models (CLEA and its baselines) and save them as new model versions."""
+    import torch
+    from tqdm import tqdm
+
+    from kuri_customizer.learning.pipeline import train_model
+    from kuri_customizer.library import open_library
+
+    torch.set_num_threads(max(1, threads))
+    if source not in ("study", "local", "both"):
+        raise ValidationError(f"--source: unknown {source!r}; expected study, local or both")
+    if source in ("study", "both") and study is None:
+        raise KuriError("--study DIR: needed with --source study/both (the study data folder)")
+    root = resolve_data_dir(data_dir)
+    lib = open_library(root, build=True, progress=not json_out)
+    results: list[dict[str, Any]] = []
+    for m in _modalities(modality):
+        for s in _signals(signal):
+            label = f"{m.value}/{s.value if s else 'all'} {method} d={dim}"
+            bar = tqdm(total=epochs, desc=label, disable=json_out, unit="epoch", leave=True)
+
+            def progress(epoch: int, total: int, metrics: dict, bar: Any = bar) -> None:
+                bar.n = epoch
+                acc = metrics.get("val_acc")
+                bar.set_postfix(val_acc=f"{acc:.3f}" if acc == acc and acc is not None else "-")
+                bar.refresh()
+
+            try:
+                _, summary = train_model(
+                    root, lib, modality=m, method=method, dim=dim, signal=s, source=source,
+                    study_dir=study, user=user, include_queries=queries, collection=collection,
+                    epochs=epochs, nproc=nproc, seed=seed, patience=patience, progress=progress,
+                )  # fmt: skip
+            finally:
+                bar.close()
+            results.append(summary)
+            if not json_out:
+                mt = summary["metrics"]
+                acc = mt["val_acc"]
+                typer.echo(
+                    f"saved {summary['name']} v{summary['version']}: val triplet accuracy "
+                    f"{'-' if acc is None else f'{acc:.3f}'} (untrained "
+                    f"{'-' if mt['initial_val_acc'] is None else format(mt['initial_val_acc'], '.3f')}),"
+                    f" {summary['sets']['train']} train / {summary['sets']['val']} val sets,"
+                    f" {mt['seconds']:.1f} s"
+                )
+    if json_out:
+        print_json(results)
+
+
+def embed_cmd(
+    model: Annotated[
+        Optional[str],
+        typer.Option("--model", help="Model NAME, NAME@N or file; default: the features in use."),
+    ] = None,
+    modality: Annotated[
+        Optional[str], typer.Option("--modality", help="Modality (when --model is not given).")
+    ] = None,
+    user: Annotated[Optional[str], typer.Option("--user", help="Use this user's model by default.")] = None,
+    output: Annotated[
+        Optional[Path], typer.Option("--output", "-o", help="Also write refs + features to this .npz.")
+    ] = None,
+    data_dir: DataDirOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Embed the whole library with a feature model (cached; refreshed when the model changes)."""
+    import time
+
+    import numpy as np
+
+    from kuri_customizer import paths
+    from kuri_customizer.learning.embeddings import default_model, library_embeddings
+    from kuri_customizer.learning.models import load_model
+    from kuri_customizer.library import open_library
+
+    root = resolve_data_dir(data_dir)
+    lib = open_library(root, build=True, progress=not json_out)
+    if model is not None:
+        fm = load_model(root, model)
+    elif modality is not None:
+        fm = default_model(root, lib, parse_modality(modality, field="--modality"), user=user)
+    else:
+        raise KuriError("embed: give --model NAME or --modality M")
+    t0 = time.perf_counter()
+    refs, feats = library_embeddings(root, lib, fm.modality, fm)
+    seconds = time.perf_counter() - t0
+    if output is not None:
+        import io
+
+        buf = io.BytesIO()
+        np.savez(buf, feats=feats, refs=np.array([str(r) for r in refs]))
+        paths.atomic_write_bytes(output, buf.getvalue())
+    info = {
+        "model": fm.name,
+        "version": fm.version,
+        "key": fm.key,
+        "modality": fm.modality.value,
+        "count": len(refs),
+        "dim": int(feats.shape[1]) if feats.ndim == 2 else fm.dim,
+        "seconds": round(seconds, 3),
+        "output": str(output) if output else None,
+    }
+    if json_out:
+        print_json(info)
+    else:
+        typer.echo(f"{info['count']} {info['modality']} behaviors embedded with {fm.key} (d={info['dim']}) in {seconds:.1f} s")
+
+
+def models_cmd(data_dir: DataDirOpt = None, json_out: JsonOpt = False) -> None:
+    """List the feature models and their versions."""
+    from kuri_customizer.learning.models import list_models
+
+    rows = list_models(resolve_data_dir(data_dir))
+    if json_out:
+        print_json(rows)
+        return
+    if not rows:
+        typer.echo("no feature models yet (kuri-customizer train ...)")
+    for r in rows:
+        acc = r["val_acc"]
+        typer.echo(f"{r['name']}  v{r['current']}  ({len(r['versions'])} versions)  val_acc={'-' if acc is None else f'{acc:.3f}'}")
 
 
 def register(app: typer.Typer) -> None:
-    """Add this area's commands to app."""
+    """Add ``train``, ``embed`` and ``models`` to the CLI."""
+    app.command("train")(train_cmd)
+    app.command("embed")(embed_cmd)
+    app.command("models")(models_cmd)

@@ -1,19 +1,19 @@
 """``kuri-customizer library ...``: build, browse and extend the behavior library.
 
-    kuri-customizer library build
-    kuri-customizer library stats --json
-    kuri-customizer library search "look left" --modality kinetic --tag blink --limit 5
-    kuri-customizer library show kinetic:5 --data --json
-    kuri-customizer library thumbnail visual:10 -o icon.png
-    kuri-customizer library import ~/sounds --modality auditory --collection mine --tags tags.csv
-    kuri-customizer library tags --modality kinetic --json
+kuri-customizer library build
+kuri-customizer library stats --json
+kuri-customizer library search "look left" --modality kinetic --tag blink --limit 5
+kuri-customizer library show kinetic:5 --data --json
+kuri-customizer library thumbnail visual:10 -o icon.png
+kuri-customizer library import ~/sounds --modality auditory --collection mine --tags tags.csv
+kuri-customizer library tags --modality kinetic --json
 """
 
 from __future__ import annotations
 
 import shutil
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import typer
 
@@ -24,7 +24,7 @@ from kuri_customizer.names import BehaviorRef, parse_modality
 lib_app = typer.Typer(help="Build, search and extend the behavior library.", no_args_is_help=True)
 
 ModalityOpt = Annotated[
-    Optional[str], typer.Option("--modality", "-m", help="visual, auditory or kinetic.")
+    str | None, typer.Option("--modality", "-m", help="visual, auditory or kinetic.")
 ]
 
 
@@ -57,7 +57,9 @@ def _record(b: Any) -> dict[str, Any]:
 def build_cmd(
     data_dir: DataDirOpt = None,
     force: Annotated[bool, typer.Option("--force", help="Rebuild even when up to date.")] = False,
-    workers: Annotated[int, typer.Option("--workers", min=1, max=16, help="Thumbnail processes.")] = 2,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, max=16, help="Thumbnail processes.")
+    ] = 2,
     json_out: JsonOpt = False,
 ) -> None:
     """Build (or update) the builtin library: records and thumbnails."""
@@ -72,7 +74,9 @@ def build_cmd(
     else:
         for m, did in report.items():
             what = "rebuilt" if "records" in did else "up to date"
-            typer.echo(f"{m}: {stats['modalities'].get(m, 0)} behaviors, {what} ({did['seconds']:.1f} s)")
+            typer.echo(
+                f"{m}: {stats['modalities'].get(m, 0)} behaviors, {what} ({did['seconds']:.1f} s)"
+            )
 
 
 @lib_app.command("stats")
@@ -95,9 +99,13 @@ def stats_cmd(data_dir: DataDirOpt = None, json_out: JsonOpt = False) -> None:
 def search_cmd(
     query: Annotated[str, typer.Argument(help="Words to search for ('' lists).")] = "",
     modality: ModalityOpt = None,
-    tag: Annotated[Optional[list[str]], typer.Option("--tag", "-t", help="Required tag (repeatable).")] = None,
+    tag: Annotated[
+        list[str] | None, typer.Option("--tag", "-t", help="Required tag (repeatable).")
+    ] = None,
     limit: Annotated[int, typer.Option("--limit", "-n", help="At most this many (1-100).")] = 20,
-    collection: Annotated[Optional[str], typer.Option("--collection", help="Only this collection.")] = None,
+    collection: Annotated[
+        str | None, typer.Option("--collection", help="Only this collection.")
+    ] = None,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -122,7 +130,9 @@ def search_cmd(
 @lib_app.command("show")
 def show_cmd(
     ref: Annotated[str, typer.Argument(help="MODALITY:ID or COLLECTION/MODALITY:ID.")],
-    data: Annotated[bool, typer.Option("--data", help="Include the data (kinetic rows) or its shape.")] = False,
+    data: Annotated[
+        bool, typer.Option("--data", help="Include the data (kinetic rows) or its shape.")
+    ] = False,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -165,11 +175,21 @@ def data_summary(d: Any, *, full: bool) -> dict[str, Any]:
                 out["times"] = [round(float(t), 6) for t in d.times]
         return out
     if isinstance(d, VisualData):
-        return {"kind": "visual", "shape": list(d.frames.shape), "dtype": str(d.frames.dtype),
-                "fps": d.fps, "duration_s": d.duration_s}
+        return {
+            "kind": "visual",
+            "shape": list(d.frames.shape),
+            "dtype": str(d.frames.dtype),
+            "fps": d.fps,
+            "duration_s": d.duration_s,
+        }
     if isinstance(d, AuditoryData):
-        return {"kind": "auditory", "shape": list(d.waveform.shape), "dtype": str(d.waveform.dtype),
-                "sample_rate": d.sample_rate, "duration_s": d.duration_s}
+        return {
+            "kind": "auditory",
+            "shape": list(d.waveform.shape),
+            "dtype": str(d.waveform.dtype),
+            "sample_rate": d.sample_rate,
+            "duration_s": d.duration_s,
+        }
     raise KuriError(f"unknown data type {type(d).__name__}")
 
 
@@ -197,8 +217,10 @@ def import_cmd(
     path: Annotated[Path, typer.Argument(help="A folder (searched recursively) or one file.")],
     modality: Annotated[str, typer.Option("--modality", "-m", help="visual, auditory or kinetic.")],
     collection: Annotated[str, typer.Option("--collection", "-c", help="Collection name.")],
-    tags: Annotated[Optional[Path], typer.Option("--tags", help="CSV: file, tags (';' or ',').")] = None,
-    ids: Annotated[Optional[Path], typer.Option("--ids", help="CSV mapping file -> id.")] = None,
+    tags: Annotated[
+        Path | None, typer.Option("--tags", help="CSV: file, tags (';' or ',').")
+    ] = None,
+    ids: Annotated[Path | None, typer.Option("--ids", help="CSV mapping file -> id.")] = None,
     timeout: Annotated[float, typer.Option("--timeout", help="Seconds per file.")] = 30.0,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
@@ -208,7 +230,12 @@ def import_cmd(
 
     with _open(data_dir, progress=not json_out) as lib:
         report = import_collection(
-            lib, path, modality=modality, collection=collection, tags_csv=tags, ids_csv=ids,
+            lib,
+            path,
+            modality=modality,
+            collection=collection,
+            tags_csv=tags,
+            ids_csv=ids,
             timeout_s=timeout,
         )
     if json_out:
@@ -227,7 +254,9 @@ def import_cmd(
 @lib_app.command("tags")
 def tags_cmd(
     modality: Annotated[str, typer.Option("--modality", "-m", help="visual, auditory or kinetic.")],
-    collection: Annotated[Optional[str], typer.Option("--collection", help="Only this collection.")] = None,
+    collection: Annotated[
+        str | None, typer.Option("--collection", help="Only this collection.")
+    ] = None,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
 ) -> None:

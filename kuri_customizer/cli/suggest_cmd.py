@@ -1,9 +1,120 @@
-"""Commands of this area (being built; see the owning issue)."""
+"""``kuri-customizer suggest``: ranked, explained suggestions for one user and signal.
+
+    kuri-customizer suggest --user alice --signal idle --modality kinetic --top 5
+    kuri-customizer suggest --user alice --signal has_item --json
+
+Without ``--modality`` it lists the top K per modality and the whole-signal suggestions
+(best behavior per modality, plus other users' finalized signals that score highest for the
+user). Scores are posterior expected rewards of the user's linear Bayesian reward over the
+current features (see docs/preference.md).
+"""
 
 from __future__ import annotations
 
+from typing import Annotated, Any
+
 import typer
+
+from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
+from kuri_customizer.errors import ValidationError
+from kuri_customizer.names import MODALITIES, parse_modality, parse_signal
 
 
 def register(app: typer.Typer) -> None:
-    """Add this area's commands to app."""
+    """Add the ``suggest`` command to ``app``."""
+    app.command("suggest", help="Ranked, diverse, explained suggestions for a user and signal.")(
+        suggest_cmd
+    )
+
+
+def _item(s: Any) -> dict[str, Any]:
+    ex = s.explanation
+    return {
+        "ref": str(s.ref),
+        "score": round(s.score, 6),
+        "uncertainty": round(s.uncertainty, 6),
+        "explanation": None
+        if ex is None
+        else {
+            "ref": str(ex.ref),
+            "similarity": round(ex.similarity, 4),
+            "source": ex.source,
+            "text": ex.text,
+        },
+    }
+
+
+def suggest_cmd(
+    user: Annotated[str, typer.Option("--user", "-u", help="User name.")],
+    signal: Annotated[
+        str, typer.Option("--signal", "-s", help="idle, searching, has_item, has_info.")
+    ],
+    modality: Annotated[
+        str | None,
+        typer.Option("--modality", "-m", help="visual, auditory or kinetic (default: all)."),
+    ] = None,
+    top: Annotated[int, typer.Option("--top", "-k", help="Suggestions per modality.")] = 5,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the posterior sampler.")] = 0,
+    data_dir: DataDirOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Print the suggestions."""
+    from kuri_customizer.learning.suggest import Suggester, library_features_provider
+    from kuri_customizer.library import open_library
+    from kuri_customizer.store import Store
+
+    if top < 1 or top > 100:
+        raise ValidationError(f"--top: expected 1..100, got {top}")
+    sig = parse_signal(signal, field="--signal")
+    mods = [parse_modality(modality, field="--modality")] if modality else list(MODALITIES)
+    root = resolve_data_dir(data_dir)
+    store = Store.open(root)
+    try:
+        store.user(user, create=False)
+        lib = open_library(root, build=True, progress=False)
+        sug = Suggester(
+            store, library_features_provider(root, lib, user=user), user=user, seed=seed
+        )
+        result: dict[str, Any] = {"user": user, "signal": sig.value, "modalities": {}}
+        for m in mods:
+            items = sug.suggest(sig, m, top=top)
+            result["modalities"][m.value] = {
+                "evidence": sug.n_evidence(sig, m),
+                "suggestions": [_item(s) for s in items],
+            }
+        if modality is None:
+            whole = sug.suggest_signal(sig)
+            result["whole_signal"] = {
+                "best": {
+                    m.value: (None if s is None else str(s.ref)) for m, s in whole.best.items()
+                },
+                "from_users": [
+                    {
+                        "user": name,
+                        "choices": {
+                            m.value: (None if r is None else str(r)) for m, r in ch.items()
+                        },
+                        "score": round(score, 4),
+                    }
+                    for name, ch, score in whole.from_users
+                ],
+            }
+    finally:
+        store.close()
+    if json_out:
+        print_json(result)
+        return
+    typer.echo(f"suggestions for {user}, signal {sig.value}")
+    for m, block in result["modalities"].items():
+        typer.echo(f"\n{m} ({block['evidence']} answers)")
+        for i, s in enumerate(block["suggestions"], 1):
+            why = f"  — {s['explanation']['text']}" if s["explanation"] else ""
+            typer.echo(
+                f"  {i}. {s['ref']:<24} score {s['score']:+.3f} ± {s['uncertainty']:.3f}{why}"
+            )
+    if "whole_signal" in result:
+        best = result["whole_signal"]["best"]
+        typer.echo("\nwhole signal: " + ", ".join(f"{m} {r or 'none'}" for m, r in best.items()))
+        for u in result["whole_signal"]["from_users"]:
+            ch = ", ".join(f"{m} {r or 'none'}" for m, r in u["choices"].items())
+            typer.echo(f"  {u['user']}'s signal ({u['score']:+.2f}): {ch}")

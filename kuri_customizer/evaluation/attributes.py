@@ -149,7 +149,7 @@ def recipe_attributes(
     refs = list(lib.refs(mod, collection=collection)) if collection else list(lib.refs(mod))
     if not refs:
         raise KuriError(f"library: no {mod.value} behaviors; build the library first")
-    records: list[_HasRecipe] = [lib.get(r) for r in refs]
+    records: list[_HasRecipe] = list(lib.get_many(refs))
     A, cols = attributes_from_recipes([dict(b.recipe or {}) for b in records])
     if A.shape[1] == 0:
         tags_a, vocab = tag_features([b.tags for b in records], min_count=1)

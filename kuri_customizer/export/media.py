@@ -148,7 +148,10 @@ def read_kinetic_csv(data: bytes, *, where: str) -> KineticData:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ValidationError(f"{where}: not UTF-8 text ({exc.reason})") from exc
-    rows = list(csv.reader(io.StringIO(text)))
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise ValidationError(f"{where}: not valid CSV ({exc})") from None
     rows = [r for r in rows if any(c.strip() for c in r)]
     if not rows:
         raise ValidationError(f"{where}: empty; expected a header {','.join(KINETIC_HEADER)}")
@@ -196,8 +199,8 @@ def read_wav(data: bytes, *, where: str, expected_samples: int | None = None) ->
             declared = fh.frames
             rate = int(fh.samplerate)
             wave = fh.read(dtype="float32", always_2d=True)
-    except (RuntimeError, sf.LibsndfileError, TypeError, ValueError) as exc:
-        raise ValidationError(f"{where}: not a readable WAV ({str(exc)[:120]})") from None
+    except Exception as exc:  # untrusted bytes: a decoder may raise anything
+        raise ValidationError(f"{where}: not a readable WAV ({_reason(exc)})") from None
     got = len(wave)
     if got == 0:
         raise ValidationError(f"{where}: holds no samples")
@@ -216,13 +219,13 @@ def read_png(data: bytes, *, where: str) -> np.ndarray:
     Raises:
         ValidationError: when it is not a readable image.
     """
-    from PIL import Image, UnidentifiedImageError
+    from PIL import Image
 
     try:
         with Image.open(io.BytesIO(data)) as img:
             return np.asarray(img.convert("RGB"), dtype=np.uint8)
-    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
-        raise ValidationError(f"{where}: not a readable image ({str(exc)[:120]})") from None
+    except Exception as exc:  # untrusted bytes: a decoder may raise anything
+        raise ValidationError(f"{where}: not a readable image ({_reason(exc)})") from None
 
 
 def read_gif(data: bytes, *, where: str) -> np.ndarray:
@@ -231,7 +234,7 @@ def read_gif(data: bytes, *, where: str) -> np.ndarray:
     Raises:
         ValidationError: when it is not a readable GIF.
     """
-    from PIL import Image, ImageSequence, UnidentifiedImageError
+    from PIL import Image, ImageSequence
 
     try:
         with Image.open(io.BytesIO(data)) as img:
@@ -240,8 +243,15 @@ def read_gif(data: bytes, *, where: str) -> np.ndarray:
             frames = [
                 np.asarray(f.convert("RGB"), dtype=np.uint8) for f in ImageSequence.Iterator(img)
             ]
-    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, EOFError) as exc:
-        raise ValidationError(f"{where}: not a readable GIF ({str(exc)[:120]})") from None
+    except ValidationError:
+        raise
+    except Exception as exc:  # untrusted bytes: a decoder may raise anything
+        raise ValidationError(f"{where}: not a readable GIF ({_reason(exc)})") from None
     if not frames:
         raise ValidationError(f"{where}: GIF holds no frames")
     return np.stack(frames)
+
+
+def _reason(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())[:120]
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

@@ -88,15 +88,15 @@ def build_goals(kinetic: KineticData, *, lead_in_s: float = 0.25) -> list[dict[s
     pos = np.clip(traj, JOINT_MIN, JOINT_MAX)
     vel = joint_velocities(pos, t)
     tfs = float(lead_in_s) + (t - t[0])
-    if tfs[0] <= 0.0:  # a point due "now" makes the controller jump; keep them after the start
-        tfs = tfs + 1e-3
+    # A point due "now" makes the controller jump: the first one is due at least 1 ms in.
+    tfs = tfs + max(0.0, 1e-3 - float(tfs[0]))
     goals = []
     for action, cols in ((HEAD_ACTION, (0, 1)), (EYELIDS_ACTION, (2,))):
         points = [
             {
                 "positions": [round(float(pos[i, c]), 6) for c in cols],
                 "velocities": [round(float(vel[i, c]), 6) for c in cols],
-                "time_from_start": round(float(tfs[i]), 6),
+                "time_from_start": float(tfs[i]),
             }
             for i in range(len(pos))
         ]
@@ -153,6 +153,8 @@ class RosOutput:
         self.sent: list[dict[str, Any]] = []
         self.chest: list[tuple[float, list[int]]] = []
         self._kinetic: KineticData | None = None
+        self._streaming = False
+        self._tick_s = 1.0 / 30
         self._colors: np.ndarray | None = None
         self._clients: dict[str, Any] = {}
         self._ros: dict[str, Any] = {}
@@ -212,20 +214,29 @@ class RosOutput:
 
     def on_start(self, info: dict) -> None:
         """Send (or print) the goals of the movement set by :meth:`set_signal` or
-        ``info["kinetic_data"]``."""
+        ``info["kinetic_data"]``; without either, stream each control tick as a one-point goal
+        (the study's way: every sample a short command)."""
         if self.screen is not None:
             self.screen.show(self._gif)
         kinetic = info.get("kinetic_data") if isinstance(info, dict) else None
         kinetic = kinetic if isinstance(kinetic, KineticData) else self._kinetic
+        hz = info.get("control_hz") if isinstance(info, dict) else None
+        self._tick_s = 1.0 / float(hz) if isinstance(hz, (int, float)) and hz > 0 else 1.0 / 30
+        self._streaming = kinetic is None and bool(
+            info.get("has_kinetic", True) if isinstance(info, dict) else True
+        )
         if kinetic is None:
             return
         for goal in build_goals(kinetic, lead_in_s=self.lead_in_s):
-            self.sent.append(goal)
-            if self.dry_run:
-                self.stream.write(json.dumps(goal) + "\n")
-                self.stream.flush()
-            else:
-                self._send(goal)
+            self._emit(goal)
+
+    def _emit(self, goal: dict[str, Any]) -> None:
+        self.sent.append(goal)
+        if self.dry_run:
+            self.stream.write(json.dumps(goal) + "\n")
+            self.stream.flush()
+        else:
+            self._send(goal)
 
     def _send(self, goal: dict[str, Any]) -> None:
         ros = self._ros
@@ -243,7 +254,13 @@ class RosOutput:
         self._clients[goal["action"]].send_goal(msg)
 
     def on_joints(self, t: float, commanded: np.ndarray, executed: np.ndarray) -> None:
-        """Nothing to do per tick: the controllers run the whole trajectory."""
+        """Streaming mode only: send this tick's target, due one tick from now."""
+        if not self._streaming:
+            return
+        q = np.asarray(commanded, dtype=np.float64).reshape(1, 3)
+        tick = KineticData(trajectory=q, rate=1.0 / self._tick_s)
+        for goal in build_goals(tick, lead_in_s=self._tick_s):
+            self._emit(goal)
 
     def on_frame(self, t: float, index: int, frame: np.ndarray) -> None:
         """Approximate the frame on the chest light (mean colour), when asked."""
@@ -261,6 +278,7 @@ class RosOutput:
 
     def on_stop(self, t: float, reason: str) -> None:
         """Cancel the goals when stopped early; in dry-run print a summary line."""
+        self._streaming = False
         if self.screen is not None:
             self.screen.show(None)
         if self.dry_run:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,14 @@ def _where(path: Any) -> str:
     return ".".join(parts) if parts else "(top level)"
 
 
+class _ConstantError(ValueError):
+    pass
+
+
+def _reject_constant(name: str) -> Any:
+    raise _ConstantError(name)
+
+
 def parse_json(data: bytes, *, where: str) -> Any:
     """Decode JSON bytes.
 
@@ -39,7 +48,11 @@ def parse_json(data: bytes, *, where: str) -> Any:
     except UnicodeDecodeError as exc:
         raise ValidationError(f"{where}: not UTF-8 text ({exc.reason})") from None
     try:
-        return json.loads(text)
+        return json.loads(text, parse_constant=_reject_constant)
+    except _ConstantError as exc:
+        raise ValidationError(
+            f"{where}: {exc.args[0]} is not valid JSON (numbers must be finite)"
+        ) from None
     except json.JSONDecodeError as exc:
         raise ValidationError(
             f"{where}: invalid JSON at line {exc.lineno} column {exc.colno} ({exc.msg})"
@@ -66,6 +79,9 @@ def schema_problems(doc: Any) -> list[tuple[str, str]]:
                 "(export the bundle again with this version)",
             )
         ]
+    bad = _non_finite(doc, [])
+    if bad:
+        return [(_where(bad), "numbers must be finite")]
     validator = jsonschema.Draft202012Validator(load_schema())
     out = []
     try:
@@ -73,6 +89,7 @@ def schema_problems(doc: Any) -> list[tuple[str, str]]:
     except RecursionError:
         return [("(top level)", "JSON nested too deeply")]
     for err in errors:
+        err = _deepest(err)
         message = " ".join(err.message.split())
         if len(message) > 160:
             message = message[:157] + "..."
@@ -80,6 +97,38 @@ def schema_problems(doc: Any) -> list[tuple[str, str]]:
     if not out:
         out.extend(_semantic_problems(doc))
     return out
+
+
+def _non_finite(value: Any, path: list[Any], depth: int = 0) -> list[Any] | None:
+    """The path of the first non-finite number in a parsed document, or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return path
+    if depth > 64:
+        return None
+    if isinstance(value, dict):
+        items: Any = value.items()
+    elif isinstance(value, list):
+        items = enumerate(value)
+    else:
+        return None
+    for key, child in items:
+        found = _non_finite(child, [*path, key], depth + 1)
+        if found is not None:
+            return found
+    return None
+
+
+def _deepest(err: Any) -> Any:
+    """For a oneOf/anyOf failure, the sub-error that says what is wrong (deepest path, not the
+    "is not of type 'null'" of the null branch)."""
+    while err.context:
+        subs = [
+            e for e in err.context if not (e.validator == "type" and e.validator_value == "null")
+        ]
+        if not subs:
+            break
+        err = max(subs, key=lambda e: len(e.absolute_path))
+    return err
 
 
 def _semantic_problems(doc: dict[str, Any]) -> list[tuple[str, str]]:

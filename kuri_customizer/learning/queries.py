@@ -17,12 +17,14 @@ search over all subsets.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from itertools import combinations
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
+from kuri_customizer.learning.rewards._threads import single_blas_thread
 
 
 class RewardBelief(Protocol):
@@ -55,7 +57,10 @@ def _information_gain(options: list[np.ndarray], *, none_option: bool) -> np.nda
     """IG from per-option utility arrays, each broadcastable to (Q, M); returns (Q,)."""
     opts = list(options)
     if none_option:
-        opts.append(-sum(opts) / len(opts))
+        total = opts[0]
+        for o in opts[1:]:
+            total = total + o
+        opts.append(-total / len(opts))
     m = opts[0]
     for o in opts[1:]:
         m = np.maximum(m, o)
@@ -138,6 +143,36 @@ def select_query(
     f = np.asarray(features, dtype=np.float64)
     if f.ndim != 2:
         raise ValidationError(f"features: expected shape (N, d), got {f.shape}")
+    with single_blas_thread():
+        return _select(
+            belief,
+            f,
+            k=k,
+            pool_size=pool_size,
+            rng=rng,
+            n_samples=n_samples,
+            n_top=n_top,
+            n_restarts=n_restarts,
+            max_sweeps=max_sweeps,
+            none_option=none_option,
+            exclude=exclude,
+        )
+
+
+def _select(
+    belief: RewardBelief,
+    f: np.ndarray,
+    *,
+    k: int,
+    pool_size: int,
+    rng: np.random.Generator,
+    n_samples: int,
+    n_top: int,
+    n_restarts: int,
+    max_sweeps: int,
+    none_option: bool,
+    exclude: np.ndarray | None,
+) -> np.ndarray:
     pool = candidate_pool(belief, f, pool_size=pool_size, n_top=n_top, rng=rng, exclude=exclude)
     if pool.size < k:
         raise ValidationError(f"select_query: need at least k={k} candidates, got {pool.size}")
@@ -150,13 +185,53 @@ def select_query(
     return pool[best_local]
 
 
+class _Pool:
+    """Per-item terms of the softmax for fast IG: with s_m the pool's max utility per draw,
+    A = exp(u − s) and C = exp(−(u + s)/k), so that for a k-set the options' terms are A_j
+    and the none-option's (reward −mean) is Π_j C_j: one log per candidate, no exp."""
+
+    def __init__(self, ut: np.ndarray, k: int) -> None:
+        s = ut.max(axis=0, keepdims=True)  # (1, M)
+        self.log_a = ut - s
+        self.a = np.exp(self.log_a)
+        self.log_c = -(ut + s) / k
+        self.c = np.exp(self.log_c)
+
+    def ig(self, members: list[np.ndarray | int], *, none_option: bool) -> np.ndarray:
+        """IG of sets whose j-th member is an item index or an index array (Q,)."""
+        a = [self.a[m] for m in members]
+        la = [self.log_a[m] for m in members]
+        z = a[0]
+        for x in a[1:]:
+            z = z + x
+        terms_p, terms_lp = list(a), list(la)
+        if none_option:
+            c = self.c[members[0]]
+            lc = self.log_c[members[0]]
+            for m in members[1:]:
+                c = c * self.c[m]
+                lc = lc + self.log_c[m]
+            z = z + c
+            terms_p.append(c)
+            terms_lp.append(lc)
+        log_z = np.log(z)
+        total = None
+        for pa, lpa in zip(terms_p, terms_lp, strict=True):
+            p = pa / z
+            pbar = p.mean(axis=-1, keepdims=True)
+            t = (p * (lpa - log_z - np.log(np.maximum(pbar, 1e-300)))).mean(axis=-1)
+            total = t if total is None else total + t
+        assert total is not None
+        return np.maximum(np.atleast_1d(total), 0.0)
+
+
 def search_query(
     utilities: np.ndarray,
     *,
     k: int,
     rng: np.random.Generator,
-    n_restarts: int = 4,
-    max_sweeps: int = 4,
+    n_restarts: int = 2,
+    max_sweeps: int = 3,
     none_option: bool = True,
 ) -> np.ndarray:
     """Coordinate ascent on IG over k-subsets of a pool.
@@ -169,19 +244,44 @@ def search_query(
     """
     _, p = utilities.shape
     ut = np.ascontiguousarray(utilities.T)  # (P, M)
+    if np.max(np.abs(ut)) > 200.0:  # exp() could overflow: exact log-space path
+        return _search(
+            lambda mem: _information_gain([ut[m] for m in mem], none_option=none_option),
+            p,
+            k,
+            rng,
+            n_restarts,
+            max_sweeps,
+        )
+    pool = _Pool(ut, k)
+    return _search(
+        lambda mem: pool.ig(mem, none_option=none_option), p, k, rng, n_restarts, max_sweeps
+    )
+
+
+def _search(
+    ig_of: Callable[[list[Any]], np.ndarray],
+    p: int,
+    k: int,
+    rng: np.random.Generator,
+    n_restarts: int,
+    max_sweeps: int,
+) -> np.ndarray:
     n_init = 256
     inits = np.stack([rng.choice(p, k, replace=False) for _ in range(n_init)])
-    ig0 = _information_gain([ut[inits[:, j]] for j in range(k)], none_option=none_option)
+    ig0 = ig_of([inits[:, j] for j in range(k)])
     starts = inits[np.argsort(-ig0)[: max(1, n_restarts)]]
     best_set, best_ig = starts[0].copy(), float(ig0.max())
+    everyone = np.arange(p)
     for start in starts:
         cur = start.copy()
-        cur_ig = float(_information_gain([ut[c][None] for c in cur], none_option=none_option)[0])
+        cur_ig = float(ig_of([np.array([c]) for c in cur])[0])
         for _ in range(max_sweeps):
             improved = False
             for slot in range(k):
-                others = [ut[c][None] for j, c in enumerate(cur) if j != slot]
-                ig = _information_gain([*others, ut], none_option=none_option)
+                members: list[Any] = [np.array([c]) for c in cur]
+                members[slot] = everyone
+                ig = ig_of(members)
                 ig[np.delete(cur, slot)] = -np.inf
                 j = int(np.argmax(ig))
                 if ig[j] > cur_ig + 1e-12:

@@ -28,6 +28,7 @@ import numpy as np
 
 from kuri_customizer.errors import ValidationError
 from kuri_customizer.learning.queries import select_query
+from kuri_customizer.learning.rewards._threads import single_blas_thread
 from kuri_customizer.learning.rewards.evidence import (
     DEFAULT_RANKING_MODE,
     Choice,
@@ -206,9 +207,9 @@ class Suggester:
             if ("q", qa.id) in st.seen:
                 continue
             st.seen.add(("q", qa.id))
-            idx = [st.index.get(r) for r in qa.options]
-            if any(i is None for i in idx):
+            if not all(r in st.index for r in qa.options):
                 continue
+            idx = [st.index[r] for r in qa.options]
             if qa.choice is None:
                 st.rejected.update(qa.options)
                 evidence.append(Choice(st.feats[idx], None))
@@ -219,9 +220,9 @@ class Suggester:
             if ("r", rk.id) in st.seen:
                 continue
             st.seen.add(("r", rk.id))
-            idx = [st.index.get(r) for r in rk.worst_to_best]
-            if len(idx) < 2 or any(i is None for i in idx):
+            if len(rk.worst_to_best) < 2 or not all(r in st.index for r in rk.worst_to_best):
                 continue
+            idx = [st.index[r] for r in rk.worst_to_best]
             st.rejected.add(rk.worst_to_best[0])
             st.chosen.setdefault(rk.worst_to_best[-1], "you ranked high")
             evidence.append(Ranking(st.feats[idx], mode=self.ranking_mode))
@@ -243,8 +244,9 @@ class Suggester:
             st.model.update(evidence)
             st.n_evidence += len(evidence)
         if evidence or st.scores is None:
-            st.scores = st.model.expected_reward(st.feats)
-            st.sigma = st.model.uncertainty(st.feats)
+            with single_blas_thread():
+                st.scores = st.model.expected_reward(st.feats)
+                st.sigma = st.model.uncertainty(st.feats)
 
     # -------------------------------------------------------------- scoring
     def scores(

@@ -86,6 +86,10 @@ class TrainConfig:
     """Seeds the initial weights, the triplet draws and the VAE noise."""
     max_seconds: float | None = None
     """Stop after this much training time (None = no limit)."""
+    clock: str = "wall"
+    """What ``max_seconds`` and the history's ``seconds`` measure: ``wall`` time or this
+    process's ``cpu`` time (equal on an idle machine with one torch thread; ``cpu`` keeps a
+    benchmark's budget fair on a shared machine)."""
     nproc: int = 1
     """Processes for DDP (gloo, CPU); 1 = this process."""
 
@@ -94,6 +98,8 @@ class TrainConfig:
         check_dim(self.dim)
         if self.epochs < 0 or self.batch_size < 1 or self.nproc < 1 or self.triplets_per_set < 1:
             raise ValidationError("train: epochs ≥ 0, batch_size ≥ 1, nproc ≥ 1, triplets_per_set ≥ 1")
+        if self.clock not in ("wall", "cpu"):
+            raise ValidationError(f"train: clock must be wall or cpu, got {self.clock!r}")
         if self.lr <= 0:
             raise ValidationError(f"train: lr must be > 0, got {self.lr}")
 
@@ -217,7 +223,8 @@ def fit(
     lo, hi = rank * local, (rank + 1) * local
     best_state = {k: v.clone() for k, v in net.state_dict().items()}
     best, best_epoch, stale = result.val_acc, 0, 0
-    start = time.perf_counter()
+    now = time.perf_counter if config.clock == "wall" else time.process_time
+    start = now()
     stop = False
     for epoch in range(1, config.epochs + 1):
         order = _epoch_order(n_units, per, batch, rng)
@@ -250,11 +257,12 @@ def fit(
             total += float(per_item.detach().sum())
             count += local
             if config.max_seconds is not None:
-                stop = _agree(time.perf_counter() - start >= config.max_seconds, world)
+                stop = _agree(now() - start >= config.max_seconds, world)
                 if stop:
                     break
+        total, count = _sum_all(total, count, world)
         acc = validate()
-        elapsed = time.perf_counter() - start
+        elapsed = now() - start
         result.history.append({"epoch": epoch, "loss": total / max(count, 1), "val_acc": acc, "seconds": elapsed})
         if progress is not None and rank == 0:
             progress(epoch, config.epochs, result.history[-1])
@@ -272,9 +280,20 @@ def fit(
     else:
         best = validate()
     result.best_epoch, result.val_acc = best_epoch, best
-    result.seconds = time.perf_counter() - start
+    result.seconds = now() - start
     net.eval()
     return result
+
+
+def _sum_all(total: float, count: int, world: int) -> tuple[float, int]:
+    """(loss sum, item count) over every process."""
+    if world == 1:
+        return total, count
+    import torch.distributed as dist
+
+    t = torch.tensor([total, float(count)], dtype=torch.float64)
+    dist.all_reduce(t)
+    return float(t[0]), int(t[1])
 
 
 def _agree(flag: bool, world: int) -> bool:

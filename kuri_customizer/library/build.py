@@ -77,6 +77,7 @@ def build_builtin(
     workers: int = 2,
     force: bool = False,
     thumbs: bool = True,
+    sources: Iterable[Any] | None = None,
 ) -> dict[str, Any]:
     """Bring every builtin modality up to date; returns what was done per modality.
 
@@ -87,9 +88,11 @@ def build_builtin(
         workers: processes rendering thumbnails (1 = in this process).
         force: rebuild records and thumbnails even when current.
         thumbs: also render missing thumbnails.
+        sources: build only these sources (default: every builtin source that exists).
     """
     report: dict[str, Any] = {}
-    for source in available_sources(lib):
+    for source in available_sources(lib) if sources is None else list(sources):
+        lib.set_source(source)
         m = source.modality
         version, complete, thumbs_complete = _state(lib, m)
         t0 = time.perf_counter()
@@ -134,7 +137,9 @@ def write_records(lib: Library, source: Any, *, on_progress: ProgressCallback | 
         )
         tag_rows.append(tags)
     with lib.transaction() as conn:
-        conn.execute("DELETE FROM lib_behaviors WHERE collection=? AND modality=?", (BUILTIN, m.value))
+        conn.execute(
+            "DELETE FROM lib_behaviors WHERE collection=? AND modality=?", (BUILTIN, m.value)
+        )
         insert_rows(conn, rows, tag_rows, m.value)
         conn.execute(
             "INSERT OR REPLACE INTO lib_sources "
@@ -149,13 +154,15 @@ def write_records(lib: Library, source: Any, *, on_progress: ProgressCallback | 
 
 def insert_rows(conn: Any, rows: list[tuple], tag_rows: list[list[str]], modality: str) -> None:
     """Insert behavior rows (lib_behaviors column order without rowid) and their tags."""
+    from kuri_customizer.library.db import filter_keys
+
     sql = (
         "INSERT INTO lib_behaviors (collection, coll_order, modality, id, name, tags, description, "
-        "source, recipe, duration_s) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+        "source, recipe, duration_s, keys) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
     )
     tag_sql = "INSERT OR IGNORE INTO lib_tags (tag, bid, modality) VALUES (?, ?, ?)"
-    for row, tags in zip(rows, tag_rows):
-        cur = conn.execute(sql, row)
+    for row, tags in zip(rows, tag_rows, strict=True):
+        cur = conn.execute(sql, (*row, filter_keys(modality, row[0], tags)))
         bid = cur.lastrowid
         conn.executemany(tag_sql, [(t, bid, modality) for t in tags])
 
@@ -184,7 +191,9 @@ def build_thumbnails(
     todo = [(int(i), json.loads(r)) for i, r in rows if not (folder / f"{int(i)}.png").is_file()]
     stage = f"{m.value} thumbnails"
     total, done = len(rows), len(rows) - len(todo)
-    bar = tqdm(total=total, initial=done, desc=stage, unit="thumb", disable=not progress, file=sys.stderr)
+    bar = tqdm(
+        total=total, initial=done, desc=stage, unit="thumb", disable=not progress, file=sys.stderr
+    )
     if on_progress:
         on_progress(stage, done, total)
     chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
@@ -194,7 +203,9 @@ def build_thumbnails(
         if parallel:
             import multiprocessing as mp
 
-            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            with ProcessPoolExecutor(
+                max_workers=workers, mp_context=mp.get_context("spawn")
+            ) as pool:
                 futures = [pool.submit(_render_chunk, m.value, str(folder), c) for c in chunks]
                 for fut in as_completed(futures):
                     n = fut.result()

@@ -1,9 +1,9 @@
 """The behavior catalog: records, search, data loading and thumbnails over one SQLite file.
 
-    from kuri_customizer.library import open_library
-    lib = open_library(data_dir)                 # builds/updates the builtin catalog
-    lib.search("look left", modality="kinetic", tags=("blink",), limit=20)
-    lib.load("kinetic:1337").trajectory          # (50, 3) radians
+from kuri_customizer.library import open_library
+lib = open_library(data_dir)                 # builds/updates the builtin catalog
+lib.search("look left", modality="kinetic", tags=("blink",), limit=20)
+lib.load("kinetic:1337").trajectory          # (50, 3) radians
 """
 
 from __future__ import annotations
@@ -22,7 +22,13 @@ import numpy as np
 from kuri_customizer import paths
 from kuri_customizer.errors import NotFoundError, ValidationError
 from kuri_customizer.library import db, search
-from kuri_customizer.library.records import AuditoryData, Behavior, BehaviorData, KineticData, VisualData
+from kuri_customizer.library.records import (
+    AuditoryData,
+    Behavior,
+    BehaviorData,
+    KineticData,
+    VisualData,
+)
 from kuri_customizer.names import BUILTIN, MODALITIES, BehaviorRef, Modality, parse_modality
 
 ProgressCallback = Callable[[str, int, int], None]
@@ -42,7 +48,7 @@ class Library:
             data_dir: the user data directory.
             cache_size: how many loaded behaviors to keep in memory.
         """
-        self.data_dir = Path(data_dir)
+        self.data_dir = paths.data_dir(data_dir)
         self.db_path = paths.database_path(self.data_dir)
         self._conn = db.connect(self.db_path)
         self._lock = threading.RLock()
@@ -80,7 +86,9 @@ class Library:
             if m not in self._sources:
                 src = make_source(m)
                 if src is None:
-                    raise NotFoundError(f"builtin {m.value} library: its generator module is not installed")
+                    raise NotFoundError(
+                        f"builtin {m.value} library: its generator module is not installed"
+                    )
                 self._sources[m] = src
             return self._sources[m]
 
@@ -102,7 +110,9 @@ class Library:
             (r.collection, r.modality.value, r.id),
         )
         if not rows:
-            raise NotFoundError(f"behavior {r}: not in the library (see `kuri-customizer library search`)")
+            raise NotFoundError(
+                f"behavior {r}: not in the library (see `kuri-customizer library search`)"
+            )
         return _behavior(rows[0])
 
     def get_many(self, refs: Iterable[BehaviorRef | str]) -> list[Behavior]:
@@ -120,7 +130,9 @@ class Library:
         sql += " ORDER BY coll_order, collection, id"
         return [BehaviorRef(c, m, int(i)) for c, i in self.execute(sql, params)]
 
-    def count(self, modality: Modality | str | None = None, *, collection: str | None = None) -> int:
+    def count(
+        self, modality: Modality | str | None = None, *, collection: str | None = None
+    ) -> int:
         """Number of behaviors (of one modality and/or collection)."""
         sql, params = "SELECT COUNT(*) FROM lib_behaviors WHERE 1=1", []
         if modality is not None:
@@ -184,7 +196,9 @@ class Library:
         )
         return rows[0][0] if rows else None
 
-    def all_tags(self, modality: Modality | str, *, collection: str | None = None) -> list[tuple[str, int]]:
+    def all_tags(
+        self, modality: Modality | str, *, collection: str | None = None
+    ) -> list[tuple[str, int]]:
         """(tag, count) of ``modality``, most frequent first, then alphabetical."""
         m = parse_modality(modality)
         if collection is None:
@@ -270,7 +284,11 @@ class Library:
             if key in self._cache:
                 self._cache.move_to_end(key)
                 return self._cache[key]
-        data = self.source(b.modality).load(b.recipe) if b.ref.is_builtin else load_imported(self.data_dir, b)
+        data = (
+            self.source(b.modality).load(b.recipe)
+            if b.ref.is_builtin
+            else load_imported(self.data_dir, b)
+        )
         with self._lock:
             self._cache[key] = data
             while len(self._cache) > self._cache_size:
@@ -357,7 +375,9 @@ def load_imported(data_dir: Path, b: Behavior) -> BehaviorData:
     rel = b.recipe.get("file")
     path = Path(data_dir) / str(rel)
     if not rel or not path.is_file():
-        raise NotFoundError(f"behavior {b.ref}: cached data {path} is missing; re-run `library import`")
+        raise NotFoundError(
+            f"behavior {b.ref}: cached data {path} is missing; re-run `library import`"
+        )
     with np.load(path, allow_pickle=False) as z:
         if b.modality is Modality.VISUAL:
             return VisualData(frames=z["frames"], fps=float(z["fps"]))

@@ -10,6 +10,7 @@ file may later move or disappear.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import multiprocessing as mp
@@ -74,7 +75,7 @@ def decode_visual(path: Path) -> dict[str, Any]:
         if not cap.isOpened():
             raise DecodeError("not a readable video")
         fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
-        frames = []
+        frames: list[np.ndarray] = []
         while len(frames) < MAX_FRAMES:
             ok, frame = cap.read()
             if not ok:
@@ -129,7 +130,9 @@ def decode_auditory(path: Path) -> dict[str, Any]:
     try:
         with sf.SoundFile(str(path)) as f:
             sr = int(f.samplerate)
-            frames = min(int(f.frames) if f.frames > 0 else int(MAX_AUDIO_S * sr), int(MAX_AUDIO_S * sr))
+            frames = min(
+                int(f.frames) if f.frames > 0 else int(MAX_AUDIO_S * sr), int(MAX_AUDIO_S * sr)
+            )
             data = f.read(frames=frames, dtype="float32", always_2d=True)
     except (RuntimeError, sf.LibsndfileError, TypeError, ValueError) as exc:
         raise DecodeError(f"not a readable sound ({' '.join(str(exc).split())})") from exc
@@ -153,7 +156,9 @@ def decode_kinetic(path: Path) -> dict[str, Any]:
         except (OSError, ValueError) as exc:
             raise DecodeError(f"not a readable .npy array ({exc})") from exc
         if traj.ndim != 2 or traj.shape[1] != 3:
-            raise DecodeError(f"expected an array of shape (T, 3) [pan, tilt, eyelids], got {traj.shape}")
+            raise DecodeError(
+                f"expected an array of shape (T, 3) [pan, tilt, eyelids], got {traj.shape}"
+            )
         traj = traj.astype(np.float64)
     else:
         traj, times = _read_traj_csv(path)
@@ -172,14 +177,18 @@ def _read_traj_csv(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     if not _is_number(header[0]):
         missing = [j for j in JOINT_LABELS if j not in header]
         if missing:
-            raise DecodeError(f"header {rows[0]} lacks column(s) {missing}; expected pan,tilt,eyelids[,time]")
+            raise DecodeError(
+                f"header {rows[0]} lacks column(s) {missing}; expected pan,tilt,eyelids[,time]"
+            )
         cols = [header.index(j) for j in JOINT_LABELS]
         tcol = header.index("time") if "time" in header else None
         body = rows[1:]
     else:
         ncol = len(rows[0])
         if ncol not in (3, 4):
-            raise DecodeError(f"expected 3 columns pan,tilt,eyelids (or time + those 3), got {ncol}")
+            raise DecodeError(
+                f"expected 3 columns pan,tilt,eyelids (or time + those 3), got {ncol}"
+            )
         cols, tcol = ([0, 1, 2], None) if ncol == 3 else ([1, 2, 3], 0)
         body = rows
     need = max(cols + ([tcol] if tcol is not None else []))
@@ -193,7 +202,9 @@ def _read_traj_csv(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
                 times.append(float(row[tcol]))
         except ValueError as exc:
             raise DecodeError(f"line {n}: not a number ({exc})") from exc
-    return np.array(values, dtype=np.float64).reshape(-1, 3), (np.array(times) if tcol is not None else None)
+    return np.array(values, dtype=np.float64).reshape(-1, 3), (
+        np.array(times) if tcol is not None else None
+    )
 
 
 def _is_number(text: str) -> bool:
@@ -242,7 +253,11 @@ def decode_to(path: Path, modality: Modality, dest: Path) -> Decoded:
     """Decode ``path`` and write its arrays to ``dest`` (``.npz``, atomic)."""
     from kuri_customizer.paths import atomic_write_bytes
 
-    fn = {Modality.VISUAL: decode_visual, Modality.AUDITORY: decode_auditory, Modality.KINETIC: decode_kinetic}
+    fn = {
+        Modality.VISUAL: decode_visual,
+        Modality.AUDITORY: decode_auditory,
+        Modality.KINETIC: decode_kinetic,
+    }
     arrays = fn[modality](path)
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
@@ -250,7 +265,9 @@ def decode_to(path: Path, modality: Modality, dest: Path) -> Decoded:
     if modality is Modality.VISUAL:
         f = arrays["frames"]
         dur = 0.0 if len(f) == 1 else len(f) / float(arrays["fps"])
-        summary = "still image" if len(f) == 1 else f"{len(f)} frames at {float(arrays['fps']):.3g} fps"
+        summary = (
+            "still image" if len(f) == 1 else f"{len(f)} frames at {float(arrays['fps']):.3g} fps"
+        )
         summary += f", {f.shape[2]}x{f.shape[1]} px"
     elif modality is Modality.AUDITORY:
         dur = len(arrays["waveform"]) / float(arrays["sample_rate"])
@@ -347,10 +364,8 @@ class Decoder:
     def close(self) -> None:
         """Stop the worker."""
         if self._conn is not None:
-            try:
+            with contextlib.suppress(BrokenPipeError, OSError):
                 self._conn.send(None)
-            except (BrokenPipeError, OSError):
-                pass
         if self._proc is not None:
             self._proc.join(2)
             if self._proc.is_alive():

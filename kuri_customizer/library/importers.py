@@ -90,7 +90,11 @@ def _read_rows(path: Path, what: str) -> list[list[str]]:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise ValidationError(f"{path}: cannot read the {what} CSV ({exc})") from exc
-    return [[c.strip() for c in r] for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    return [
+        [c.strip() for c in r]
+        for r in csv.reader(text.splitlines())
+        if r and any(c.strip() for c in r)
+    ]
 
 
 def read_tags_csv(path: Path) -> dict[str, tuple[str, ...]]:
@@ -125,7 +129,7 @@ def read_ids_csv(path: Path) -> dict[str, int]:
         raise ValidationError(f"{path}: the ids CSV is empty")
     head = [c.lower() for c in rows[0]]
     id_col = file_col = None
-    if not all(_is_int(c) for c in head if c) or any(c in _FILE_COLUMNS for c in head):
+    if not any(_is_int(c) for c in head) or any(c in _FILE_COLUMNS + ("id",) for c in head):
         body = rows[1:]
         id_col = next((i for i, c in enumerate(head) if c in ("id", "")), None)
         file_col = next((i for i, c in enumerate(head) if c in _FILE_COLUMNS), None)
@@ -145,7 +149,9 @@ def read_ids_csv(path: Path) -> dict[str, int]:
     used: dict[int, str] = {}
     for n, row in enumerate(body, start=2 if body is not rows else 1):
         if len(row) <= max(id_col, file_col) or not _is_int(row[id_col]):
-            raise ValidationError(f"{path}: row {n} {row!r}: expected an integer id and a file name")
+            raise ValidationError(
+                f"{path}: row {n} {row!r}: expected an integer id and a file name"
+            )
         ident, name = int(row[id_col]), row[file_col]
         if ident < 0:
             raise ValidationError(f"{path}: row {n}: id {ident} must be >= 0")
@@ -240,7 +246,10 @@ def import_collection(
                 if on_file:
                     on_file(rel, reason)
                 continue
-            tags = _lookup(tags_map, rel, f.name, f.stem) or name_words(f)
+            found = _lookup(tags_map, rel, f.name, f.stem)
+            tags: tuple[str, ...] = (
+                tuple(found) if isinstance(found, tuple) and found else name_words(f)
+            )
             recipe = {
                 "file": Path(decoded.cache_file).relative_to(lib.data_dir).as_posix(),
                 "sha": sha,
@@ -267,7 +276,14 @@ def import_collection(
     finally:
         decoder.close()
 
-    _commit(lib, report, rows, tag_rows, planned_ids={i for i, _, _ in planned}, origin=str(root.resolve()))
+    _commit(
+        lib,
+        report,
+        rows,
+        tag_rows,
+        planned_ids={i for i, _, _ in planned},
+        origin=str(root.resolve()),
+    )
     report.imported = [BehaviorRef(collection, m, i) for i in sorted(written)]
     _clean_cache(lib, collection, m, cache)
     for ref in report.imported:
@@ -291,9 +307,12 @@ def _commit(
     c, m = report.collection, report.modality
     new_ids = {r[3] for r in rows}
     with lib.transaction() as conn:
-        old = {int(i) for (i,) in conn.execute(
-            "SELECT id FROM lib_behaviors WHERE collection=? AND modality=?", (c, m.value)
-        )}
+        old = {
+            int(i)
+            for (i,) in conn.execute(
+                "SELECT id FROM lib_behaviors WHERE collection=? AND modality=?", (c, m.value)
+            )
+        }
         # Files that are gone are removed; files that failed this time keep their old record.
         gone = sorted(old - planned_ids)
         replace = sorted(new_ids | set(gone))
@@ -304,7 +323,8 @@ def _commit(
         insert_rows(conn, rows, tag_rows, m.value)
         digest = hashlib.sha256()
         for ident, recipe in conn.execute(
-            "SELECT id, recipe FROM lib_behaviors WHERE collection=? AND modality=? ORDER BY id", (c, m.value)
+            "SELECT id, recipe FROM lib_behaviors WHERE collection=? AND modality=? ORDER BY id",
+            (c, m.value),
         ):
             digest.update(f"{ident}:{json.loads(recipe).get('sha')};".encode())
         count = conn.execute(
@@ -329,7 +349,8 @@ def _clean_cache(lib: Library, collection: str, m: Modality, cache: Path) -> Non
     keep = {
         json.loads(r)["file"].rsplit("/", 1)[-1]
         for (r,) in lib.execute(
-            "SELECT recipe FROM lib_behaviors WHERE collection=? AND modality=?", (collection, m.value)
+            "SELECT recipe FROM lib_behaviors WHERE collection=? AND modality=?",
+            (collection, m.value),
         )
     }
     for f in cache.iterdir():
@@ -343,7 +364,9 @@ def _clean_cache(lib: Library, collection: str, m: Modality, cache: Path) -> Non
                 f.unlink(missing_ok=True)
 
 
-def remove_collection(lib: Library, collection: str, *, modality: Modality | str | None = None) -> int:
+def remove_collection(
+    lib: Library, collection: str, *, modality: Modality | str | None = None
+) -> int:
     """Delete an imported collection (or one modality of it) and its cached data; returns count."""
     validate_collection_name(collection)
     mods = [parse_modality(modality).value] if modality else [m.value for m in Modality]
@@ -353,8 +376,14 @@ def remove_collection(lib: Library, collection: str, *, modality: Modality | str
             n += conn.execute(
                 "DELETE FROM lib_behaviors WHERE collection=? AND modality=?", (collection, mv)
             ).rowcount
-            conn.execute("DELETE FROM lib_sources WHERE collection=? AND modality=?", (collection, mv))
+            conn.execute(
+                "DELETE FROM lib_sources WHERE collection=? AND modality=?", (collection, mv)
+            )
     for mv in mods:
-        shutil.rmtree(paths.cache_dir(lib.data_dir) / "imported" / collection / mv, ignore_errors=True)
-        shutil.rmtree(paths.cache_dir(lib.data_dir) / "thumbnails" / collection / mv, ignore_errors=True)
+        shutil.rmtree(
+            paths.cache_dir(lib.data_dir) / "imported" / collection / mv, ignore_errors=True
+        )
+        shutil.rmtree(
+            paths.cache_dir(lib.data_dir) / "thumbnails" / collection / mv, ignore_errors=True
+        )
     return n

@@ -15,7 +15,13 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer import paths
-from kuri_customizer.library.records import AuditoryData, Behavior, BehaviorData, KineticData, VisualData
+from kuri_customizer.library.records import (
+    AuditoryData,
+    Behavior,
+    BehaviorData,
+    KineticData,
+    VisualData,
+)
 from kuri_customizer.names import BUILTIN, Modality
 
 WIDTH, HEIGHT = 128, 96
@@ -37,7 +43,12 @@ _LUT = np.stack(
 
 def builtin_folder(data_dir: Path, modality: Modality, version: str) -> Path:
     """``cache/thumbnails/builtin/<modality>-<version>/``."""
-    return paths.cache_dir(data_dir) / "thumbnails" / BUILTIN / f"{modality.value}-{_SAFE.sub('_', version)}"
+    return (
+        paths.cache_dir(data_dir)
+        / "thumbnails"
+        / BUILTIN
+        / f"{modality.value}-{_SAFE.sub('_', version)}"
+    )
 
 
 def thumbnail_path(data_dir: Path, b: Behavior, version: str) -> Path:
@@ -123,7 +134,9 @@ def visual_thumbnail(frames: np.ndarray) -> np.ndarray:
     return canvas
 
 
-def spectrogram_db(waveform: np.ndarray, sample_rate: int, *, columns: int = WIDTH, rows: int = HEIGHT) -> np.ndarray:
+def spectrogram_db(
+    waveform: np.ndarray, sample_rate: int, *, columns: int = WIDTH, rows: int = HEIGHT
+) -> np.ndarray:
     """(rows, columns) dB magnitudes on a log-frequency axis (row 0 = highest frequency).
 
     Args:
@@ -137,7 +150,9 @@ def spectrogram_db(waveform: np.ndarray, sample_rate: int, *, columns: int = WID
     hop = max(1, (len(x) - n_fft) // max(1, columns - 1))
     starts = np.arange(0, len(x) - n_fft + 1, hop)[:columns]
     idx = starts[:, None] + np.arange(n_fft)[None, :]
-    spec = np.abs(np.fft.rfft(x[idx] * np.hanning(n_fft).astype(np.float32), axis=1))  # (cols, bins)
+    spec = np.abs(
+        np.fft.rfft(x[idx] * np.hanning(n_fft).astype(np.float32), axis=1)
+    )  # (cols, bins)
     freqs = np.fft.rfftfreq(n_fft, 1.0 / sample_rate)
     f_lo, f_hi = 60.0, min(sample_rate / 2.0, 11025.0)
     edges = np.geomspace(f_lo, f_hi, rows + 1)
@@ -172,7 +187,11 @@ def kinetic_thumbnail(trajectory: np.ndarray, times: np.ndarray | None = None) -
     img = Image.new("RGB", (w, h), (250, 250, 250))
     draw = ImageDraw.Draw(img)
     traj = np.asarray(trajectory, dtype=np.float64)
-    t = np.arange(len(traj), dtype=np.float64) if times is None else np.asarray(times, dtype=np.float64)
+    t = (
+        np.arange(len(traj), dtype=np.float64)
+        if times is None
+        else np.asarray(times, dtype=np.float64)
+    )
     left, right, top, bottom = 4 * ss, w - 4 * ss, 16 * ss, h - 4 * ss
     lo, hi = Y_RANGE
 
@@ -185,12 +204,12 @@ def kinetic_thumbnail(trajectory: np.ndarray, times: np.ndarray | None = None) -
     if len(traj) >= 2 and t[-1] > t[0]:
         xs = left + (t - t[0]) / (t[-1] - t[0]) * (right - left)
         for j in range(min(3, traj.shape[1] if traj.ndim == 2 else 0)):
-            pts = list(zip(xs.tolist(), y_of(traj[:, j]).tolist()))
+            pts = list(zip(xs.tolist(), y_of(traj[:, j]).tolist(), strict=True))
             draw.line(pts, fill=JOINT_COLORS[j], width=2 * ss, joint="curve")
     img = img.resize((WIDTH, HEIGHT), Image.Resampling.LANCZOS)
     draw = ImageDraw.Draw(img)
     x = 4
-    for label, color in zip(JOINT_LEGEND, JOINT_COLORS):
+    for label, color in zip(JOINT_LEGEND, JOINT_COLORS, strict=True):
         draw.rectangle([x, 5, x + 6, 11], fill=color)
         draw.text((x + 9, 2), label, fill=(60, 60, 60))
         x += 13 + 6 * len(label)

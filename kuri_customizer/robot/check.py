@@ -46,9 +46,7 @@ class Tracking:
     """(K, 3) radians: measured joint positions after each tick."""
 
 
-def track(
-    backend: SimBackend, data: KineticData, *, control_hz: float = CONTROL_HZ
-) -> Tracking:
+def track(backend: SimBackend, data: KineticData, *, control_hz: float = CONTROL_HZ) -> Tracking:
     """Execute ``data`` on ``backend`` (reset to its first sample), as fast as possible."""
     times, commanded = resample(data, control_hz)
     backend.reset(commanded[0])
@@ -166,3 +164,16 @@ def summarize(checks: list[BehaviorCheck]) -> CheckSummary:
         max_rms_reference=ref.max(axis=0) if len(ref) else np.zeros(3),
         max_rms_commanded_feasible=np.max(feas, axis=0) if feas else np.zeros(3),
     )
+
+
+def executed_pose_at(data: KineticData, t: float, *, backend: str = "mujoco") -> np.ndarray:
+    """Joint positions (3,) the simulated head reaches ``t`` seconds into ``data``."""
+    from kuri_customizer.robot.backends import make_backend
+
+    sim = make_backend(backend)
+    try:
+        result = track(sim, data)
+    finally:
+        sim.close()
+    tt = float(np.clip(t, result.times[0], result.times[-1]))
+    return np.array([np.interp(tt, result.times, result.executed[:, j]) for j in range(3)])

@@ -42,7 +42,7 @@ def lathe(z_lo: float, z_hi: float, *, n_z: int, n_theta: int, cap_lo: bool, cap
     rs = body_radius(zs)
     th = np.linspace(0.0, 2 * np.pi, n_theta, endpoint=False)
     ring = np.stack([np.cos(th), np.sin(th)], axis=1)
-    verts = [np.column_stack([ring * r, np.full(n_theta, z)]) for z, r in zip(zs, rs)]
+    verts = [np.column_stack([ring * r, np.full(n_theta, z)]) for z, r in zip(zs, rs, strict=True)]
     v = np.concatenate(verts)
     faces = []
     for i in range(n_z - 1):
@@ -83,13 +83,14 @@ def _disc_grid(n_rho: int, n_alpha: int) -> tuple[np.ndarray, np.ndarray, np.nda
     for i in range(1, n_rho):
         a = 1 + (i - 1) * n_alpha + k
         b = 1 + (i - 1) * n_alpha + (k + 1) % n_alpha
-        faces += [np.column_stack([a, a + n_alpha, b + n_alpha]), np.column_stack([a, b + n_alpha, b])]
+        faces += [
+            np.column_stack([a, a + n_alpha, b + n_alpha]),
+            np.column_stack([a, b + n_alpha, b]),
+        ]
     return np.array(rho), np.array(alpha), np.concatenate(faces)
 
 
-def side_panel(
-    side: float, *, z_lo: float, z_hi: float, half_width: float, offset: float
-) -> Mesh:
+def side_panel(side: float, *, z_lo: float, z_hi: float, half_width: float, offset: float) -> Mesh:
     """An oval patch lying ``offset`` outside the body surface on the +y (side=1) or −y side."""
     rho, alpha, f = _disc_grid(8, 48)
     zc, hz = 0.5 * (z_lo + z_hi), 0.5 * (z_hi - z_lo)
@@ -162,7 +163,9 @@ def sphere_with_holes(
             t = u[i] - (u[i] @ c) * c
             t = t / np.linalg.norm(t) if np.linalg.norm(t) > 1e-9 else np.cross(c, [0, 0, 1.0])
             v[i] = radius * (np.cos(a) * c + np.sin(a) * t)
-    f = f[np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1) > 1e-12]
+    f = f[
+        np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1) > 1e-12
+    ]
     return _compact(v, f)
 
 
@@ -179,7 +182,10 @@ def spherical_patch(
     faces = []
     for i in range(n_el - 1):
         p = i * n_az + np.arange(n_az - 1)
-        faces += [np.column_stack([p, p + 1, p + n_az + 1]), np.column_stack([p, p + n_az + 1, p + n_az])]
+        faces += [
+            np.column_stack([p, p + 1, p + n_az + 1]),
+            np.column_stack([p, p + n_az + 1, p + n_az]),
+        ]
     f = np.concatenate(faces)
     return u * radius, _orient_outward(u, f, u)
 
@@ -203,7 +209,13 @@ def shell_mass_properties(mesh: Mesh, mass: float) -> tuple[np.ndarray, np.ndarr
     inertia = np.zeros((3, 3))
     for m in mids:
         r = m - com
-        inertia += ((w / 3)[:, None, None] * (np.einsum("ij,ij->i", r, r)[:, None, None] * np.eye(3) - np.einsum("ij,ik->ijk", r, r))).sum(axis=0)
+        inertia += (
+            (w / 3)[:, None, None]
+            * (
+                np.einsum("ij,ij->i", r, r)[:, None, None] * np.eye(3)
+                - np.einsum("ij,ik->ijk", r, r)
+            )
+        ).sum(axis=0)
     return np.round(com, 7) + 0.0, np.round(inertia, 9) + 0.0
 
 

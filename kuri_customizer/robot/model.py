@@ -1,7 +1,7 @@
 """The Kuri model files and the few facts about them other layers need.
 
-    from kuri_customizer.robot.model import urdf_path, mjcf_path, screen_pose
-    position, wxyz, size = screen_pose()
+from kuri_customizer.robot.model import urdf_path, mjcf_path, screen_pose
+position, wxyz, size = screen_pose()
 """
 
 from __future__ import annotations

@@ -45,8 +45,8 @@ SCREEN_TILT = np.deg2rad(13.0)
 SCREEN_DEPTH = 0.015
 EFFORT = (6.0, 6.0, 1.0)
 """N·m per joint: enough for the servo, well above what the head needs."""
-SERVO_KP = (150.0, 150.0, 4.0)
-SERVO_KV = (3.0, 3.0, 0.04)
+SERVO_KP = (150.0, 150.0, 30.0)
+SERVO_KV = (3.0, 3.0, 0.28)
 ARMATURE = (0.005, 0.005, 0.0002)
 """Reflected rotor inertia (kg·m²) per joint (MuJoCo; pybullet has no armature)."""
 
@@ -61,6 +61,10 @@ RGBA = {
     "wheel": (0.12, 0.12, 0.13, 1.0),
     "neck": (0.15, 0.15, 0.16, 1.0),
 }
+
+
+Inertia = tuple[float, float, float, float, float, float]
+"""ixx, iyy, izz, ixy, ixz, iyz (kg·m²)."""
 
 
 @dataclass(frozen=True)
@@ -90,8 +94,8 @@ class Link:
     name: str
     mass: float
     com: tuple[float, float, float]
-    inertia: tuple[float, float, float, float, float, float]
-    """ixx, iyy, izz, ixy, ixz, iyz (kg·m²)."""
+    inertia: Inertia
+    """ixx, iyy, izz, ixy, ixz, iyz (kg·m²) about the centre of mass."""
     geoms: tuple[Geom, ...] = ()
     collision: tuple[Geom, ...] = ()
     """Simple shapes for pybullet's collision model (MuJoCo: contacts are off)."""
@@ -124,11 +128,11 @@ class KuriDescription:
     meshes: dict[str, meshes.Mesh] = field(default_factory=dict)
 
 
-def _box_inertia(m: float, a: float, b: float, c: float) -> tuple[float, ...]:
+def _box_inertia(m: float, a: float, b: float, c: float) -> Inertia:
     return (m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12, 0, 0, 0)
 
 
-def _cyl_inertia(m: float, r: float, h: float) -> tuple[float, ...]:
+def _cyl_inertia(m: float, r: float, h: float) -> Inertia:
     side = m * (3 * r * r + h * h) / 12
     return (side, side, m * r * r / 2, 0, 0, 0)
 
@@ -161,8 +165,12 @@ def kuri_description() -> KuriDescription:
     mesh_files: dict[str, meshes.Mesh] = {
         "band.obj": meshes.lathe(0.0, BAND_TOP, n_z=10, n_theta=72, cap_lo=True, cap_hi=False),
         "body.obj": meshes.lathe(BAND_TOP, 0.32, n_z=36, n_theta=72, cap_lo=False, cap_hi=True),
-        "panel_left.obj": meshes.side_panel(1.0, z_lo=0.11, z_hi=0.24, half_width=0.055, offset=0.0012),
-        "panel_right.obj": meshes.side_panel(-1.0, z_lo=0.11, z_hi=0.24, half_width=0.055, offset=0.0012),
+        "panel_left.obj": meshes.side_panel(
+            1.0, z_lo=0.11, z_hi=0.24, half_width=0.055, offset=0.0012
+        ),
+        "panel_right.obj": meshes.side_panel(
+            -1.0, z_lo=0.11, z_hi=0.24, half_width=0.055, offset=0.0012
+        ),
         "head.obj": meshes.sphere_with_holes(
             HEAD_RADIUS,
             meshes.eye_directions(EYE_AZIMUTH),
@@ -187,8 +195,22 @@ def kuri_description() -> KuriDescription:
             (0, 0, 0),
             _box_inertia(2.0, 0.25, 0.25, 0.08),
             geoms=(
-                Geom("wheel_left", "cylinder", (0.045, 0.03), "wheel", (0, 0.0875, 0), (np.pi / 2, 0, 0)),
-                Geom("wheel_right", "cylinder", (0.045, 0.03), "wheel", (0, -0.0875, 0), (np.pi / 2, 0, 0)),
+                Geom(
+                    "wheel_left",
+                    "cylinder",
+                    (0.045, 0.03),
+                    "wheel",
+                    (0, 0.0875, 0),
+                    (np.pi / 2, 0, 0),
+                ),
+                Geom(
+                    "wheel_right",
+                    "cylinder",
+                    (0.045, 0.03),
+                    "wheel",
+                    (0, -0.0875, 0),
+                    (np.pi / 2, 0, 0),
+                ),
                 Geom("caster_front", "sphere", (0.02,), "wheel", (0.1, 0, -0.025)),
                 Geom("caster_back", "sphere", (0.02,), "wheel", (-0.1, 0, -0.025)),
             ),
@@ -213,7 +235,7 @@ def kuri_description() -> KuriDescription:
             _box_inertia(0.05, SCREEN_SIZE[0], SCREEN_SIZE[1], SCREEN_DEPTH),
             geoms=(
                 Geom(
-                    "screen",
+                    "screen_panel",
                     "box",
                     (SCREEN_SIZE[0], SCREEN_SIZE[1], SCREEN_DEPTH),
                     "screen",
@@ -313,15 +335,41 @@ def write_model(out_dir: Path | None = None) -> list[Path]:
     return written
 
 
-def stale_files(out_dir: Path | None = None) -> list[str]:
-    """Relative paths whose content differs from what the description generates."""
+def stale_files(out_dir: Path | None = None, *, atol: float = 0.0) -> list[str]:
+    """Relative paths whose content differs from what the description generates.
+
+    Args:
+        out_dir: The model folder (default robot_models/kuri).
+        atol: Accept numbers that differ by at most this much (last-digit rounding on another
+            platform); 0 demands identical text.
+    """
     out_dir = out_dir or resources.robot_models_dir() / "kuri"
     stale = []
     for rel, text in generated_files().items():
         path = out_dir / rel
-        if not path.is_file() or path.read_text(encoding="utf-8") != text:
+        if not path.is_file():
+            stale.append(rel)
+            continue
+        have = path.read_text(encoding="utf-8")
+        if have != text and not (atol > 0 and _same_within(have, text, atol)):
             stale.append(rel)
     return stale
+
+
+def _same_within(a: str, b: str, atol: float) -> bool:
+    import re
+
+    split = re.compile(r"(-?\d+(?:\.\d+)?(?:e[-+]?\d+)?)")
+    ta, tb = split.split(a), split.split(b)
+    if len(ta) != len(tb):
+        return False
+    for i, (x, y) in enumerate(zip(ta, tb, strict=True)):
+        if i % 2 == 0:
+            if x != y:
+                return False
+        elif abs(float(x) - float(y)) > atol:
+            return False
+    return True
 
 
 def main(argv: list[str] | None = None) -> int:

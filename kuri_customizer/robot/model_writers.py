@@ -42,7 +42,9 @@ def matrix_to_wxyz(m: np.ndarray) -> np.ndarray:
     t = np.trace(m)
     if t > 0:
         s = np.sqrt(t + 1.0) * 2
-        q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
+        q = np.array(
+            [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+        )
     else:
         i = int(np.argmax(np.diag(m)))
         j, k = (i + 1) % 3, (i + 2) % 3
@@ -182,7 +184,9 @@ def mjcf_text(desc: KuriDescription) -> str:
         '    <material name="floor" texture="grid" texrepeat="8 8" reflectance="0.05"/>',
     ]
     for name, rgba in RGBA.items():
-        out.append(f'    <material name="{name}" rgba="{_v(rgba)}" specular="0.3" shininess="0.4"/>')
+        out.append(
+            f'    <material name="{name}" rgba="{_v(rgba)}" specular="0.3" shininess="0.4"/>'
+        )
     for name in desc.meshes:
         out.append(f'    <mesh name="{name.removesuffix(".obj")}" file="{name}" inertia="shell"/>')
     out += [

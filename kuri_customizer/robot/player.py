@@ -104,22 +104,37 @@ class SignalPlayer:
         *,
         loop: bool = False,
         info: dict | None = None,
+        cycles: int | None = None,
     ) -> None:
         """Start playing (non-blocking); stops a playback in progress first.
+
+        Args:
+            visual: Screen animation.
+            auditory: Sound.
+            kinetic: Head/eyelid movement.
+            loop: Repeat the signal until :meth:`stop` (or ``cycles``).
+            info: Extra fields for the outputs' ``on_start``.
+            cycles: With ``loop``, stop after this many cycles (None: endless).
 
         Raises:
             ValidationError: when nothing is given or a behavior's data is malformed.
         """
         plan = _Plan.make(visual, auditory, kinetic, control_hz=self.control_hz)
+        if cycles is not None and cycles < 1:
+            raise ValidationError(f"cycles: expected at least 1, got {cycles}")
+        n_cycles = (cycles if loop else 1) or 0
+        meta = dict(info or {})
+        meta.update(plan.info(loop=loop))
         with self._lock:
-            self.stop()
+            # Stop the previous playback without waiting here (the caller may be a GUI
+            # callback); the new thread waits for it before it touches the backend.
+            previous = self._thread
+            self._stop.set()
             self._stop = threading.Event()
             self._done = threading.Event()
-            meta = dict(info or {})
-            meta.update(plan.info(loop=loop))
             thread = threading.Thread(
                 target=self._run,
-                args=(plan, loop, meta, self._stop, self._done),
+                args=(plan, n_cycles, meta, self._stop, self._done, previous),
                 name="kuri-signal-player",
                 daemon=True,
             )
@@ -168,8 +183,17 @@ class SignalPlayer:
         return results
 
     def _run(
-        self, plan: _Plan, loop: bool, info: dict, stop: threading.Event, done: threading.Event
+        self,
+        plan: _Plan,
+        n_cycles: int,
+        info: dict,
+        stop: threading.Event,
+        done: threading.Event,
+        previous: threading.Thread | None,
     ) -> None:
+        """The playback; ``n_cycles`` 0 loops until stopped."""
+        if previous is not None and previous is not threading.current_thread():
+            previous.join()
         origin = time.perf_counter()
         info["clock_origin"] = origin
         reason = "finished"
@@ -180,7 +204,7 @@ class SignalPlayer:
             commanded = plan.commanded()
             while True:
                 base = cycle * plan.duration
-                last = not loop
+                last = n_cycles > 0 and cycle == n_cycles - 1
                 ticks = plan.joint_t if last else plan.joint_t[plan.joint_t < plan.duration - 1e-9]
                 events = [(0.0, _SOUND, 0)] if plan.auditory is not None else []
                 events += [(float(t), _FRAME, i) for i, t in enumerate(plan.frame_t)]
@@ -287,11 +311,15 @@ class _Plan:
         control_hz: float,
     ) -> _Plan:
         if visual is None and auditory is None and kinetic is None:
-            raise ValidationError("play: nothing to play; give a visual, auditory or kinetic behavior")
+            raise ValidationError(
+                "play: nothing to play; give a visual, auditory or kinetic behavior"
+            )
         if visual is not None:
             f = np.asarray(visual.frames)
             if f.ndim != 4 or f.shape[-1] != 3 or f.dtype != np.uint8 or len(f) == 0:
-                raise ValidationError(f"visual frames: expected (T, H, W, 3) uint8, got {f.shape} {f.dtype}")
+                raise ValidationError(
+                    f"visual frames: expected (T, H, W, 3) uint8, got {f.shape} {f.dtype}"
+                )
             if not (visual.fps > 0):
                 raise ValidationError(f"visual fps: expected a positive rate, got {visual.fps!r}")
         if auditory is not None:

@@ -22,7 +22,15 @@ from kuri_customizer.errors import ValidationError
 from kuri_customizer.library.records import AuditoryData
 from kuri_customizer.paths import atomic_write_bytes
 
-REQUIRED_KEYS = ("joint_t", "commanded", "executed", "frame_t", "frame_index", "sound_request_t", "sound_start_t")
+REQUIRED_KEYS = (
+    "joint_t",
+    "commanded",
+    "executed",
+    "frame_t",
+    "frame_index",
+    "sound_request_t",
+    "sound_start_t",
+)
 
 
 class RecorderOutput:

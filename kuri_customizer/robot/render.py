@@ -1,7 +1,7 @@
 """Offscreen MuJoCo images of the Kuri in a pose (``MUJOCO_GL=egl`` works without a display).
 
-    kuri-customizer render -o kuri.png
-    kuri-customizer render kinetic:83 --time 2.5 -o mid.png
+kuri-customizer render -o kuri.png
+kuri-customizer render kinetic:83 --time 2.5 -o mid.png
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ crashes and never hangs (opening the device runs in a helper thread with a time 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -76,18 +77,25 @@ class SpeakerOutput:
 
         def start() -> None:
             try:
-                result["play"] = simpleaudio.play_buffer(pcm.tobytes(), 1, 2, int(sound.sample_rate))
+                result["play"] = simpleaudio.play_buffer(
+                    pcm.tobytes(), 1, 2, int(sound.sample_rate)
+                )
                 result["at"] = time.perf_counter()
-            except Exception as exc:  # simpleaudio raises its own error type; any failure = no device
+            except Exception as exc:  # simpleaudio's own error type: any failure = no device
                 result["error"] = exc
 
-        worker = threading.Thread(target=start, name="kuri-speaker-open", daemon=True)
-        worker.start()
-        worker.join(self.open_timeout_s)
-        if worker.is_alive() or "error" in result:
+        if self.available:
+            start()  # the device opened before: start in this thread, no hand-over delay
+        else:
+            # First use: open the device in a helper thread so a stuck driver cannot hang us.
+            worker = threading.Thread(target=start, name="kuri-speaker-open", daemon=True)
+            worker.start()
+            worker.join(self.open_timeout_s)
+            if worker.is_alive():
+                result["error"] = "timed out"
+        if "error" in result:
             self.available = False
-            why = "timed out" if worker.is_alive() else str(result["error"])
-            _warn_once(f"no local sound device ({why}); continuing without sound")
+            _warn_once(f"no local sound device ({result['error']}); continuing without sound")
             return None
         self.available = True
         with self._lock:
@@ -105,8 +113,6 @@ class SpeakerOutput:
 
     def _stop_current(self) -> None:
         if self._play is not None:
-            try:
+            with contextlib.suppress(Exception):  # already finished or device gone
                 self._play.stop()
-            except Exception:  # already finished or device gone
-                pass
             self._play = None

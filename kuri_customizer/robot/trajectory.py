@@ -40,7 +40,9 @@ def validate_kinetic(data: KineticData, *, name: str = "trajectory") -> KineticD
     """
     traj = np.asarray(data.trajectory)
     if traj.ndim != 2 or traj.shape[1] != 3:
-        raise ValidationError(f"{name}: expected shape (T, 3) [pan, tilt, eyelids], got {traj.shape}")
+        raise ValidationError(
+            f"{name}: expected shape (T, 3) [pan, tilt, eyelids], got {traj.shape}"
+        )
     if len(traj) < 1:
         raise ValidationError(f"{name}: no samples")
     if not np.isfinite(traj).all():
@@ -136,7 +138,9 @@ def feasibility(data: KineticData) -> Feasibility:
     return Feasibility(
         max_speed=speed,
         speed_violation=speed > JOINT_VELOCITY_LIMIT + _EPS,
-        range_violation=((traj < JOINT_MIN - 1e-6) | (traj > JOINT_MAX + 1e-6)).any(axis=0),
+        range_violation=np.asarray(
+            ((traj < JOINT_MIN - 1e-6) | (traj > JOINT_MAX + 1e-6)).any(axis=0)
+        ),
     )
 
 

@@ -7,6 +7,7 @@ import sqlite3
 from collections import defaultdict
 from typing import Any
 
+from kuri_customizer.errors import NotFoundError
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 from kuri_customizer.store.records import (
     Event,
@@ -282,12 +283,19 @@ class StoreReads:
     # -- reads ---------------------------------------------------------------------------
 
     def _filter_uid(self, user: UserLike | None) -> int | None:
-        return None if user is None else self.user(user, create=False).id
+        """The user's id for a filter; an unknown user matches nothing (id -1)."""
+        if user is None:
+            return None
+        try:
+            return self.user(user, create=False).id
+        except NotFoundError:
+            return -1
 
     def final_signals(self, user: UserLike) -> dict[Signal, dict[Modality, BehaviorRef | None]]:
-        """The current (latest) choice per signal and modality; unset pairs are absent."""
-        uid = self.user(user, create=False).id
-        return final_signals(self._conn(), uid)
+        """The current (latest) choice per signal and modality; unset pairs are absent
+        ({} for an unknown user)."""
+        uid = self._filter_uid(user)
+        return {} if uid is None else final_signals(self._conn(), uid)
 
     def finalizations(
         self, *, user: UserLike | None = None, signal: str | Signal | None = None

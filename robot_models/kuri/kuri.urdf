@@ -82,7 +82,7 @@
       <mass value="0.05"/>
       <inertia ixx="3.46875e-05" ixy="0" ixz="0" iyy="3.46875e-05" iyz="0" izz="6.75e-05"/>
     </inertial>
-    <visual name="screen">
+    <visual name="screen_panel">
       <origin xyz="0 0 0.0085" rpy="0 0 0"/>
       <geometry><box size="0.09 0.09 0.015"/></geometry>
       <material name="screen"/>

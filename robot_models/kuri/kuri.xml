@@ -44,7 +44,7 @@
         <geom name="panel_right" material="panel" type="mesh" mesh="panel_right"/>
         <body name="screen" pos="0.14889 0 0.170225" quat="0.440184 -0.553388 -0.553388 0.440184">
           <inertial pos="0 0 0.0085" mass="0.05" fullinertia="3.46875e-05 3.46875e-05 6.75e-05 0 0 0"/>
-          <geom name="screen" material="screen" type="box" size="0.045 0.045 0.0075" pos="0 0 0.0085"/>
+          <geom name="screen_panel" material="screen" type="box" size="0.045 0.045 0.0075" pos="0 0 0.0085"/>
         </body>
         <body name="head_1_link" pos="0 0 0.36">
           <inertial pos="0 0 -0.06" mass="0.25" fullinertia="0.00041875 0.00041875 0.0008 0 0 0"/>
@@ -68,6 +68,6 @@
   <actuator>
     <position name="head_1_joint" joint="head_1_joint" kp="150" kv="3" forcerange="-6 6"/>
     <position name="head_2_joint" joint="head_2_joint" kp="150" kv="3" forcerange="-6 6"/>
-    <position name="eyelids_joint" joint="eyelids_joint" kp="4" kv="0.04" forcerange="-1 1"/>
+    <position name="eyelids_joint" joint="eyelids_joint" kp="30" kv="0.28" forcerange="-1 1"/>
   </actuator>
 </mujoco>

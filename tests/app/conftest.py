@@ -125,7 +125,7 @@ class SyncPlayer:
                     for o in self.outputs:
                         o.on_frame(i / visual.fps, i, frame)
             if kinetic is not None:
-                for t, q in zip(kinetic.t, kinetic.trajectory):
+                for t, q in zip(kinetic.t, kinetic.trajectory, strict=True):
                     for o in self.outputs:
                         o.on_joints(float(t), q, q)
             for o in self.outputs:
@@ -149,6 +149,7 @@ def fake_services(tmp_path: Path):
         library=FakeLibrary(thumbs),
         store=store,
         player_factory=SyncPlayer,
+        learning=False,
     )
     yield services
     store.close()

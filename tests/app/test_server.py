@@ -41,6 +41,8 @@ class Client:
             )
         )
         self.received = 0
+        self.bytes = 0
+        self.types: list[str] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -48,17 +50,47 @@ class Client:
     def _read(self) -> None:
         while not self._stop.is_set():
             try:
-                self.ws.recv(timeout=0.2)
+                raw = self.ws.recv(timeout=0.2)
                 self.received += 1
+                self.bytes += len(raw)
+                self.types.extend(self._types(raw))
             except TimeoutError:
                 continue
             except Exception:
                 return
 
+    @staticmethod
+    def _types(raw) -> list[str]:
+        """Message types in one viser frame (8+8 byte sizes, zstd msgpack, buffers)."""
+        import msgspec
+        import zstandard
+
+        if not isinstance(raw, bytes) or len(raw) < 16:
+            return []
+        size = int.from_bytes(raw[:8], "little")
+        csize = int.from_bytes(raw[8:16], "little")
+        inner = zstandard.ZstdDecompressor().decompress(raw[16 : 16 + csize], max_output_size=size)
+        payload = msgspec.msgpack.decode(inner)
+        return [str(m.get("type", "?")) for m in payload.get("messages", ())]
+
     def close(self) -> None:
         self._stop.set()
         self.ws.close()
         self._thread.join(timeout=2)
+
+
+def bare_viser_messages() -> set[str]:
+    """The message types a ViserServer with nothing added sends a new client."""
+    import viser
+
+    server = viser.ViserServer(port=0, verbose=False)
+    try:
+        c = Client(f"ws://127.0.0.1:{server.get_port()}")
+        time.sleep(0.5)
+        c.close()
+        return set(c.types)
+    finally:
+        server.stop()
 
 
 def wait_for(predicate, timeout: float = 10.0):
@@ -95,9 +127,10 @@ def test_two_users_get_their_own_robot_and_state(app):
         bob.open_user("bob")
         assert alice.scene is not bob.scene
         assert alice.session.player is not bob.session.player
-        shown = alice.session.results[Modality.KINETIC].refs or alice.session.search(
-            Modality.KINETIC, ""
-        ).refs
+        shown = (
+            alice.session.results[Modality.KINETIC].refs
+            or alice.session.search(Modality.KINETIC, "").refs
+        )
         alice.explore.show_modality(Modality.KINETIC, search=True)
         ref = alice.session.results[Modality.KINETIC].refs[0]
         alice.explore._try(ref)
@@ -189,10 +222,15 @@ def test_non_loopback_host_requires_the_token(fake_services):
         wait_for(lambda: server.rejected)
         assert server.pages == {}
         time.sleep(0.3)
-        assert bad.received == 0  # no scene, no GUI
+        # At most viser's own end-of-backlog marker: no scene, no GUI.
+        # Only what a bare viser server sends anyone (its default world frame and
+        # background): none of the app's scene (robot, screen) and none of its GUI.
+        assert set(bad.types) <= bare_viser_messages(), bad.types
+        assert not any(t.startswith("Gui") and "Panel" not in t for t in bad.types)
         bad.close()
         good, page = connect_page(server, f"ws://127.0.0.1:{server.port}/kuri-token-{server.token}")
         assert page.built
+        wait_for(lambda: good.bytes > 10_000)  # the robot, the panels...
         good.close()
     finally:
         server.stop()

@@ -9,7 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from fakes import FakeLibrary  # noqa: E402
+from export_fakes import FakeLibrary  # noqa: E402
 
 from kuri_customizer.store import Store  # noqa: E402
 

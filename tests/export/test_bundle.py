@@ -9,7 +9,7 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 import pytest
-from fakes import FakeLibrary, auditory_data, kinetic_data, visual_data
+from export_fakes import FakeLibrary, auditory_data, kinetic_data, visual_data
 
 from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
 from kuri_customizer.export import media

@@ -204,7 +204,9 @@ def test_trajectory_problems_pure() -> None:
 
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=8),
-    lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4),
+    lambda children: (
+        st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4)
+    ),
     max_leaves=20,
 )
 
@@ -216,7 +218,9 @@ json_values = st.recursive(
     mutate=st.sampled_from(["doc", "raw", "field"]),
     key=st.sampled_from(["schema_version", "user", "signals", "created", "format"]),
 )
-def test_fuzz_signals_json_never_raises(bundle: Path, tmp_path_factory, doc, raw, mutate, key) -> None:
+def test_fuzz_signals_json_never_raises(
+    bundle: Path, tmp_path_factory, doc, raw, mutate, key
+) -> None:
     target = tmp_path_factory.mktemp("fuzz")
     shutil.copytree(bundle, target / "b")
     b = target / "b"
@@ -230,8 +234,10 @@ def test_fuzz_signals_json_never_raises(bundle: Path, tmp_path_factory, doc, raw
         _write(b, d)
     problems = validate_bundle(b)
     assert all(isinstance(str(p), str) and "\n" not in str(p) for p in problems)
-    if mutate != "field" or key != "created" or not isinstance(doc, str):
-        assert any(p.is_error for p in problems) or json.loads((b / "signals.json").read_bytes()) == _doc(bundle)
+    # Random documents or bytes are never valid bundles, nor are these fields set to them.
+    must_fail = key in ("schema_version", "signals", "format") or not isinstance(doc, str)
+    if mutate != "field" or must_fail:
+        assert any(p.is_error for p in problems)
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=list(HealthCheck))

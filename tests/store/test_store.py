@@ -231,3 +231,11 @@ def test_leaves_library_tables_alone(tmp_path: Path) -> None:
     conn = sqlite3.connect(tmp_path / "kuri.sqlite3")
     assert conn.execute("SELECT ref FROM lib_behaviors").fetchall() == [("kinetic:1",)]
     conn.close()
+
+
+def test_reads_of_an_unknown_user_are_empty(store: Store) -> None:
+    store.finalize("a", "idle", "visual", "visual:1")
+    assert store.presented_sets(user="nobody") == []
+    assert store.final_signals("nobody") == {}
+    assert store.rankings(user="nobody") == [] and store.events(user="nobody") == []
+    assert [u.name for u in store.list_users()] == ["a"]  # reading created no one

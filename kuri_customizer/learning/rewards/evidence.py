@@ -217,7 +217,8 @@ def choice_log_probs(rewards: np.ndarray, *, beta: float = 1.0) -> np.ndarray:
         Shape (..., k): log P(option i), each row summing (after exp) to 1.
     """
     z = beta * np.asarray(rewards, dtype=np.float64)
-    return z - logsumexp_rows(z, axis=-1)[..., None]
+    z = z - np.max(z, axis=-1, keepdims=True)  # shift first: exact for huge equal rewards
+    return z - np.log(np.sum(np.exp(z), axis=-1, keepdims=True))
 
 
 def choice_probs(rewards: np.ndarray, *, beta: float = 1.0) -> np.ndarray:
@@ -335,7 +336,7 @@ class FactorTable:
             z = e[:, 0].copy()
             for j in range(1, k):
                 z += e[:, j]
-            lp[:, ids] = np.minimum(u[:, 0] - np.log(z) - m, 0.0)
+            lp[:, ids] = np.minimum((u[:, 0] - m) - np.log(z), 0.0)
             if grad is not None:
                 e *= (-eff_k / z)[:, None, :]
                 e[:, 0] += eff_k

@@ -1,9 +1,11 @@
 """Samplers for the linear reward's posterior on the unit ball (pure functions).
 
 The target is p(w | data) ∝ 1[‖w‖ ≤ 1] · Π_f P(chosen_f | options_f, w)^{weight_f · temper_f}
-with the softmax user model of :mod:`.evidence`. Moves are random-walk Metropolis–Hastings
-with a Gaussian proposal preconditioned by the particle (or chain) covariance, run on many
-samples at once; a proposal outside the ball is rejected (the prior is uniform on it).
+with the softmax user model of :mod:`.evidence`. Moves are preconditioned
+Metropolis-adjusted Langevin (MALA; Roberts & Tweedie 1996) steps run on many samples at
+once, in Gaussian coordinates v ~ N(0, I) that map exactly onto the uniform ball, so no move
+ever has to be rejected for leaving the ball. Also here: the autocorrelation time of chains
+and the long-run "gold standard" estimate the benchmark compares the SMC posterior against.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ import numpy as np
 
 from kuri_customizer.learning.rewards.evidence import FactorTable
 
-TARGET_ACCEPT = 0.234
-"""Optimal acceptance rate of random-walk Metropolis in high dimension (Roberts et al. 1997)."""
+MALA_TARGET_ACCEPT = 0.574
+"""Optimal acceptance rate of MALA in high dimension (Roberts & Rosenthal 1998)."""
 
 
 def sample_unit_ball(n: int, dim: int, rng: np.random.Generator) -> np.ndarray:
@@ -50,134 +52,6 @@ class MoveStats:
     """Fraction of accepted proposals over all moves and samples."""
     n_moves: int
     """Moves per sample."""
-
-
-def metropolis_moves(
-    samples: np.ndarray,
-    log_probs: np.ndarray,
-    table: FactorTable,
-    effective_weights: np.ndarray,
-    *,
-    beta: float,
-    chol: np.ndarray,
-    scale: float,
-    n_moves: int,
-    rng: np.random.Generator,
-) -> tuple[np.ndarray, np.ndarray, MoveStats]:
-    """Random-walk Metropolis moves of every sample, targeting the tempered posterior.
-
-    Args:
-        samples: shape (S, d), current points inside the unit ball.
-        log_probs: shape (S, F), their per-factor log-probabilities (see
-            :meth:`FactorTable.factor_log_probs`).
-        table: the factors.
-        effective_weights: shape (F,), factor weights times tempering exponents.
-        beta: rationality of the user model.
-        chol: (d, d) proposal Cholesky factor.
-        scale: proposal step multiplier.
-        n_moves: moves per sample.
-        rng: randomness.
-
-    Returns:
-        (samples, log_probs, stats), updated copies.
-    """
-    w = samples.copy()
-    lp = log_probs.copy()
-    ll = lp @ effective_weights if lp.shape[1] else np.zeros(w.shape[0])
-    accepted = 0
-    for _ in range(n_moves):
-        prop = w + scale * (rng.standard_normal(w.shape) @ chol.T)
-        inside = np.einsum("ij,ij->i", prop, prop) <= 1.0
-        idx = np.flatnonzero(inside)
-        if idx.size == 0:
-            continue
-        lp_prop = table.factor_log_probs(prop[idx], beta=beta)
-        ll_prop = lp_prop @ effective_weights
-        log_u = np.log(rng.random(idx.size))
-        ok = log_u < ll_prop - ll[idx]
-        acc = idx[ok]
-        w[acc] = prop[acc]
-        lp[acc] = lp_prop[ok]
-        ll[acc] = ll_prop[ok]
-        accepted += int(acc.size)
-    rate = accepted / max(1, n_moves * w.shape[0])
-    return w, lp, MoveStats(rate, n_moves)
-
-
-MALA_TARGET_ACCEPT = 0.574
-"""Optimal acceptance rate of the Metropolis-adjusted Langevin algorithm (Roberts & Rosenthal 1998)."""
-
-
-def mala_moves(
-    samples: np.ndarray,
-    table: FactorTable,
-    effective_weights: np.ndarray,
-    *,
-    beta: float,
-    chol: np.ndarray,
-    step: float,
-    n_moves: int,
-    rng: np.random.Generator,
-) -> tuple[np.ndarray, np.ndarray, MoveStats]:
-    """Preconditioned Metropolis-adjusted Langevin moves targeting the tempered posterior.
-
-    Proposal w' = w + (h/2) Σ ∇log p(w) + √h L z with Σ = L Lᵀ (Roberts & Tweedie 1996;
-    Girolami & Calderhead 2011 for the preconditioning), accepted with the Metropolis–Hastings
-    ratio; proposals outside the unit ball are rejected (uniform prior on the ball).
-
-    Args:
-        samples: shape (S, d), current points inside the unit ball.
-        table: the factors.
-        effective_weights: shape (F,), factor weights times tempering exponents.
-        beta: rationality of the user model.
-        chol: (d, d) preconditioner Cholesky factor L.
-        step: the step size h.
-        n_moves: moves per sample.
-        rng: randomness.
-
-    Returns:
-        (samples, per-factor log-probabilities (S, F), stats).
-    """
-    import scipy.linalg
-
-    w = samples.copy()
-    a32 = chol.astype(np.float32)
-    v = scipy.linalg.solve_triangular(chol, w.T, lower=True).T  # whitened: w = L v
-    lp, g_opt = table.log_probs_and_gradient(w, effective_weights, beta=beta, fast=True)
-    assert g_opt is not None
-    gv = g_opt.astype(np.float32) @ a32  # ∇_v = Lᵀ ∇_w, as row vectors
-    ll = lp @ effective_weights
-    sq = np.float32(np.sqrt(step))
-    half = np.float32(0.5 * step)
-    accepted = 0
-    for _ in range(n_moves):
-        z = rng.standard_normal(v.shape, dtype=np.float32)
-        v_prop = v + half * gv + sq * z
-        w_prop = (v_prop.astype(np.float32) @ a32.T).astype(np.float64)
-        inside = np.einsum("ij,ij->i", w_prop, w_prop) <= 1.0
-        idx = np.flatnonzero(inside)
-        if idx.size == 0:
-            continue
-        lp_p, g_p_opt = table.log_probs_and_gradient(
-            w_prop[idx], effective_weights, beta=beta, fast=True
-        )
-        assert g_p_opt is not None
-        gv_p = g_p_opt.astype(np.float32) @ a32
-        ll_p = lp_p @ effective_weights
-        back = v[idx] - v_prop[idx] - half * gv_p
-        log_q_fwd = -0.5 * np.einsum("ij,ij->i", z[idx], z[idx])
-        log_q_bwd = -np.einsum("ij,ij->i", back, back) / (2.0 * step)
-        log_alpha = ll_p - ll[idx] + log_q_bwd - log_q_fwd
-        ok = np.log(rng.random(idx.size)) < log_alpha
-        acc = idx[ok]
-        v[acc] = v_prop[acc]
-        w[acc] = w_prop[acc]
-        lp[acc] = lp_p[ok]
-        gv[acc] = gv_p[ok]
-        ll[acc] = ll_p[ok]
-        accepted += int(acc.size)
-    rate = accepted / max(1, n_moves * w.shape[0])
-    return w, lp, MoveStats(rate, n_moves)
 
 
 def integrated_autocorr_time(x: np.ndarray) -> float:
@@ -225,43 +99,161 @@ def gold_standard_alignment(
     beta: float,
     rng: np.random.Generator,
     n_chains: int = 2000,
-    burn_in: int = 500,
-    n_steps: int = 2000,
-    init: np.ndarray | None = None,
+    burn_in: int = 300,
+    n_steps: int = 1000,
 ) -> GoldStandard:
-    """Alignment of the exact posterior, by many long random-walk Metropolis chains.
+    """Alignment of the exact posterior, by many long MCMC chains (for benchmarks).
 
-    Chains start from ``init`` (e.g. an SMC posterior) or the prior, adapt the proposal
-    covariance and step during burn-in, then run ``n_steps`` fixed-kernel moves recording
-    cos(w_true, w) after each. Slow (seconds to minutes): for benchmarks, not the app.
+    ``n_chains`` chains start from the prior (independent of any SMC run) and run
+    preconditioned MALA in the Gaussian coordinates of the ball (:func:`gaussian_mala_moves`):
+    ``burn_in`` moves adapting the step and the preconditioner (chain covariance), then
+    ``n_steps`` fixed-kernel moves, recording cos(w_true, w) after each. The effective sample
+    size of that statistic is n_chains·n_steps/τ (τ its integrated autocorrelation time).
+    Slow (minutes at d = 128): for benchmarks, not the app.
     """
+    from kuri_customizer.learning.rewards._threads import single_blas_thread
+
     dim = table.dim
-    w = init.copy() if init is not None else sample_unit_ball(n_chains, dim, rng)
-    n_chains = w.shape[0]
+    v = rng.standard_normal((n_chains, dim))
     eff = table.weights.copy()
-    lp = table.factor_log_probs(w, beta=beta)
-    scale = 2.38 / np.sqrt(dim)
-    chol = proposal_factor(w)
-    for _ in range(max(1, burn_in // 25)):
-        w, lp, st = metropolis_moves(
-            w, lp, table, eff, beta=beta, chol=chol, scale=scale, n_moves=25, rng=rng
-        )
-        scale *= float(np.exp(2.0 * (st.accept_rate - TARGET_ACCEPT)))
-        chol = proposal_factor(w)
+    step = 0.5
     unit = w_true / np.linalg.norm(w_true)
     trace = np.empty((n_steps, n_chains))
-    acc = 0.0
-    for t in range(n_steps):
-        w, lp, st = metropolis_moves(
-            w, lp, table, eff, beta=beta, chol=chol, scale=scale, n_moves=1, rng=rng
-        )
-        acc += st.accept_rate
-        trace[t] = (w @ unit) / np.maximum(np.linalg.norm(w, axis=1), 1e-300)
+    total = 0.0
+    with single_blas_thread():
+        chol = proposal_factor(v)
+        for _ in range(max(1, burn_in // 10)):
+            v, _, _, st = gaussian_mala_moves(
+                v, table, eff, beta=beta, chol=chol, step=step, n_moves=10, rng=rng
+            )
+            step = float(
+                np.clip(step * np.exp(2.0 * (st.accept_rate - MALA_TARGET_ACCEPT)), 1e-4, 4.0)
+            )
+            chol = proposal_factor(v)
+        for t in range(n_steps):
+            v, w, _, st = gaussian_mala_moves(
+                v, table, eff, beta=beta, chol=chol, step=step, n_moves=1, rng=rng
+            )
+            total += st.accept_rate
+            trace[t] = (w @ unit) / np.maximum(np.linalg.norm(w, axis=1), 1e-300)
     tau = integrated_autocorr_time(trace)
     return GoldStandard(
         alignment=float(trace.mean()),
         effective_samples=float(n_steps * n_chains / tau),
         tau=tau,
-        accept_rate=acc / n_steps,
-        samples=w,
+        accept_rate=total / max(n_steps, 1),
+        samples=ball_from_gaussian(v)[0],
     )
+
+
+# ----------------------------------------------------------------------------------------
+# Gaussian reparameterization of the uniform ball: v ~ N(0, I) ↦ w = r(|v|) v/|v| with
+# r(s) = P(d/2, s²/2)^{1/d} (P the regularized lower incomplete gamma, i.e. the χ²_d CDF),
+# so w is exactly uniform on the unit ball. In v the prior is a standard normal and the
+# target is smooth on all of R^d: no boundary for the moves to bump into.
+
+
+def ball_from_gaussian(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Map v (S, d) to the ball; returns (w (S, d), r (S,), s = |v| (S,))."""
+    from scipy.special import gammainc
+
+    d = v.shape[1]
+    s = np.maximum(np.linalg.norm(v, axis=1), 1e-300)
+    p = gammainc(d / 2.0, 0.5 * s * s)
+    r = np.power(np.clip(p, 0.0, 1.0), 1.0 / d)
+    r = np.minimum(r, 1.0 - 1e-15)
+    return v * (r / s)[:, None], r, s
+
+
+def gaussian_from_ball(w: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`ball_from_gaussian` for points strictly inside the ball."""
+    from scipy.special import gammaincinv
+
+    d = w.shape[1]
+    r = np.clip(np.linalg.norm(w, axis=1), 1e-300, 1.0 - 1e-15)
+    s = np.sqrt(2.0 * gammaincinv(d / 2.0, np.power(r, d)))
+    return w * (s / r)[:, None]
+
+
+def _radius_derivative(r: np.ndarray, s: np.ndarray, d: int) -> np.ndarray:
+    """dr/ds of r(s) = P(d/2, s²/2)^{1/d}, computed in log space."""
+    from scipy.special import gammaln
+
+    log_pdf = (d - 1) * np.log(s) - 0.5 * s * s - (d / 2.0 - 1.0) * np.log(2.0) - gammaln(d / 2.0)
+    log_p = d * np.log(np.maximum(r, 1e-300))
+    return (r / d) * np.exp(np.minimum(log_pdf - log_p, 700.0))
+
+
+def _target_v(
+    v: np.ndarray, table: FactorTable, eff: np.ndarray, beta: float, *, fast: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(w, per-factor log-probs, log target, gradient in v) of N(0, I)·L(w(v))."""
+    w, r, s = ball_from_gaussian(v)
+    lp, g = table.log_probs_and_gradient(w, eff, beta=beta, fast=fast)
+    assert g is not None
+    u = v / s[:, None]
+    gu = np.einsum("ij,ij->i", g, u)
+    dr = _radius_derivative(r, s, v.shape[1])
+    grad = (r / s)[:, None] * (g - gu[:, None] * u) + (dr * gu)[:, None] * u - v
+    logt = lp @ eff - 0.5 * np.einsum("ij,ij->i", v, v)
+    return w, lp, logt, grad
+
+
+def gaussian_mala_moves(
+    v: np.ndarray,
+    table: FactorTable,
+    effective_weights: np.ndarray,
+    *,
+    beta: float,
+    chol: np.ndarray,
+    step: float,
+    n_moves: int,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, MoveStats]:
+    """Preconditioned MALA in the Gaussian coordinates v of the ball (see above).
+
+    Args:
+        v: shape (S, d), current Gaussian coordinates.
+        table: the factors.
+        effective_weights: shape (F,), factor weights times tempering exponents.
+        beta: rationality.
+        chol: (d, d) preconditioner (Cholesky factor of the covariance of v).
+        step: step size h.
+        n_moves: moves per sample.
+        rng: randomness.
+
+    Returns:
+        (v, w = ball_from_gaussian(v), per-factor log-probs (S, F), stats).
+    """
+    import scipy.linalg
+
+    eff = effective_weights
+    l32 = chol.astype(np.float32)
+    v = v.copy()
+    # whitened coordinates x = L⁻¹ v: the preconditioned proposal is isotropic in x
+    x = scipy.linalg.solve_triangular(chol, v.T, lower=True).T
+    w, lp, logt, grad = _target_v(v, table, eff, beta)
+    gx = (grad.astype(np.float32) @ l32).astype(np.float64)  # ∇_x = Lᵀ ∇_v (rows)
+    sq, half = np.sqrt(step), 0.5 * step
+    accepted = 0
+    for _ in range(n_moves):
+        z = rng.standard_normal(x.shape, dtype=np.float32)
+        x_p = x + half * gx + sq * z
+        v_p = (x_p.astype(np.float32) @ l32.T).astype(np.float64)
+        w_p, lp_p, logt_p, grad_p = _target_v(v_p, table, eff, beta)
+        gx_p = (grad_p.astype(np.float32) @ l32).astype(np.float64)
+        back = x - x_p - half * gx_p
+        log_q_fwd = -0.5 * np.einsum("ij,ij->i", z, z, dtype=np.float64)
+        log_q_bwd = -np.einsum("ij,ij->i", back, back) / (2.0 * step)
+        log_alpha = logt_p - logt + log_q_bwd - log_q_fwd
+        ok = np.log(rng.random(x.shape[0])) < log_alpha
+        x[ok], v[ok], w[ok], lp[ok], logt[ok], gx[ok] = (
+            x_p[ok],
+            v_p[ok],
+            w_p[ok],
+            lp_p[ok],
+            logt_p[ok],
+            gx_p[ok],
+        )
+        accepted += int(ok.sum())
+    return v, w, lp, MoveStats(accepted / max(1, n_moves * v.shape[0]), n_moves)

@@ -13,6 +13,7 @@ of their predictions is the reported uncertainty. Torch is imported inside the f
 from __future__ import annotations
 
 import io
+import pickle
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -177,7 +178,7 @@ class NeuralReward:
                     opt.zero_grad()
                     loss.backward()
                     opt.step()
-                    total += float(loss) * len(idx)
+                    total += loss.item() * len(idx)
                     count += len(idx)
                 epoch_loss = total / max(count, 1)
             losses.append(epoch_loss)
@@ -266,6 +267,13 @@ class NeuralReward:
             out = cls(int(cfg.pop("dim")), **cfg)
             for net, sd in zip(out._members, data["members"], strict=True):
                 net.load_state_dict(sd)
-        except (OSError, KeyError, TypeError, ValueError, RuntimeError) as exc:
+        except (
+            OSError,
+            KeyError,
+            TypeError,
+            ValueError,
+            RuntimeError,
+            pickle.UnpicklingError,
+        ) as exc:
             raise ValidationError(f"{path}: not a neural reward model ({exc})") from exc
         return out

@@ -172,7 +172,7 @@ def joint_curve(
     Returns:
         Values, shape (T,), radians.
     """
-    kt = [0.0] + [t for t, k in zip(key_times, keys) if k is not None] + [duration_s]
+    kt = [0.0] + [t for t, k in zip(key_times, keys, strict=True) if k is not None] + [duration_s]
     kv = [neutral] + [k for k in keys if k is not None] + [neutral]
     fn = _easing_fn(easing)
     out = np.empty(len(times), dtype=np.float64)
@@ -299,7 +299,7 @@ class KineticSource:
                 easing=k.easings[gi].function,
                 times=np.asarray(times, dtype=np.float64),
             )
-            for c, (j, i) in enumerate(zip(_JOINTS, (pi, ti, ei)))
+            for c, (j, i) in enumerate(zip(_JOINTS, (pi, ti, ei), strict=True))
         ]
         out = np.stack(cols, axis=1)
         if clip:
@@ -322,7 +322,7 @@ def _sample(k: Keyframes, idx: tuple[int, int, int, int]) -> np.ndarray:
     times = np.linspace(0.0, k.duration_s, k.samples)
     pi, ti, ei, gi = idx
     cols = []
-    for c, (joint, i) in enumerate(zip(_JOINTS, (pi, ti, ei))):
+    for c, (joint, i) in enumerate(zip(_JOINTS, (pi, ti, ei), strict=True)):
         try:
             pattern = k.tables[joint][i]
             easing = k.easings[gi].function

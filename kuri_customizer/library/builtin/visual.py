@@ -13,6 +13,7 @@ curated vocabulary (``behaviors/visual_vocabulary.json``), so every install has 
 
 from __future__ import annotations
 
+import json
 from functools import cached_property
 
 import numpy as np
@@ -28,12 +29,12 @@ from kuri_customizer.library.builtin.visual_motion import (
 from kuri_customizer.library.builtin.visual_pictograms import (
     Pictogram,
     font_path,
+    glyph_available,
     load_table,
     read_vocabulary,
 )
 from kuri_customizer.library.builtin.visual_render import (
     BACKGROUND_WORDS,
-    BACKGROUNDS,
     ICON_SCALE,
     PALETTES,
     background,
@@ -44,6 +45,7 @@ from kuri_customizer.library.builtin.visual_render import (
 )
 from kuri_customizer.library.records import VisualData
 from kuri_customizer.names import Modality
+from kuri_customizer.resources import behaviors_dir
 
 N_BEHAVIORS = 6000
 """Size of the built-in visual library."""
@@ -101,7 +103,9 @@ _BG_CLASSES = {
     "light": ("light",),
 }
 """Backgrounds grouped by how they look at thumbnail scale; one pictogram cycles through them."""
-_CLASS_CYCLE = np.array(["dark", "frame", "light", "dark", "frame"])
+_CLASS_CYCLE = np.array(["dark", "frame", "dark", "frame", "light", "dark", "frame"])
+OVERRIDES_FILE = "visual_overrides.json"
+"""Frozen re-draws of behaviors that came out as near-duplicates (see visual_quality.dedupe)."""
 
 
 def _allocate(weights: list[float], total: int) -> list[int]:
@@ -122,7 +126,7 @@ class VisualSource:
     """Deterministic generator of the built-in visual behaviors (``BuiltinSource``)."""
 
     modality: Modality = Modality("visual")
-    version: str = "visual-1"
+    version: str = "visual-2"
 
     def __init__(self, *, n_behaviors: int = N_BEHAVIORS) -> None:
         """Args:
@@ -151,12 +155,46 @@ class VisualSource:
         table = load_table()
         groups = {g["word"]: g for g in self._vocab["groups"]}
         counts = _allocate([_WEIGHTS[(_kind(p), p.style)] for p in table], self._n)
+        overrides = self._overrides() if self._n == N_BEHAVIORS else {}
         entries: list[BuiltinEntry] = []
         for index, (pic, count) in enumerate(zip(table, counts, strict=True)):
             rng = np.random.default_rng([SEED, index])
             for recipe in self._recipes(pic, count, rng, groups):
+                recipe.update(overrides.get(len(entries), {}))
                 entries.append(self._entry(len(entries), pic, recipe, groups))
         return tuple(entries)
+
+    def generated_recipes(self) -> list[dict]:
+        """Every recipe as the seeded generator draws it, before frozen overrides."""
+        table = load_table()
+        counts = _allocate([_WEIGHTS[(_kind(p), p.style)] for p in table], self._n)
+        groups = {g["word"]: g for g in self._vocab["groups"]}
+        out: list[dict] = []
+        for index, (pic, count) in enumerate(zip(table, counts, strict=True)):
+            out.extend(self._recipes(pic, count, np.random.default_rng([SEED, index]), groups))
+        return out
+
+    def _overrides(self) -> dict[int, dict]:
+        path = behaviors_dir() / OVERRIDES_FILE
+        if not path.is_file():
+            return {}
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if data["version"] != VisualSource.version:
+                raise KuriError(
+                    f"{path}: made for {data['version']!r}, the library is {VisualSource.version!r}; "
+                    "regenerate it with python -m kuri_customizer.library.builtin.visual_quality --dedupe"
+                )
+            out = {int(k): dict(v) for k, v in data["overrides"].items()}
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise KuriError(f"{path}: malformed overrides ({exc})") from exc
+        allowed = {"motion", "background", "phase", "palette", "tempo"}
+        for k, v in out.items():
+            if set(v) - allowed:
+                raise KuriError(
+                    f"{path}: override {k} has fields {sorted(set(v) - allowed)}; allowed {sorted(allowed)}"
+                )
+        return out
 
     def _recipes(
         self, pic: Pictogram, count: int, rng: np.random.Generator, groups: dict
@@ -288,6 +326,16 @@ def frame_count(recipe: dict) -> int:
         ) from None
 
 
+def poster_index(recipe: dict) -> int:
+    """Index of the frame that shows an animation best (for thumbnails and contact sheets)."""
+    total = frame_count(recipe)
+    motion = MOTIONS.get(recipe.get("motion", ""))
+    if motion is None:
+        raise KuriError(f"visual recipe: motion {recipe.get('motion')!r} unknown")
+    t = (motion.poster - float(recipe.get("phase", 0.0))) % 1.0
+    return int(round(t * total)) % total
+
+
 def render_frames(
     recipe: dict, indices: list[int], *, size: int, codepoint: int | None = None
 ) -> np.ndarray:
@@ -300,6 +348,11 @@ def render_frames(
     motion = MOTIONS[recipe["motion"]]
     if codepoint is None:
         codepoint = int(str(recipe["glyph"]), 16)
+    if not glyph_available(recipe["style"], codepoint):
+        raise KuriError(
+            f"visual recipe: glyph {codepoint:x} of {recipe.get('pictogram', '?')!r} is not in the installed "
+            f"Font Awesome {recipe['style']} font; install fontawesomefree>=6.5,<7"
+        )
     phase = float(recipe.get("phase", 0.0))
     pal = palette(recipe["palette"])
     bg_style = recipe["background"]

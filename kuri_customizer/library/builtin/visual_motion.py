@@ -13,7 +13,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kuri_customizer.library.builtin.visual_render import RGB, blend, disc, mix, place, ring, sector
+from kuri_customizer.library.builtin.visual_render import (
+    RGB,
+    blend,
+    diagonal,
+    disc,
+    mix,
+    place,
+    ring,
+    sector,
+)
 
 TAU = 2.0 * math.pi
 SUPERSAMPLE = 1.25
@@ -246,8 +255,7 @@ def shine(ctx: FrameContext, t: float) -> None:
     alpha = ctx.draw_icon(color=mix(ctx.icon, ctx.screen, 0.25))
     n = ctx.size
     pos = (-0.3 + 1.6 * t) * 2.0 * n
-    yy, xx = np.mgrid[0:n, 0:n]
-    band = np.clip(1.0 - np.abs((xx + yy).astype(np.float32) - pos) / (0.16 * n), 0.0, 1.0)
+    band = np.clip(1.0 - np.abs(diagonal(n) - pos) / (0.16 * n), 0.0, 1.0)
     blend(ctx.canvas, alpha * band, ctx.accent)
 
 
@@ -375,29 +383,45 @@ class Motion:
     """Signals the motion suits (used to pick motions for curated icons)."""
     decorated: bool = False
     """Draws rings, sweeps or dots around the icon (then no ring/badge background)."""
+    poster: float = 0.25
+    """Loop phase at which one frame shows the motion best (icon fully in view)."""
 
 
 MOTIONS: dict[str, Motion] = {
-    "pulse": Motion(pulse, ("pulse", "pulsing"), ("lively",), ("idle", "has_info")),
-    "heartbeat": Motion(heartbeat, ("heartbeat", "beat"), ("alive", "happy"), ("has_item",)),
-    "breathe": Motion(breathe, ("breathe", "breathing", "fade"), ("calm", "gentle"), ("idle",)),
+    "pulse": Motion(pulse, ("pulse", "pulsing"), ("lively",), ("idle", "has_info"), poster=0.0),
+    "heartbeat": Motion(
+        heartbeat, ("heartbeat", "beat"), ("alive", "happy"), ("has_item",), poster=0.0
+    ),
+    "breathe": Motion(
+        breathe, ("breathe", "breathing", "fade"), ("calm", "gentle"), ("idle",), poster=0.5
+    ),
     "glow": Motion(glow, ("glow", "halo"), ("calm", "warm"), ("idle", "has_info")),
-    "blink": Motion(blink, ("blink", "flash"), ("attention",), ("has_info",)),
+    "blink": Motion(blink, ("blink", "flash"), ("attention",), ("has_info",), poster=0.0),
     "spin": Motion(spin, ("spin", "rotate"), ("busy",), ("searching",)),
     "flip": Motion(flip, ("flip", "turn"), ("playful",), ("has_item",)),
     "rock": Motion(rock, ("rock", "wobble", "tilt"), ("gentle", "playful"), ("idle", "searching")),
     "swing": Motion(swing, ("swing", "ring", "sway"), ("attention",), ("has_info", "idle")),
     "shake": Motion(shake, ("shake", "jiggle"), ("urgent", "excited"), ("has_info", "searching")),
     "jelly": Motion(jelly, ("jelly", "squish", "stretch"), ("playful", "funny"), ("has_item",)),
-    "tada": Motion(tada, ("tada", "celebrate"), ("happy", "proud"), ("has_item", "has_info")),
-    "bounce": Motion(bounce, ("bounce", "jump"), ("happy", "playful"), ("has_item",)),
-    "drop": Motion(drop, ("drop", "arrive", "land"), ("surprise",), ("has_item",)),
-    "float": Motion(float_, ("float", "hover", "drift"), ("calm", "dreamy"), ("idle",)),
-    "zoom": Motion(zoom, ("zoom", "appear", "grow"), ("surprise",), ("has_item", "searching")),
-    "slide": Motion(slide, ("slide", "move", "pass"), ("busy",), ("searching",)),
-    "peek": Motion(peek, ("peek", "rise", "emerge"), ("curious", "shy"), ("searching",)),
-    "fill": Motion(fill, ("fill", "charge", "level"), ("progress", "done"), ("has_item", "idle")),
-    "shine": Motion(shine, ("shine", "shimmer", "gleam"), ("bright", "new"), ("has_item", "idle")),
+    "tada": Motion(
+        tada, ("tada", "celebrate"), ("happy", "proud"), ("has_item", "has_info"), poster=0.9
+    ),
+    "bounce": Motion(bounce, ("bounce", "jump"), ("happy", "playful"), ("has_item",), poster=0.5),
+    "drop": Motion(drop, ("drop", "arrive", "land"), ("surprise",), ("has_item",), poster=0.8),
+    "float": Motion(float_, ("float", "hover", "drift"), ("calm", "dreamy"), ("idle",), poster=0.5),
+    "zoom": Motion(
+        zoom, ("zoom", "appear", "grow"), ("surprise",), ("has_item", "searching"), poster=0.6
+    ),
+    "slide": Motion(slide, ("slide", "move", "pass"), ("busy",), ("searching",), poster=0.55),
+    "peek": Motion(
+        peek, ("peek", "rise", "emerge"), ("curious", "shy"), ("searching",), poster=0.5
+    ),
+    "fill": Motion(
+        fill, ("fill", "charge", "level"), ("progress", "done"), ("has_item", "idle"), poster=0.9
+    ),
+    "shine": Motion(
+        shine, ("shine", "shimmer", "gleam"), ("bright", "new"), ("has_item", "idle"), poster=0.5
+    ),
     "orbit": Motion(orbit, ("orbit", "circling"), ("curious",), ("searching",), decorated=True),
     "ripple": Motion(
         ripple,
@@ -415,6 +439,7 @@ MOTIONS: dict[str, Motion] = {
         ("patient",),
         ("idle", "has_item"),
         decorated=True,
+        poster=0.8,
     ),
     "spinner": Motion(
         spinner, ("spinner", "loading", "busy"), ("patient",), ("idle", "searching"), decorated=True
@@ -431,8 +456,12 @@ MOTIONS: dict[str, Motion] = {
     "bubbles": Motion(
         bubbles, ("bubbles", "sleepy", "dream"), ("calm", "sleepy"), ("idle",), decorated=True
     ),
-    "badge": Motion(badge, ("notification", "badge", "notify"), ("attention",), ("has_info",)),
-    "scan": Motion(scan, ("scan", "scanner", "sweep"), ("focused", "curious"), ("searching",)),
+    "badge": Motion(
+        badge, ("notification", "badge", "notify"), ("attention",), ("has_info",), poster=0.5
+    ),
+    "scan": Motion(
+        scan, ("scan", "scanner", "sweep"), ("focused", "curious"), ("searching",), poster=0.5
+    ),
 }
 """Motion name → Motion, in a fixed order (recipes refer to names)."""
 MOTION_NAMES: tuple[str, ...] = tuple(MOTIONS)

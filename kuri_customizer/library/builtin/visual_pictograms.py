@@ -22,6 +22,11 @@ from kuri_customizer.errors import KuriError
 from kuri_customizer.paths import atomic_write_text
 from kuri_customizer.resources import behaviors_dir
 
+CREDIT = (
+    "Icons: Font Awesome Free by Fonticons, Inc. (https://fontawesome.com), "
+    "CC BY 4.0 (icons), SIL OFL 1.1 (fonts)"
+)
+"""Attribution to show wherever the visual library's icons appear (app, exported bundles)."""
 TABLE_FILE = "visual_pictograms.json"
 VOCABULARY_FILE = "visual_vocabulary.json"
 STYLES = ("solid", "regular")
@@ -87,6 +92,19 @@ def font_path(style: str) -> Path:
     if not path.is_file():
         raise KuriError(f"visual library: font {path} not found; reinstall fontawesomefree")
     return path
+
+
+@lru_cache(maxsize=4)
+def _cmap(style: str) -> frozenset[int]:
+    from fontTools.ttLib import TTFont
+
+    with TTFont(str(font_path(style)), lazy=True) as font:
+        return frozenset(font.getBestCmap())
+
+
+def glyph_available(style: str, codepoint: int) -> bool:
+    """Whether the installed Font Awesome font of ``style`` maps ``codepoint`` to a glyph."""
+    return codepoint in _cmap(style)
 
 
 def _version_tuple(text: str) -> tuple[int, int, int]:

@@ -177,7 +177,7 @@ def background(style: str, pal: Palette, size: int) -> np.ndarray:
             f"visual recipe: background {style!r} unknown; expected one of {', '.join(BACKGROUNDS)}"
         )
     _, accent, screen = scheme(pal, style)
-    base = np.empty((size, size, 3), np.float32)
+    base: np.ndarray = np.empty((size, size, 3), np.float32)
     base[:] = screen
     r = _radius_grid(size)
     if style == "gradient":
@@ -265,41 +265,47 @@ def disc(size: int, cx: float, cy: float, radius: float) -> np.ndarray:
     return out
 
 
-def ring(
-    size: int,
-    radius: float,
-    width: float,
-    *,
-    start: float = 0.0,
-    extent: float = 360.0,
-    cx: float | None = None,
-    cy: float | None = None,
-) -> np.ndarray:
-    """Anti-aliased ring or arc alpha, shape (size, size); angles clockwise from 12 o'clock."""
+@lru_cache(maxsize=32)
+def _polar(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(distance from the frame centre in px, clockwise angle from 12 o'clock in degrees)."""
     c = (size - 1) / 2.0
-    cx = c if cx is None else cx
-    cy = c if cy is None else cy
     yy, xx = np.mgrid[0:size, 0:size].astype(np.float32)
-    d = np.sqrt((xx - cx) ** 2 + (yy - cy) ** 2)
+    d = np.sqrt((xx - c) ** 2 + (yy - c) ** 2)
+    ang = np.degrees(np.arctan2(xx - c, -(yy - c))).astype(np.float32)
+    d.setflags(write=False)
+    ang.setflags(write=False)
+    return d, ang
+
+
+@lru_cache(maxsize=32)
+def diagonal(size: int) -> np.ndarray:
+    """x + y pixel coordinates, shape (size, size), float32 (for diagonal bands)."""
+    yy, xx = np.mgrid[0:size, 0:size]
+    out = (xx + yy).astype(np.float32)
+    out.setflags(write=False)
+    return out
+
+
+def ring(
+    size: int, radius: float, width: float, *, start: float = 0.0, extent: float = 360.0
+) -> np.ndarray:
+    """Anti-aliased ring or arc around the frame centre, alpha shape (size, size);
+    angles clockwise from 12 o'clock, degrees."""
+    d, ang = _polar(size)
     a = np.clip(width / 2 - np.abs(d - radius) + 0.5, 0.0, 1.0)
     if extent < 360.0:
-        ang = (np.degrees(np.arctan2(xx - cx, -(yy - cy))) - start) % 360.0
-        a = a * np.clip((extent - ang) * radius * 0.0175 + 0.5, 0.0, 1.0)
+        rel = (ang - start) % 360.0
+        a = a * np.clip((extent - rel) * radius * 0.0175 + 0.5, 0.0, 1.0)
     return a
 
 
-def sector(
-    size: int, angle: float, width: float, *, cx: float | None = None, cy: float | None = None
-) -> np.ndarray:
-    """A radar-sweep wedge alpha (fading behind its leading edge), shape (size, size)."""
-    c = (size - 1) / 2.0
-    cx = c if cx is None else cx
-    cy = c if cy is None else cy
-    yy, xx = np.mgrid[0:size, 0:size].astype(np.float32)
-    ang = (angle - np.degrees(np.arctan2(xx - cx, -(yy - cy)))) % 360.0
-    d = np.sqrt((xx - cx) ** 2 + (yy - cy) ** 2) / size
-    fade = np.clip(1.0 - ang / width, 0.0, 1.0) ** 1.5
-    return fade * np.clip((0.47 - d) * size, 0.0, 1.0)
+def sector(size: int, angle: float, width: float) -> np.ndarray:
+    """A radar-sweep wedge about the frame centre, alpha shape (size, size): full at ``angle``,
+    fading over ``width`` degrees behind it."""
+    d, ang = _polar(size)
+    behind = (angle - ang) % 360.0
+    fade = np.clip(1.0 - behind / width, 0.0, 1.0) ** 1.5
+    return fade * np.clip(0.47 * size - d, 0.0, 1.0)
 
 
 def to_uint8(canvas: np.ndarray) -> np.ndarray:

@@ -1,9 +1,9 @@
 """Simulation backends: ``make_backend("mujoco")`` (default) or ``make_backend("pybullet")``.
 
-    from kuri_customizer.robot.backends import make_backend
-    backend = make_backend("mujoco")
-    backend.reset(); backend.set_targets([0.3, 0.0, 0.1]); backend.step(1 / 30)
-    backend.joint_positions()  # (3,) radians
+from kuri_customizer.robot.backends import make_backend
+backend = make_backend("mujoco")
+backend.reset(); backend.set_targets([0.3, 0.0, 0.1]); backend.step(1 / 30)
+backend.joint_positions()  # (3,) radians
 """
 
 from __future__ import annotations

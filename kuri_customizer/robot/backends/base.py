@@ -91,7 +91,9 @@ class RateLimitedBackend:
             raise ValidationError(f"step dt: expected a positive number of seconds, got {dt!r}")
         n = max(1, int(np.ceil(dt / self.max_substep - 1e-9)))
         h = dt / n
-        v = np.clip((self._target - self._setpoint) / dt, -JOINT_VELOCITY_LIMIT, JOINT_VELOCITY_LIMIT)
+        v = np.clip(
+            (self._target - self._setpoint) / dt, -JOINT_VELOCITY_LIMIT, JOINT_VELOCITY_LIMIT
+        )
         start = self._setpoint
         for i in range(1, n + 1):
             self._command(start + v * (i * h), v)
@@ -142,5 +144,7 @@ class RateLimitedBackend:
 def _as_joints(q: object, what: str) -> np.ndarray:
     arr = np.asarray(q, dtype=np.float64).reshape(-1)
     if arr.shape != (3,) or not np.isfinite(arr).all():
-        raise ValidationError(f"{what}: expected 3 finite joint values [pan, tilt, eyelids], got {q!r}")
+        raise ValidationError(
+            f"{what}: expected 3 finite joint values [pan, tilt, eyelids], got {q!r}"
+        )
     return arr

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ class MujocoBackend(RateLimitedBackend):
             model_path: MJCF file (default: the project's Kuri).
             max_substep: Longest physics substep in seconds.
         """
+        os.environ.setdefault("MUJOCO_GL", "egl")  # before the first import, for rendering
         import mujoco
 
         from kuri_customizer.robot.model import mjcf_path

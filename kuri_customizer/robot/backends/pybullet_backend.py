@@ -52,7 +52,8 @@ class PybulletBackend(RateLimitedBackend):
                 flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
             )
         by_name = {
-            c.getJointInfo(self._robot, i)[1].decode(): i for i in range(c.getNumJoints(self._robot))
+            c.getJointInfo(self._robot, i)[1].decode(): i
+            for i in range(c.getNumJoints(self._robot))
         }
         missing = [n for n in JOINT_NAMES if n not in by_name]
         if missing:
@@ -60,11 +61,13 @@ class PybulletBackend(RateLimitedBackend):
         self._idx = [by_name[n] for n in JOINT_NAMES]
         self._effort = [c.getJointInfo(self._robot, i)[10] for i in self._idx]
         for i in self._idx:
-            c.changeDynamics(self._robot, i, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+            c.changeDynamics(
+                self._robot, i, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0
+            )
         self.reset()
 
     def _reset_sim(self, q: np.ndarray) -> None:
-        for i, v in zip(self._idx, q):
+        for i, v in zip(self._idx, q, strict=True):
             self._client.resetJointState(self._robot, i, float(v), 0.0)
 
     def _command(self, setpoint: np.ndarray, velocity: np.ndarray) -> None:
@@ -90,28 +93,39 @@ class PybulletBackend(RateLimitedBackend):
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
     def _close(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # already gone
             self._client.disconnect()
-        except Exception:  # already gone
-            pass
 
 
 @contextlib.contextmanager
 def _quiet_c_stdout() -> Iterator[None]:
-    """Silence what the pybullet C library prints on connect/load (fd 1), e.g. ``argv[0]=``."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # captured stdout without a file descriptor
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
+    """Silence what the pybullet C library prints on import/connect/load (fds 1 and 2)."""
+    fds = []
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+            fds.append(stream.fileno())
+        except (AttributeError, OSError, ValueError):  # captured stream without a descriptor
+            pass
+    saved = [os.dup(fd) for fd in fds]
     try:
         with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), fd)
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
             try:
                 yield
             finally:
-                os.dup2(saved, fd)
+                _flush_c_stdio()
+                for fd, old in zip(fds, saved, strict=True):
+                    os.dup2(old, fd)
     finally:
-        os.close(saved)
+        for old in saved:
+            os.close(old)
+
+
+def _flush_c_stdio() -> None:
+    """Flush the C library's stdout buffer (pybullet prints with printf)."""
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).fflush(None)

@@ -1,0 +1,248 @@
+"""Preference learning benchmark: posterior accuracy and speed, query selection, suggestions.
+
+    .venv/bin/python benchmarks/bench_preference.py --quick     # ~3 min on 2 cores
+    .venv/bin/python benchmarks/bench_preference.py             # full: more seeds, bigger gold
+
+Sections (medians over seeds; times are wall-clock per call, one BLAS thread):
+1. Alignment (mean cosine of posterior samples with the true w, Sadigh 2017 / Bıyık 2019)
+   after 100 simulated 3-option + "none of these" queries, noiseless and Boltzmann (β = the
+   model's β) users, unit-norm Gaussian features, d = 8, 32, 128: ours (SMC + Gaussian-
+   coordinate MALA) vs the CLEA reference's 10,000 fixed prior samples, and at d = 128 vs a
+   gold standard (2,000 long MALA chains, ≥ 100k effective samples in the full run).
+2. Exploratory actions as weak evidence (tries from a 20-item list), weights 0 / .1 / .3 / 1.
+3. Query selection time on a 6,000-item library, and its IG vs random triples.
+4. Suggestion refresh (log an answer in a real SQLite store → sync → top-5) p50 / p95.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from kuri_customizer.learning.queries import information_gain, select_query  # noqa: E402
+from kuri_customizer.learning.rewards._threads import single_blas_thread  # noqa: E402
+from kuri_customizer.learning.rewards.evidence import (  # noqa: E402
+    Choice,
+    Exploration,
+    FactorTable,
+    factors_of,
+    logsumexp_rows,
+)
+from kuri_customizer.learning.rewards.linear import LinearBayesReward  # noqa: E402
+from kuri_customizer.learning.rewards.mcmc import (  # noqa: E402
+    gold_standard_alignment,
+    sample_unit_ball,
+)
+
+BETA = 20.0
+
+
+def unit_rows(rng: np.random.Generator, n: int, d: int) -> np.ndarray:
+    f = rng.standard_normal((n, d))
+    return f / np.linalg.norm(f, axis=1, keepdims=True)
+
+
+def answer(r: np.ndarray, rng: np.random.Generator, noisy: bool) -> int:
+    """Index into options + none (last) for true rewards r (k,)."""
+    full = np.append(r, -r.mean())
+    if not noisy:
+        return int(np.argmax(full))
+    p = np.exp(BETA * (full - full.max()))
+    return int(rng.choice(full.size, p=p / p.sum()))
+
+
+def fixed_sample_alignment(
+    table: FactorTable, w_true: np.ndarray, rng: np.random.Generator
+) -> float:
+    """The reference: 10,000 fixed prior samples, importance-weighted (log space here)."""
+    w = sample_unit_ball(10_000, table.dim, rng)
+    ll = table.log_likelihood(w, beta=BETA)
+    wt = np.exp(ll - logsumexp_rows(ll, axis=0))
+    cos = (w @ w_true) / np.linalg.norm(w, axis=1)
+    return float(wt @ cos)
+
+
+def run_alignment(d: int, seed: int, noisy: bool, *, n_queries: int = 100):  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(seed)
+    feats = unit_rows(rng, 2000, d)
+    w_true = unit_rows(rng, 1, d)[0]
+    model = LinearBayesReward(d, rng=np.random.default_rng(seed + 1000), beta=BETA)
+    table = FactorTable(d)
+    times, curve = [], []
+    for _ in range(n_queries):
+        idx = rng.choice(2000, 3, replace=False)
+        c = answer(feats[idx] @ w_true, rng, noisy)
+        ev = Choice(feats[idx], None if c == 3 else c)
+        table.extend(factors_of(ev))
+        t = time.perf_counter()
+        model.update(ev)
+        times.append(time.perf_counter() - t)
+        curve.append(model.alignment(w_true))
+    finite = bool(np.all(np.isfinite(curve)) and np.all(np.isfinite(model.samples)))
+    ref = fixed_sample_alignment(table, w_true, np.random.default_rng(seed + 2000))
+    return model, table, w_true, np.array(times), np.array(curve), ref, finite
+
+
+def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
+    print("\n## 1. Alignment after 100 queries (3 options + none), β = 20, unit-norm features")
+    print(
+        f"{'d':>4} {'user':>9} {'ours':>6} {'10k fixed':>9} {'gold':>6} {'ours/gold':>9} "
+        f"{'upd med ms':>10} {'upd mean':>8} {'upd p95':>8} {'align@10':>8} {'finite':>6}"
+    )
+    for d in (8, 32, 128):
+        for noisy in (False, True):
+            rows = []
+            for seed in seeds:
+                model, table, w_true, times, curve, ref, finite = run_alignment(d, seed, noisy)
+                gold = float("nan")
+                gold_info = ""
+                if d == 128:
+                    g = gold_standard_alignment(
+                        table, w_true, beta=BETA, rng=np.random.default_rng(seed + 3000), **gold_cfg
+                    )
+                    gold = g.alignment
+                    gold_info = f"(gold ESS {g.effective_samples:,.0f}, tau {g.tau:.1f}, acc {g.accept_rate:.2f})"
+                rows.append((curve[-1], ref, gold, times, curve[9], finite, gold_info))
+            ours = np.median([r[0] for r in rows])
+            ref = np.median([r[1] for r in rows])
+            gold = np.median([r[2] for r in rows]) if d == 128 else float("nan")
+            ratio = np.median([r[0] / r[2] for r in rows]) if d == 128 else float("nan")
+            t = np.concatenate([r[3] for r in rows]) * 1e3
+            print(
+                f"{d:>4} {'noisy' if noisy else 'noiseless':>9} {ours:6.3f} {ref:9.3f} {gold:6.3f} {ratio:9.3f} "
+                f"{np.median(t):10.2f} {np.mean(t):8.2f} {np.percentile(t, 95):8.2f} "
+                f"{np.median([r[4] for r in rows]):8.3f} {str(all(r[5] for r in rows)):>6}"
+            )
+            for r in rows:
+                if r[6]:
+                    print(f"       {r[6]}")
+
+
+def section_exploration(seeds: list[int]) -> None:
+    print(
+        "\n## 2. Tries as weak evidence (d = 32; per round one 3-option query + one 20-item list,"
+    )
+    print(
+        "##    the user tries one item of the list, Boltzmann β = 20); alignment after 30 / 100 rounds"
+    )
+    print(f"{'weight':>7} {'@30':>7} {'@100':>7}")
+    for weight in (0.0, 0.1, 0.3, 1.0):
+        a30, a100 = [], []
+        for seed in seeds:
+            rng = np.random.default_rng(seed)
+            feats = unit_rows(rng, 2000, 32)
+            w_true = unit_rows(rng, 1, 32)[0]
+            model = LinearBayesReward(32, rng=np.random.default_rng(seed + 1), beta=BETA)
+            for q in range(100):
+                idx = rng.choice(2000, 3, replace=False)
+                c = answer(feats[idx] @ w_true, rng, noisy=True)
+                evs: list = [Choice(feats[idx], None if c == 3 else c)]
+                shown = rng.choice(2000, 20, replace=False)
+                r = BETA * (feats[shown] @ w_true)
+                p = np.exp(r - r.max())
+                t = int(rng.choice(20, p=p / p.sum()))
+                if weight > 0:
+                    evs.append(
+                        Exploration(feats[shown[t]], feats[np.delete(shown, t)], weight=weight)
+                    )
+                model.update(evs)
+                if q == 29:
+                    a30.append(model.alignment(w_true))
+            a100.append(model.alignment(w_true))
+        print(f"{weight:7.1f} {np.median(a30):7.3f} {np.median(a100):7.3f}")
+
+
+def section_queries(n_items: int, repeats: int) -> None:
+    print(f"\n## 3. Query selection on a {n_items:,}-item library (pool 500, 3 options + none)")
+    print(f"{'d':>4} {'med ms':>7} {'p95 ms':>7} {'IG ours':>8} {'IG random':>9}")
+    for d in (8, 32, 128):
+        rng = np.random.default_rng(d)
+        feats = unit_rows(rng, n_items, d)
+        w_true = unit_rows(rng, 1, d)[0]
+        model = LinearBayesReward(d, rng=np.random.default_rng(1), beta=BETA)
+        for _ in range(20):
+            idx = rng.choice(n_items, 3, replace=False)
+            c = answer(feats[idx] @ w_true, rng, noisy=False)
+            model.update(Choice(feats[idx], None if c == 3 else c))
+        times, igs = [], []
+        u = model.reward_samples(feats, n=256)
+        for i in range(repeats):
+            t = time.perf_counter()
+            q = select_query(model, feats, rng=np.random.default_rng(i))
+            times.append(time.perf_counter() - t)
+            igs.append(information_gain(u.T[q].T[None])[0])
+        rand = np.stack([rng.choice(n_items, 3, replace=False) for _ in range(500)])
+        ig_rand = information_gain(u.T[rand].transpose(0, 2, 1)).mean()
+        t = np.array(times) * 1e3
+        print(
+            f"{d:>4} {np.median(t):7.1f} {np.percentile(t, 95):7.1f} {np.median(igs):8.3f} {ig_rand:9.3f}"
+        )
+
+
+def section_suggest(n_items: int, n_events: int) -> None:
+    from kuri_customizer.learning.suggest import Suggester
+    from kuri_customizer.names import BehaviorRef
+    from kuri_customizer.store import Store
+
+    print(
+        f"\n## 4. Suggestion refresh: log an answer (SQLite) → sync → top-5 over {n_items:,} items"
+    )
+    print(f"{'d':>4} {'p50 ms':>7} {'p95 ms':>7} {'max ms':>7}")
+    for d in (32, 128):
+        rng = np.random.default_rng(d)
+        feats = rng.standard_normal((n_items, d)).astype(np.float32)
+        refs = [BehaviorRef.builtin("visual", i) for i in range(n_items)]
+        w_true = rng.standard_normal(d)
+        with tempfile.TemporaryDirectory() as tmp:
+            store = Store.open(Path(tmp))
+            store.user("bench")
+            sug = Suggester(store, lambda m, s, r=refs, f=feats: (r, f), user="bench", seed=0)
+            sug.suggest("idle", "visual")
+            times = []
+            for _ in range(n_events):
+                opts = sug.next_query("idle", "visual")
+                r = np.array([feats[o.id] @ w_true for o in opts])
+                c = answer(r / np.sqrt(d), rng, noisy=False)
+                t = time.perf_counter()
+                store.log_query_answer("bench", "idle", "visual", opts, None if c == 3 else opts[c])
+                sug.suggest("idle", "visual", top=5)
+                times.append(time.perf_counter() - t)
+            store.close()
+        t = np.array(times) * 1e3
+        print(f"{d:>4} {np.median(t):7.1f} {np.percentile(t, 95):7.1f} {t.max():7.1f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one seed, smaller gold standard")
+    ap.add_argument("--sections", default="1234", help="which sections to run, e.g. 13")
+    args = ap.parse_args()
+    seeds = [0] if args.quick else [0, 1, 2]
+    gold = (
+        {"n_chains": 1000, "burn_in": 200, "n_steps": 400}
+        if args.quick
+        else {"n_chains": 2000, "burn_in": 300, "n_steps": 1000}
+    )
+    print(f"# bench_preference ({'quick' if args.quick else 'full'}), seeds {seeds}")
+    t0 = time.time()
+    with single_blas_thread():
+        if "1" in args.sections:
+            section_alignment(seeds, gold)
+        if "2" in args.sections:
+            section_exploration(seeds)
+        if "3" in args.sections:
+            section_queries(6000, 10 if args.quick else 30)
+        if "4" in args.sections:
+            section_suggest(6000, 20 if args.quick else 40)
+    print(f"\ntotal {time.time() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,396 @@
+"""The experiment runner behind ``kuri-customizer evaluate``.
+
+    settings = EvalSettings(populations=("study",), modalities=(Modality.KINETIC,))
+    results = run_evaluation(settings, data_dir=home, study_dir=Path("../shared/clea-study"))
+    write_report(results, out_dir)        # kuri_customizer.evaluation.report
+
+For each (population, modality) it trains every learned method at every d on the designers'
+presented sets, builds the baselines, and scores every evaluation participant
+(:mod:`kuri_customizer.evaluation.protocol`): completeness at the largest d (128 in the paper),
+alignment AUC at every d, explainability, noise robustness at d = 8, and on timestamped data
+(simulated, exported) time-weighted training of ``clea`` at the smallest d.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kuri_customizer.errors import KuriError
+from kuri_customizer.evaluation import protocol
+from kuri_customizer.evaluation.datasets import Dataset
+from kuri_customizer.evaluation.features import (
+    LEARNED,
+    TrainSettings,
+    learned_features,
+    random_projection,
+    tag_method_features,
+    text_embeddings,
+)
+from kuri_customizer.names import Modality
+
+NOISE_EPS = (0.0, 0.01, 0.05, 0.1, 0.2, 0.3)
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    """Every setting of an evaluation run (written next to the results)."""
+
+    populations: tuple[str, ...] = ("study", "simulated")
+    """``study`` (real data, or a ``study export`` folder) and/or ``simulated``."""
+    modalities: tuple[Modality, ...] = (Modality.KINETIC, Modality.VISUAL, Modality.AUDITORY)
+    methods: tuple[str, ...] = (*LEARNED, "tags", "text")
+    """Learned methods and baselines (``oracle`` is added for simulated populations)."""
+    dims: tuple[int, ...] = (8, 16, 32, 64, 128)
+    seeds: int = 3
+    """Seeded 70/30 splits (and query orders) per participant."""
+    n_queries: int = 100
+    n_particles: int = 512
+    """Particles of the linear reward's posterior (SMC with resample-move)."""
+    noise_eps: tuple[float, ...] = NOISE_EPS
+    noise_dim: int = 8
+    noise_seeds: int = 2
+    time_weighting: bool = True
+    train: TrainSettings = field(default_factory=TrainSettings)
+    sim_designers: int = 24
+    sim_participants: int = 14
+    sim_items: int | None = None
+    """Use a seeded subset of this many builtin items per modality (None = all)."""
+    max_participants: int | None = None
+    neural_epochs: int = 60
+    quick: bool = False
+
+    def to_json(self) -> dict[str, Any]:
+        """Plain dict (enums as values)."""
+        d = asdict(self)
+        d["modalities"] = [m.value for m in self.modalities]
+        return d
+
+
+def quick_settings(**overrides: Any) -> EvalSettings:
+    """The ``--quick`` run: simulated kinetic, small population, d = 8 and 16, few epochs."""
+    base = dict(
+        populations=("simulated",), modalities=(Modality.KINETIC,),
+        methods=("random", "ae", "clea", "tags"), dims=(8, 16), seeds=1, n_queries=30,
+        n_particles=256, noise_eps=(0.0, 0.1, 0.3), noise_seeds=1,
+        train=TrainSettings(epochs=6, recon_epochs=1, patience=3, max_seconds=15.0),
+        sim_designers=8, sim_participants=5, sim_items=400, neural_epochs=20, quick=True,
+    )  # fmt: skip
+    base.update(overrides)
+    return EvalSettings(**base)  # type: ignore[arg-type]
+
+
+@dataclass
+class ModalityResult:
+    """Numbers of one (population, modality)."""
+
+    population: str
+    modality: Modality
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    """Long format: method, dim, pid, metric, value (one participant's seed-mean)."""
+    curves: list[dict[str, Any]] = field(default_factory=list)
+    """method, dim, variant, query, alignment (mean over participants), sem."""
+    noise: list[dict[str, Any]] = field(default_factory=list)
+    """method, eps, pid, final_alignment."""
+    training: list[dict[str, Any]] = field(default_factory=list)
+    """method, dim, and the training record."""
+    weighting: list[dict[str, Any]] = field(default_factory=list)
+    """method, dim, pid, auc_unweighted, auc_weighted."""
+    notes: list[str] = field(default_factory=list)
+    completeness_dim: int = 128
+
+
+@dataclass
+class EvalResults:
+    """A whole run."""
+
+    settings: EvalSettings
+    parts: list[ModalityResult] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    """What was not evaluated, and why."""
+    seconds: float = 0.0
+
+
+class _Bar:
+    """A tqdm bar over the run's units of work (stderr)."""
+
+    def __init__(self, total: int, *, enabled: bool) -> None:
+        from tqdm import tqdm
+
+        self._bar = tqdm(
+            total=total, desc="evaluate", unit="step", disable=not enabled, dynamic_ncols=True
+        )
+
+    def step(self, label: str, n: int = 1) -> None:
+        self._bar.set_postfix_str(label[:50], refresh=False)
+        self._bar.update(n)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def _neural_fitter(epochs: int) -> protocol.RewardFitter:
+    def fit(F: np.ndarray, pairs: np.ndarray, seed: int) -> np.ndarray:
+        from kuri_customizer.learning.rewards.evidence import Preference
+        from kuri_customizer.learning.rewards.neural import NeuralReward
+
+        model = NeuralReward(F.shape[1], seed=seed, n_members=1, bootstrap=False, epochs=epochs)
+        model.fit([Preference(F[w], F[lo]) for lo, w in pairs])
+        return model.expected_reward(F)
+
+    return fit
+
+
+def _method_features(
+    ds: Dataset, method: str, dim: int, s: EvalSettings, cache: dict[str, np.ndarray],
+    *, weights: Sequence[float] | None = None,
+) -> tuple[np.ndarray, dict[str, Any]]:  # fmt: skip
+    if method in LEARNED:
+        return learned_features(ds.modality, ds.x, ds.train_sets, ds.val_sets, method=method, dim=dim,
+                                settings=s.train, weights=weights)  # fmt: skip
+    if method == "tags":
+        return tag_method_features(ds.tags, dim, seed=dim), {}
+    if method == "text":
+        if "text" not in cache:
+            cache["text"] = text_embeddings(ds.texts)
+        return random_projection(cache["text"], dim, seed=dim), {}
+    if method == "oracle":
+        if ds.attributes is None:
+            raise KuriError("oracle features exist only for simulated populations")
+        return random_projection(ds.attributes, dim, seed=dim), {}
+    raise KuriError(f"--methods: unknown method {method!r}")
+
+
+def evaluate_dataset(ds: Dataset, s: EvalSettings, bar: _Bar | None = None) -> ModalityResult:
+    """Every metric of every method and d on one dataset."""
+    res = ModalityResult(ds.population, ds.modality, notes=list(ds.notes))
+    parts = ds.participants[: s.max_participants] if s.max_participants else ds.participants
+    if not parts:
+        raise KuriError(f"{ds.population}/{ds.modality.value}: no evaluation participant")
+    methods = list(s.methods) + (
+        ["oracle"] if ds.attributes is not None and "oracle" not in s.methods else []
+    )
+    comp_dim = 128 if 128 in s.dims else max(s.dims)
+    res.completeness_dim = comp_dim
+    seeds = list(range(s.seeds))
+    fitter = _neural_fitter(s.neural_epochs)
+    cache: dict[str, np.ndarray] = {}
+    for method in methods:
+        for dim in s.dims:
+            if method == "text" and "text_failed" in cache:
+                break
+            try:
+                F, info = _method_features(ds, method, dim, s, cache)
+            except KuriError as exc:
+                res.notes.append(f"{method} d={dim}: skipped ({exc})")
+                if method == "text":
+                    cache["text_failed"] = np.zeros(0)
+                if bar:
+                    bar.step(f"{method} skipped", len(parts) + 1)
+                continue
+            res.training.append({"method": method, "dim": dim, **info})
+            if bar:
+                bar.step(f"{ds.modality.value} {method} d={dim} trained")
+            curves, curves_m = [], []
+            for part in parts:
+                sc = protocol.score_participant(
+                    F, part, seeds=seeds, fit=fitter if dim == comp_dim else None,
+                    n_queries=s.n_queries, n_particles=s.n_particles,
+                )  # fmt: skip
+                for metric in (
+                    "auc",
+                    "auc_mean",
+                    "final_alignment",
+                    "explainability",
+                    "tpa_test",
+                    "tpa_train",
+                ):
+                    v = getattr(sc, metric)
+                    if not np.isnan(v):
+                        res.rows.append({"method": method, "dim": dim, "pid": part.pid, "signal": part.signal.value,
+                                         "metric": metric, "value": float(v)})  # fmt: skip
+                curves.append(sc.curve)
+                curves_m.append(sc.curve_mean)
+                if dim == s.noise_dim and s.noise_eps:
+                    for eps in s.noise_eps:
+                        v = protocol.noise_final_alignment(
+                            F, part, eps, seeds=list(range(s.noise_seeds)), n_queries=s.n_queries,
+                            n_particles=s.n_particles,
+                        )  # fmt: skip
+                        res.noise.append(
+                            {"method": method, "eps": eps, "pid": part.pid, "final_alignment": v}
+                        )
+                if bar:
+                    bar.step(f"{method} d={dim} {part.pid}")
+            for variant, cs in (("paper", curves), ("authors", curves_m)):
+                arr = np.array(cs)
+                sem = (
+                    arr.std(axis=0, ddof=1) / np.sqrt(len(arr))
+                    if len(arr) > 1
+                    else np.zeros(arr.shape[1])
+                )
+                for q in range(arr.shape[1]):
+                    res.curves.append({"method": method, "dim": dim, "variant": variant, "query": q,
+                                       "alignment": float(arr[:, q].mean()), "sem": float(sem[q])})  # fmt: skip
+    if s.time_weighting and ds.train_times is not None and "clea" in s.methods:
+        _time_weighting(ds, parts, s, res, bar)
+    return res
+
+
+def _time_weighting(ds: Dataset, parts: Sequence[protocol.EvalParticipant], s: EvalSettings,
+                    res: ModalityResult, bar: _Bar | None) -> None:  # fmt: skip
+    """clea at the smallest d trained with w(i) = i/N per designer vs unweighted: AUC per person."""
+    from kuri_customizer.evaluation.metrics import time_weights
+
+    assert ds.train_times is not None
+    dim = min(s.dims)
+    weights = np.zeros(len(ds.train_sets))
+    users = np.array(ds.train_users)
+    for u in set(ds.train_users):
+        idx = np.flatnonzero(users == u)
+        weights[idx] = time_weights(np.asarray(ds.train_times)[idx])
+    F0, _ = _method_features(ds, "clea", dim, s, {})
+    F1, info = _method_features(ds, "clea", dim, s, {}, weights=weights)
+    res.training.append({"method": "clea (time-weighted)", "dim": dim, **info})
+    for part in parts:
+        a0 = protocol.score_participant(F0, part, seeds=list(range(s.seeds)), fit=None, n_queries=s.n_queries,
+                                        n_particles=s.n_particles).auc  # fmt: skip
+        a1 = protocol.score_participant(F1, part, seeds=list(range(s.seeds)), fit=None, n_queries=s.n_queries,
+                                        n_particles=s.n_particles).auc  # fmt: skip
+        res.weighting.append(
+            {
+                "method": "clea",
+                "dim": dim,
+                "pid": part.pid,
+                "auc_unweighted": a0,
+                "auc_weighted": a1,
+            }
+        )
+    if bar:
+        bar.step("time weighting", 2)
+
+
+def _units(s: EvalSettings, n_parts: int) -> int:
+    methods = len(s.methods) + 1
+    return methods * len(s.dims) * (n_parts + 1) + 2
+
+
+def run_evaluation(
+    settings: EvalSettings,
+    *,
+    data_dir: Path,
+    study_dir: Path | None,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> EvalResults:
+    """Build every dataset asked for and evaluate it.
+
+    Args:
+        settings: what to run.
+        data_dir: the user data directory (library catalog and input caches).
+        study_dir: the study folder or a ``study export`` folder (required for ``study``).
+        progress: show a progress bar.
+        log: receives one line per skipped or finished part.
+    """
+    import torch
+
+    from kuri_customizer.evaluation import datasets
+    from kuri_customizer.learning.inputs import library_inputs, table_from_data
+    from kuri_customizer.library import open_library
+
+    t0 = time.perf_counter()
+    torch.manual_seed(settings.train.seed)
+    out = EvalResults(settings)
+    say = log or (lambda _msg: None)
+    lib = open_library(data_dir, build=False, progress=False)
+    from kuri_customizer.library.build import build_builtin
+
+    build_builtin(lib, progress=progress, thumbs=False)
+    todo: list[tuple[str, Modality]] = [
+        (p, m) for p in settings.populations for m in settings.modalities
+    ]
+    if "study" in settings.populations and study_dir is None:
+        raise KuriError(
+            "--population study needs --study DIR (the study's folder or a `study export` folder)"
+        )
+    bar = _Bar(len(todo) * _units(settings, settings.max_participants or 14), enabled=progress)
+    try:
+        for population, modality in todo:
+            try:
+                if population == "simulated":
+                    sub = _simulated_table(
+                        data_dir, lib, modality, settings.sim_items, library_inputs, table_from_data
+                    )
+                    ds = datasets.simulated_dataset(lib, sub, modality, seed=0, n_designers=settings.sim_designers,
+                                                    n_participants=settings.sim_participants)  # fmt: skip
+                else:
+                    assert study_dir is not None
+                    if datasets.is_export_dir(study_dir):
+                        table = library_inputs(data_dir, lib, modality)
+                        ds = datasets.export_dataset(lib, table, study_dir, modality)
+                    else:
+                        table = _study_table(
+                            data_dir, lib, modality, library_inputs, table_from_data
+                        )
+                        ds = datasets.study_dataset(lib, table, study_dir, modality)
+            except KuriError as exc:
+                msg = f"{population}/{modality.value}: skipped: {exc}"
+                out.skipped.append(msg)
+                say(msg)
+                continue
+            part = evaluate_dataset(ds, settings, bar)
+            out.parts.append(part)
+            say(f"{population}/{modality.value}: {len(ds.participants)} participants evaluated")
+    finally:
+        bar.close()
+    out.seconds = time.perf_counter() - t0
+    return out
+
+
+def _study_table(
+    data_dir: Path, lib: Any, modality: Modality, library_inputs: Any, table_from_data: Any
+) -> Any:
+    """Inputs of the items the study's ids resolve to (builtin kinetic, or the ``study`` collection)."""
+    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
+
+    collection = DEFAULT_COLLECTIONS[modality]
+    refs = list(lib.refs(modality, collection=collection))
+    if not refs:
+        raise KuriError(
+            f"the study's {modality.value} assets are not in the library (collection {collection!r} is "
+            f"empty); import them under their study ids, e.g. `kuri-customizer library import DIR "
+            f"--collection study --ids ...`"
+        )
+    table = library_inputs(data_dir, lib, modality)
+    keep = [i for i, r in enumerate(table.refs) if r.collection == collection]
+    return type(table)(modality, tuple(table.refs[i] for i in keep), table.x[keep], table.version)
+
+
+def _simulated_table(
+    data_dir: Path,
+    lib: Any,
+    modality: Modality,
+    n_items: int | None,
+    library_inputs: Any,
+    table_from_data: Any,
+) -> Any:
+    """Inputs of the builtin items (all, cached; or a seeded subset of ``n_items``, computed)."""
+    from kuri_customizer.names import BUILTIN
+
+    refs = lib.refs(modality, collection=BUILTIN)
+    if not refs:
+        raise KuriError(
+            f"the builtin {modality.value} library is empty; run `kuri-customizer library build`"
+        )
+    if n_items and n_items < len(refs):
+        pick = np.sort(np.random.default_rng(0).choice(len(refs), n_items, replace=False))
+        chosen = [refs[i] for i in pick]
+        return table_from_data(modality, chosen, [lib.load(r) for r in chosen], version=lib.version)
+    table = library_inputs(data_dir, lib, modality)
+    keep = [i for i, r in enumerate(table.refs) if r.is_builtin]
+    return type(table)(modality, tuple(table.refs[i] for i in keep), table.x[keep], table.version)

@@ -1,0 +1,332 @@
+"""End to end: the real app server, the real library, MuJoCo, and a headless Chromium.
+
+Choose a user and a signal, search, try on robot (visual, auditory, kinetic), answer a quick
+choice, rank five, finalize, restart the server and find the state again. Screenshots go to
+``artifacts/`` (and to ``docs/images/`` with ``KURI_DOCS_SCREENSHOTS=1``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kuri_customizer.names import BehaviorRef, Modality, Signal
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+REPO = Path(__file__).resolve().parents[2]
+ARTIFACTS = REPO / "artifacts"
+DOCS_IMAGES = REPO / "docs" / "images"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--autoplay-policy=no-user-gesture-required",
+]
+TIMEOUT_MS = 60_000
+
+
+def chromium_path() -> str:
+    path = shutil.which("chromium") or shutil.which("chromium-browser")
+    if path is None:
+        pytest.skip("chromium not found on PATH (CI installs it: apt-get install chromium)")
+    return path
+
+
+class Shots:
+    """Saves numbered screenshots under artifacts/ (and docs/images/ when asked)."""
+
+    def __init__(self, page) -> None:
+        self.page = page
+        self.docs = os.environ.get("KURI_DOCS_SCREENSHOTS") == "1"
+        ARTIFACTS.mkdir(exist_ok=True)
+
+    def save(self, name: str, *, doc: bool = False) -> Path:
+        path = ARTIFACTS / f"app_{name}.png"
+        self.page.screenshot(path=str(path))
+        if doc and self.docs:
+            DOCS_IMAGES.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, DOCS_IMAGES / f"app_{name}.png")
+        return path
+
+
+def field(page, label: str):
+    """The input of a viser text field: labels are not linked, so go through the row."""
+    row = page.locator("label", has_text=label).locator(
+        "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]"
+    )
+    return row.locator("input").first
+
+
+def button(page, name: str):
+    """The visible button whose text is ``name`` (a regex when it starts with ^)."""
+    text = re.compile(name) if name.startswith("^") else re.compile(f"^\\s*{re.escape(name)}\\s*$")
+    return page.locator("button:visible").filter(has_text=text).first
+
+
+def shown_refs(page) -> list[str]:
+    """The option refs the page shows (visible thumbnails), in display order."""
+    return page.locator("button:visible img[data-ref]").evaluate_all(
+        "els => els.map(e => e.dataset.ref)"
+    )
+
+
+def wait_until(predicate, timeout: float = 60.0, what: str = "condition"):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def screen_box(app_page, canvas_box: dict) -> tuple[int, int, int, int]:
+    """Pixel box (x0, y0, x1, y1) of the chest screen in a page screenshot.
+
+    Projects the screen's corners with the page's camera (viser: T_world_camera, OpenCV
+    axes, vertical fov) onto the canvas.
+    """
+    import viser.transforms as tf
+
+    cam = app_page.client.camera
+    _, pose = app_page.services.robot_model()
+    centre = np.asarray(pose["position"], float)
+    rot = tf.SO3(np.asarray(pose["wxyz"], float)).as_matrix()
+    half = 0.5 * float(pose["size"])
+    corners = [centre + rot @ np.array([sx * half, sy * half, 0.0]) for sx in (-1, 1) for sy in (-1, 1)]
+    r_wc = tf.SO3(np.asarray(cam.wxyz)).as_matrix()
+    w, h = canvas_box["width"], canvas_box["height"]
+    f = 0.5 * h / np.tan(0.5 * cam.fov)
+    pts = []
+    for c in corners:
+        p = r_wc.T @ (c - np.asarray(cam.position))
+        pts.append((canvas_box["x"] + w / 2 + f * p[0] / p[2], canvas_box["y"] + h / 2 + f * p[1] / p[2]))
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    return int(min(xs)) + 2, int(min(ys)) + 2, int(max(xs)) - 2, int(max(ys)) - 2
+
+
+def crop(png: bytes, box: tuple[int, int, int, int]) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB").crop(box), dtype=np.int16)
+
+
+def start_app(home: Path):
+    from kuri_customizer.app.server import AppServer
+    from kuri_customizer.app.services import Services
+
+    services = Services(home, backend="mujoco", learning=False)
+    app = AppServer(home, port=0, services=services).start()
+    assert app.wait_library(600), services.status
+    return app
+
+
+def open_page(browser, app):
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.set_default_timeout(TIMEOUT_MS)
+    page.goto(app.url)
+    button(page, "Open profile").wait_for()
+    return page
+
+
+def the_page(app, user: str):
+    return wait_until(lambda: (app.page_of(user) or [None])[0], what=f"page of {user}")
+
+
+def run_e2e(home: Path) -> None:
+    """The whole scenario against the data directory ``home`` (holding a built library)."""
+    from playwright.sync_api import sync_playwright
+
+    user = "e2e-user"
+    app = start_app(home)
+    store = app.services.store
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+            page = open_page(browser, app)
+            shots = Shots(page)
+            shots.save("who", doc=True)
+
+            # Who: a new profile; the explore list of the first modality appears.
+            field(page, "New profile name").fill(user)
+            button(page, "Open profile").click()
+            wait_until(lambda: len(shown_refs(page)) == 100, what="100 options")
+            server_page = the_page(app, user)
+            wait_until(lambda: server_page.session.player is not None, what="the player")
+
+            # Which signal: has item.
+            button(page, "has item").click()
+            wait_until(lambda: server_page.session.signal == Signal.HAS_ITEM, what="signal")
+            wait_until(lambda: "has item" in page.locator("strong").all_inner_texts(), what="bold")
+
+            # Explore visual: search, then the list the page shows is exactly the presented set.
+            field(page, "Search words").fill("heart")
+            n_sets = len(store.presented_sets(user=user))
+            button(page, "Search").click()
+            wait_until(lambda: len(store.presented_sets(user=user)) > n_sets, what="search set")
+            row = store.presented_sets(user=user, signal=Signal.HAS_ITEM)[-1]
+            expected = [str(r) for r in row.shown]
+            wait_until(lambda: shown_refs(page) == expected, what="the searched list")
+            assert row.context == "search" and 0 < len(expected) <= 100
+            shots.save("explore", doc=True)
+
+            # Try a visual: the chest screen's pixels change while it plays.
+            canvas = page.locator("canvas").first.bounding_box()
+            assert canvas is not None
+            box = screen_box(server_page, canvas)
+            before = crop(page.screenshot(), box)
+            visual_ref = expected[0]
+            page.locator(f'button:visible:has(img[data-ref="{visual_ref}"])').click()
+            wait_until(lambda: server_page.scene.frames_shown > 3, what="screen frames")
+            frames = [crop(page.screenshot(), box) for _ in range(3)]
+            diffs = [float(np.abs(f - before).mean()) for f in frames]
+            diffs += [float(np.abs(frames[i + 1] - frames[i]).mean()) for i in range(2)]
+            assert max(diffs) > 3.0, f"screen region did not change: {diffs}"
+            shots.save("visual_try", doc=True)
+            row = store.presented_sets(user=user, signal=Signal.HAS_ITEM)[-1]
+            assert [str(r) for r in row.shown] == expected
+            assert [str(r) for r in row.explored] == [visual_ref]
+            assert [str(r) for r in row.ignored] == [r for r in expected if r != visual_ref]
+
+            # Auditory: an <audio> with a sound of the behavior's duration.
+            button(page, "auditory").click()
+            wait_until(lambda: server_page.session.modality == Modality.AUDITORY, what="auditory")
+            aud_set = wait_until(
+                lambda: [
+                    p
+                    for p in store.presented_sets(user=user, modality=Modality.AUDITORY)
+                    if p.context == "search"
+                ],
+                what="auditory list",
+            )[-1]
+            aud_expected = [str(r) for r in aud_set.shown]
+            wait_until(lambda: shown_refs(page) == aud_expected, what="auditory options")
+            sound_ref = aud_expected[0]
+            page.locator(f'button:visible:has(img[data-ref="{sound_ref}"])').click()
+            audio = page.locator("audio.kuri-audio")
+            audio.wait_for(state="attached")
+            duration = page.wait_for_function(
+                "() => { const a = document.querySelector('audio.kuri-audio');"
+                " return a && isFinite(a.duration) && a.duration > 0 ? a.duration : null; }"
+            ).json_value()
+            expected_s = app.services.load(BehaviorRef.parse(sound_ref)).duration_s
+            assert abs(float(duration) - expected_s) < 0.05, (duration, expected_s)
+            assert audio.get_attribute("data-ref")
+
+            # Kinetic: the robot's joints move (executed by the physics backend).
+            button(page, "kinetic").click()
+            wait_until(lambda: server_page.session.modality == Modality.KINETIC, what="kinetic")
+            kin_set = wait_until(
+                lambda: [
+                    p
+                    for p in store.presented_sets(user=user, modality=Modality.KINETIC)
+                    if p.context == "search"
+                ],
+                what="kinetic list",
+            )[-1]
+            kin_expected = [str(r) for r in kin_set.shown]
+            wait_until(lambda: shown_refs(page) == kin_expected, what="kinetic options")
+            moving = max(
+                kin_expected[:20],
+                key=lambda r: float(
+                    np.ptp(app.services.load(BehaviorRef.parse(r)).trajectory, axis=0).max()
+                ),
+            )
+            page.locator(f'button:visible:has(img[data-ref="{moving}"])').click()
+            wait_until(
+                lambda: server_page.output.max_joint_change > 0.1, what="the head to move"
+            )
+            wait_until(lambda: "pan" in page.content(), what="joint readout")
+            shots.save("kinetic_try", doc=True)
+
+            # Quick choice: three options, try A, choose B.
+            page.get_by_role("tab", name="Quick choice").click()
+            button(page, "Show me three options").click()
+            button(page, "Choose B").wait_for()
+            q_refs = shown_refs(page)
+            assert len(q_refs) == 3
+            button(page, "Try A").click()
+            shots.save("quick_choice", doc=True)
+            n_answers = len(store.query_answers(user=user))
+            button(page, "Choose B").click()
+            answer = wait_until(
+                lambda: store.query_answers(user=user)[n_answers:], what="query answer"
+            )[0]
+            assert [str(r) for r in answer.options] == q_refs
+            assert str(answer.choice) == q_refs[1]
+            q_set = [p for p in store.presented_sets(user=user) if p.context == "query"][-1]
+            assert [str(r) for r in q_set.explored] == [q_refs[0]]
+
+            # Rank: five options, picked worst (E) to best (A).
+            page.get_by_role("tab", name="Rank").click()
+            button(page, "Rank five options").click()
+            button(page, "Pick E").wait_for()
+            r_refs = shown_refs(page)
+            assert len(r_refs) == 5
+            for letter in "EDCBA":
+                button(page, f"Pick {letter}").click()
+                time.sleep(0.2)
+            shots.save("rank", doc=True)
+            button(page, "Save ranking").click()
+            ranking = wait_until(lambda: store.rankings(user=user), what="ranking")[-1]
+            assert [str(r) for r in ranking.worst_to_best] == r_refs[::-1]
+
+            # Finalize: keep the visual and the kinetic choice, no sound.
+            page.get_by_role("tab", name="Finalize").click()
+            time.sleep(1)
+            page.screenshot(path="/tmp/kapp/fin.png")
+            print([b.inner_text() for b in page.locator("button:visible").all()])
+            button(page, "^Keep visual: ").click()
+            button(page, "No auditory").click()
+            button(page, "^Keep kinetic: ").click()
+            finals = wait_until(
+                lambda: len(store.final_signals(user).get(Signal.HAS_ITEM, {})) == 3
+                and store.final_signals(user)[Signal.HAS_ITEM],
+                what="finalizations",
+            )
+            assert str(finals[Modality.VISUAL]) == visual_ref
+            assert finals[Modality.AUDITORY] is None
+            assert finals[Modality.KINETIC] is not None
+            button(page, "Play whole signal").click()
+            time.sleep(0.5)
+            shots.save("finalize", doc=True)
+            browser.close()
+
+        # Restart the server: the same user finds the signal, modality and choices again.
+        app.stop()
+        app = start_app(home)
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+            page = open_page(browser, app)
+            field(page, "New profile name").fill(user)
+            button(page, "Open profile").click()
+            server_page = the_page(app, user)
+            wait_until(lambda: len(shown_refs(page)) > 0, what="options after restart")
+            assert server_page.session.signal == Signal.HAS_ITEM
+            assert server_page.session.modality == Modality.KINETIC
+            page.get_by_role("tab", name="Finalize").click()
+            text = page.locator("body").inner_text()
+            name = app.services.behavior(BehaviorRef.parse(visual_ref)).name
+            assert name in text and "none" in text
+            assert "3/3" in text
+            Shots(page).save("resumed", doc=True)
+            browser.close()
+    finally:
+        app.stop()
+
+
+def test_customize_in_a_real_browser(fresh_home: Path) -> None:
+    run_e2e(fresh_home)

@@ -1,0 +1,110 @@
+"""The linear Bayesian reward's SMC posterior."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from kuri_customizer.errors import ValidationError
+from kuri_customizer.learning.rewards.evidence import Choice, Preference, Ranking
+from kuri_customizer.learning.rewards.linear import LinearBayesReward
+
+from .conftest import simulate_choices
+
+
+def test_posterior_concentrates_on_true_w_at_d8(unit_features) -> None:  # type: ignore[no-untyped-def]
+    feats, w_true = unit_features(1000, 8, seed=3)
+    rng = np.random.default_rng(4)
+    model = LinearBayesReward(8, rng=np.random.default_rng(5))
+    before = model.alignment(w_true)
+    for ev in simulate_choices(feats, w_true, 100, rng):
+        model.update(ev)
+    assert abs(before) < 0.2
+    assert model.alignment(w_true) >= 0.95
+    # the posterior narrowed: reward uncertainty is well below the prior's
+    prior = LinearBayesReward(8, rng=np.random.default_rng(6))
+    assert model.uncertainty(feats).mean() < 0.5 * prior.uncertainty(feats).mean()
+    # and ranks the library like the truth
+    corr = np.corrcoef(model.expected_reward(feats), feats @ w_true)[0, 1]
+    assert corr > 0.95
+
+
+def test_noisy_user_stays_finite_and_alignment_rises(unit_features) -> None:  # type: ignore[no-untyped-def]
+    feats, w_true = unit_features(1000, 32, seed=7)
+    rng = np.random.default_rng(8)
+    model = LinearBayesReward(32, n_particles=256, rng=np.random.default_rng(9))
+    curve = []
+    for ev in simulate_choices(feats, w_true, 100, rng, beta=5.0):
+        model.update(ev)
+        curve.append(model.alignment(w_true))
+        assert np.all(np.isfinite(model.samples)) and np.all(np.isfinite(model.weights))
+    assert np.all(np.isfinite(curve))
+    assert np.mean(curve[-10:]) > np.mean(curve[:10]) + 0.2
+    assert np.all(np.isfinite(model.expected_reward(feats)))
+
+
+@pytest.mark.parametrize("scale", [1e6, 0.0, 1e-12])
+def test_extreme_features_give_finite_values(scale: float) -> None:
+    rng = np.random.default_rng(0)
+    model = LinearBayesReward(4, n_particles=64, rng=np.random.default_rng(1))
+    feats = rng.standard_normal((20, 4)) * scale
+    for i in range(10):
+        model.update(Choice(feats[[i, i + 1, i + 2]], i % 3))
+        model.update(Preference(feats[i], feats[i + 5]))
+    model.update(Ranking(feats[:5]))
+    for arr in (model.samples, model.weights, model.mean_w, model.expected_reward(feats), model.uncertainty(feats)):
+        assert np.all(np.isfinite(arr))
+    assert np.all(np.linalg.norm(model.samples, axis=1) <= 1 + 1e-9)
+
+
+def test_batch_update_is_tempered_and_matches_sequential(unit_features) -> None:  # type: ignore[no-untyped-def]
+    feats, w_true = unit_features(500, 8, seed=11)
+    evs = simulate_choices(feats, w_true, 60, np.random.default_rng(12))
+    batch = LinearBayesReward(8, rng=np.random.default_rng(13))
+    batch.update(evs)
+    assert batch.n_factors == 60
+    assert batch.ess > 0.3 * batch.n_particles
+    assert batch.alignment(w_true) > 0.9
+
+
+def test_serialization_round_trip_and_copy(unit_features) -> None:  # type: ignore[no-untyped-def]
+    feats, w_true = unit_features(200, 5, seed=1)
+    model = LinearBayesReward(5, n_particles=64, rng=np.random.default_rng(2))
+    model.update(simulate_choices(feats, w_true, 10, np.random.default_rng(3)))
+    data = json.loads(json.dumps(model.to_dict()))
+    back = LinearBayesReward.from_dict(data, rng=np.random.default_rng(4))
+    np.testing.assert_allclose(back.samples, model.samples)
+    np.testing.assert_allclose(back.expected_reward(feats), model.expected_reward(feats))
+    assert back.n_factors == model.n_factors
+    twin = model.copy()
+    twin.update(simulate_choices(feats, w_true, 5, np.random.default_rng(5)))
+    assert model.n_factors == 10 and twin.n_factors == 15
+    with pytest.raises(ValidationError):
+        LinearBayesReward.from_dict({"format": "nope"}, rng=np.random.default_rng(0))
+    bad = dict(data, particles=[[0.0]])
+    with pytest.raises(ValidationError):
+        LinearBayesReward.from_dict(bad, rng=np.random.default_rng(0))
+
+
+def test_prior_is_uniform_in_the_unit_ball() -> None:
+    model = LinearBayesReward(3, n_particles=4000, rng=np.random.default_rng(0))
+    r = np.linalg.norm(model.samples, axis=1)
+    assert r.max() <= 1.0
+    # P(r ≤ 0.5) = 0.5³ for a uniform ball
+    assert np.mean(r <= 0.5) == pytest.approx(0.125, abs=0.02)
+    np.testing.assert_allclose(model.mean_w, 0.0, atol=0.05)
+
+
+def test_invalid_arguments_raise() -> None:
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValidationError):
+        LinearBayesReward(0, rng=rng)
+    with pytest.raises(ValidationError):
+        LinearBayesReward(3, rng=rng, beta=-1)
+    model = LinearBayesReward(3, n_particles=8, rng=rng)
+    with pytest.raises(ValidationError):
+        model.expected_reward(np.zeros((2, 4)))
+    with pytest.raises(ValidationError):
+        model.alignment(np.zeros(3))

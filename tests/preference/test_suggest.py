@@ -1,0 +1,161 @@
+"""The Suggester: store events → posterior → ranked, diverse, explained suggestions."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from kuri_customizer.errors import ValidationError
+from kuri_customizer.learning.suggest import Suggester
+from kuri_customizer.names import BehaviorRef, Modality, Signal
+
+N_ITEMS, DIM, BELL_RATE = 3000, 16, 0.08
+
+
+def _library(seed: int = 0) -> tuple[list[BehaviorRef], np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    bell = rng.random(N_ITEMS) < BELL_RATE
+    feats = rng.standard_normal((N_ITEMS, DIM)).astype(np.float32)
+    feats[:, 0] = bell * 2.0  # a binary feature dimension standing for tag "bell"
+    refs = [BehaviorRef.builtin("auditory", i) for i in range(N_ITEMS)]
+    return refs, feats, bell
+
+
+@pytest.fixture
+def library() -> tuple[list[BehaviorRef], np.ndarray, np.ndarray]:
+    return _library()
+
+
+def _provider(refs, feats):  # type: ignore[no-untyped-def]
+    return lambda modality, signal: (refs, feats)
+
+
+def _answer_like_a_bell_lover(options: list[BehaviorRef], bell: np.ndarray, feats: np.ndarray) -> BehaviorRef | None:
+    with_bell = [r for r in options if bell[r.id]]
+    if not with_bell:
+        return None
+    return max(with_bell, key=lambda r: float(feats[r.id, 1]))  # mild second preference
+
+
+def test_scripted_bell_lover_moves_the_suggestions(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+    refs, feats, bell = library
+    fake_store.users += ["alice"]
+    sug = Suggester(fake_store, _provider(refs, feats), user="alice", seed=1, n_particles=256)
+    before = [s.ref for s in sug.suggest("idle", "auditory", top=5)]
+    for _ in range(15):
+        options = sug.next_query("idle", "auditory")
+        assert len(set(options)) == 3
+        fake_store.log_query_answer("alice", "idle", "auditory", options, _answer_like_a_bell_lover(options, bell, feats))
+    top = sug.suggest("idle", "auditory", top=5)
+    n_bell = sum(bool(bell[s.ref.id]) for s in top)
+    assert n_bell >= 3, (n_bell, [str(s.ref) for s in top])
+    assert n_bell / 5 > 3 * BELL_RATE
+    assert [s.ref for s in top] != before
+    assert sug.n_evidence("idle", "auditory") == 15
+    # the library is re-scored: bell items rank far above the rest on average
+    _, scores, sigma = sug.scores("idle", "auditory")
+    assert scores[bell].mean() > scores[~bell].mean()
+    assert np.all(np.isfinite(sigma))
+    # every suggestion is explained by something this user chose
+    assert all(s.explanation is not None and s.explanation.source == "you chose" for s in top)
+    # options lists get ordered by it
+    ordered = sug.order("idle", "auditory", refs[:50])
+    assert sum(bell[r.id] for r in ordered[:5]) >= sum(bell[r.id] for r in refs[:5])
+
+
+def test_rejected_items_never_suggested_and_no_near_duplicates(fake_store) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(3)
+    base = rng.standard_normal((200, 8)).astype(np.float32)
+    feats = np.vstack([base, base + 1e-4])  # every item has a near-duplicate twin
+    refs = [BehaviorRef.builtin("kinetic", i) for i in range(400)]
+    fake_store.users += ["bob"]
+    sug = Suggester(fake_store, _provider(refs, feats), user="bob", seed=0, n_particles=128)
+    w = rng.standard_normal(8)
+    order = np.argsort(-(feats @ w))
+    best3 = [refs[i] for i in order[:3]]
+    fake_store.log_query_answer("bob", "searching", "kinetic", best3, None)  # rejects all three
+    for _ in range(8):
+        opts = sug.next_query("searching", "kinetic")
+        choice = max(opts, key=lambda r: float(feats[r.id] @ w))
+        fake_store.log_query_answer("bob", "searching", "kinetic", opts, choice)
+    top = sug.suggest("searching", "kinetic", top=8)
+    got = {s.ref for s in top}
+    assert not got & set(best3)
+    ids = sorted(s.ref.id % 200 for s in top)
+    assert len(ids) == len(set(ids)), "twins (near-duplicates) suggested together"
+
+
+def test_incremental_refresh_is_fast_and_tracks_new_events(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+    refs, feats, bell = library
+    fake_store.users += ["carol"]
+    sug = Suggester(fake_store, _provider(refs, feats), user="carol", seed=2, n_particles=256)
+    sug.suggest("has_item", "auditory")
+    times = []
+    for i in range(12):
+        opts = [refs[3 * i], refs[3 * i + 1], refs[3 * i + 2]]
+        fake_store.log_query_answer("carol", "has_item", "auditory", opts, opts[i % 3])
+        t = time.perf_counter()
+        sug.suggest("has_item", "auditory", top=5)
+        times.append(time.perf_counter() - t)
+    assert sug.n_evidence("has_item", "auditory") == 12
+    # generous bound for a loaded CI machine; the benchmark measures the real p95
+    assert float(np.median(times)) < 0.5
+    # new features (a retrained model) rebuild the posterior from the stored events
+    feats2 = feats * 2.0
+    sug.features = _provider(refs, feats2)
+    assert sug.n_evidence("has_item", "auditory") == 12
+    fake_store.log_ranking("carol", "has_item", "auditory", refs[100:105])
+    assert sug.n_evidence("has_item", "auditory") == 13
+    top = sug.suggest("has_item", "auditory", top=10)
+    assert refs[100] not in {s.ref for s in top}  # worst of a ranking counts as rejected
+
+
+def test_population_exemplars_and_whole_signal(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+    refs, feats, bell = library
+    fake_store.users += ["dan", "eve", "fay"]
+    kin = [BehaviorRef.builtin("kinetic", i) for i in range(N_ITEMS)]
+    vis = [BehaviorRef.builtin("visual", i) for i in range(N_ITEMS)]
+    by_mod = {Modality.AUDITORY: refs, Modality.KINETIC: kin, Modality.VISUAL: vis}
+    fake_store.finalize("eve", "idle", "auditory", refs[7])
+    fake_store.finalize("eve", "idle", "kinetic", kin[9])
+    fake_store.finalize("eve", "idle", "visual", None)
+    fake_store.finalize("fay", "idle", "auditory", refs[8])
+    sug = Suggester(fake_store, lambda m, s: (by_mod[m], feats), user="dan", seed=0, n_particles=64)
+    top = sug.suggest(Signal.IDLE, Modality.AUDITORY, top=3)
+    assert len(top) == 3
+    assert all(s.explanation is not None and s.explanation.source.startswith("finalized by") for s in top)
+    assert "resembles" in top[0].explanation.text  # type: ignore[union-attr]
+    whole = sug.suggest_signal("idle")
+    assert set(whole.best) == set(Modality)
+    assert all(v is not None for v in whole.best.values())
+    assert [u for u, _, _ in whole.from_users] and {u for u, _, _ in whole.from_users} <= {"eve", "fay"}
+    with pytest.raises(ValidationError):
+        sug.suggest("idle", "auditory", top=0)
+    bad = Suggester(fake_store, lambda m, s: (refs, np.full((N_ITEMS, 2), np.nan)), user="dan")
+    with pytest.raises(ValidationError):
+        bad.suggest("idle", "auditory")
+
+
+def test_works_with_the_real_store(tmp_path, library) -> None:  # type: ignore[no-untyped-def]
+    from kuri_customizer.store import Store
+
+    refs, feats, bell = library
+    store = Store.open(tmp_path)
+    try:
+        store.user("gus")
+        sug = Suggester(store, _provider(refs, feats), user="gus", seed=0, n_particles=128)
+        for _ in range(5):
+            opts = sug.next_query("has_info", "auditory")
+            store.log_query_answer("gus", "has_info", "auditory", opts, _answer_like_a_bell_lover(opts, bell, feats))
+        pid = store.log_presented("gus", "has_info", "auditory", refs[:20], context="search")
+        store.log_try("gus", pid, refs[3])
+        store.log_ranking("gus", "has_info", "auditory", refs[20:25])
+        assert sug.n_evidence("has_info", "auditory") == 6
+        top = sug.suggest("has_info", "auditory", top=5)
+        assert len(top) == 5
+        weak = Suggester(store, _provider(refs, feats), user="gus", seed=0, n_particles=128, exploration_weight=0.3)
+        assert weak.n_evidence("has_info", "auditory") == 7
+    finally:
+        store.close()
