@@ -49,7 +49,9 @@ def kinetic_table() -> InputTable:
     src = KineticSource()
     ents = src.entries()
     refs = [BehaviorRef.builtin(Modality.KINETIC, e.id) for e in ents]
-    return table_from_data(Modality.KINETIC, refs, [src.load(e.recipe) for e in ents], version=src.version)
+    return table_from_data(
+        Modality.KINETIC, refs, [src.load(e.recipe) for e in ents], version=src.version
+    )
 
 
 def gain_within(history: list[dict], budget: float, base: float) -> tuple[float, int]:
@@ -71,7 +73,9 @@ def section_study(study: Path, *, quick: bool, dim: int) -> None:
     budget = 10.0 if quick else 60.0
     rows = []
     for method in METHODS:
-        epochs = {"random": 0, "ae": 3 if quick else 10, "vae": 3 if quick else 10}.get(method, long_epochs)
+        epochs = {"random": 0, "ae": 3 if quick else 10, "vae": 3 if quick else 10}.get(
+            method, long_epochs
+        )
         if method in ("clea+ae", "clea+vae"):
             epochs = 15 if quick else 100
         cfg = TrainConfig(Modality.KINETIC, method=method, dim=dim, epochs=epochs, seed=0,
@@ -79,7 +83,9 @@ def section_study(study: Path, *, quick: bool, dim: int) -> None:
         res = train(cfg, table.x, tr, va)
         hist = res.history
         final = hist[-1]["val_acc"]
-        rows.append((method, epochs, res.initial_val_acc, res.val_acc, res.best_epoch, final, res.seconds))
+        rows.append(
+            (method, epochs, res.initial_val_acc, res.val_acc, res.best_epoch, final, res.seconds)
+        )
         if method == "clea":
             clea_hist, clea_base, clea_best = hist, res.initial_val_acc, res.val_acc
     print("| method | epochs | untrained | best val acc (epoch) | final val acc | CPU s |")
@@ -95,11 +101,18 @@ def section_study(study: Path, *, quick: bool, dim: int) -> None:
           f"(target ≥ 95 %).")  # fmt: skip
     print(f"CLEA vs random held-out triplet accuracy: {clea_best:.3f} vs {rand:.3f} "
           f"(ratio {clea_best / rand:.3f}).")  # fmt: skip
-    curve = [h for h in clea_hist if h["epoch"] in (0, 1, 2, 5, 10, 20, 50, 100, 150, 200, 250, 300)]
-    print("\nCLEA validation curve: " + ", ".join(f"e{h['epoch']} {h['val_acc']:.3f} ({h['seconds']:.0f} s)" for h in curve))
+    curve = [
+        h for h in clea_hist if h["epoch"] in (0, 1, 2, 5, 10, 20, 50, 100, 150, 200, 250, 300)
+    ]
+    print(
+        "\nCLEA validation curve: "
+        + ", ".join(f"e{h['epoch']} {h['val_acc']:.3f} ({h['seconds']:.0f} s)" for h in curve)
+    )
 
 
-def simulated_sets(lib, modality: Modality, *, n_users: int, seed: int, searches: int, world_seed: int = 0):  # noqa: ANN001, ANN201
+def simulated_sets(
+    lib, modality: Modality, *, n_users: int, seed: int, searches: int, world_seed: int = 0
+):  # noqa: ANN001, ANN201
     from kuri_customizer.evaluation.attributes import recipe_attributes
     from kuri_customizer.evaluation.simulated import PopulationModel, simulate_population
 
@@ -134,7 +147,9 @@ def section_worker(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
             tries, k = 0, 0
             while k < len(us) and tries < 30:  # the sets holding the user's first 30 explorations
                 s = us[k]
-                pid = store.log_presented(name, s.signal, modality, list(s.options), context="search")
+                pid = store.log_presented(
+                    name, s.signal, modality, list(s.options), context="search"
+                )
                 for r in s.explored:
                     store.log_try(name, pid, r)
                 tries += len(s.explored)
@@ -148,16 +163,20 @@ def section_worker(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
     trainer.close()
     print("| user | later sets | before | after fine-tuning |")
     print("|---|---|---|---|")
-    for (user, us), b, a in zip(by_user.items(), before, after):
+    for (user, us), b, a in zip(by_user.items(), before, after, strict=True):
         print(f"| {user} | {len(us)} | {b:.3f} | {a:.3f} |")
     print(f"\nmean held-out triplet accuracy on later sets: before {np.mean(before):.3f}, after "
-          f"{np.mean(after):.3f}; improved for {sum(a > b for a, b in zip(after, before))}/{len(before)} "
+          f"{np.mean(after):.3f}; improved for {sum(a > b for a, b in zip(after, before, strict=True))}/{len(before)} "
           f"users; swapped {swaps}/{len(before)}")  # fmt: skip
 
 
 def section_modalities(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
-    print("\n## Visual and auditory CLEA training on the built-in library (simulated explorations)\n")
-    print("| modality | items | train sets | input cache (s, first time) | s / epoch | epochs | val acc untrained → best |")
+    print(
+        "\n## Visual and auditory CLEA training on the built-in library (simulated explorations)\n"
+    )
+    print(
+        "| modality | items | train sets | input cache (s, first time) | s / epoch | epochs | val acc untrained → best |"
+    )
     print("|---|---|---|---|---|---|---|")
     for modality in (Modality.VISUAL, Modality.AUDITORY):
         if not lib.count(modality):
@@ -183,25 +202,37 @@ def section_embed(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
     print("\n## Re-embedding the full library (inputs cached; d = 16)\n")
     print("| modality | items | median s | runs | target |")
     print("|---|---|---|---|---|")
-    for modality, target in ((Modality.KINETIC, 20), (Modality.AUDITORY, 20), (Modality.VISUAL, 60)):
+    for modality, target in (
+        (Modality.KINETIC, 20),
+        (Modality.AUDITORY, 20),
+        (Modality.VISUAL, 60),
+    ):
         if not lib.count(modality):
             print(f"| {modality.value} | 0 | - | - | {target} s |")
             continue
         library_inputs(root, lib, modality)
         times = []
         for k in range(1 if quick else 3):
-            model = save_model(root, make_net(modality, 16, "clea", seed=k), {"name": f"bench.{modality.value}.all.clea.d16"})
+            model = save_model(
+                root,
+                make_net(modality, 16, "clea", seed=k),
+                {"name": f"bench.{modality.value}.all.clea.d16"},
+            )
             emb.clear_memory_cache()
             t0 = time.perf_counter()
             emb.library_embeddings(root, lib, modality, model)
             times.append(time.perf_counter() - t0)
-        print(f"| {modality.value} | {lib.count(modality)} | {statistics.median(times):.2f} | {len(times)} | ≤ {target} s |")
+        print(
+            f"| {modality.value} | {lib.count(modality)} | {statistics.median(times):.2f} | {len(times)} | ≤ {target} s |"
+        )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", type=Path, default=REPO.parent / "shared" / "clea-study")
-    ap.add_argument("--data-dir", type=Path, default=None, help="data dir with (or for) the built library")
+    ap.add_argument(
+        "--data-dir", type=Path, default=None, help="data dir with (or for) the built library"
+    )
     ap.add_argument("--sections", default="study,worker,modalities,embed")
     ap.add_argument("--dim", type=int, default=16)
     ap.add_argument("--threads", type=int, default=1)
@@ -209,7 +240,9 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     sections = set(args.sections.split(","))
-    print(f"# bench_clea ({'quick' if args.quick else 'full'}; torch {torch.__version__}, {args.threads} thread(s))")
+    print(
+        f"# bench_clea ({'quick' if args.quick else 'full'}; torch {torch.__version__}, {args.threads} thread(s))"
+    )
     if "study" in sections:
         section_study(args.study, quick=args.quick, dim=args.dim)
     if sections & {"worker", "modalities", "embed"}:

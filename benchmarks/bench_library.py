@@ -39,24 +39,32 @@ def pct(xs: list[float], q: float) -> float:
     return s[min(len(s) - 1, max(0, round(q * (len(s) - 1))))]
 
 
-def search_times(lib, *, repeats: int) -> list[float]:
-    """Seconds per search over QUERIES x modalities x tag filters."""
+def search_times(lib, *, repeats: int) -> tuple[list[float], list[float]]:
+    """(wall, CPU) seconds per search over QUERIES x modalities x tag filters.
+
+    CPU time is reported too because wall time on a shared machine includes waiting for a core.
+    """
     from kuri_customizer.names import MODALITIES
 
-    out = []
+    out, cpu = [], []
     for _ in range(repeats):
         for q in QUERIES:
             for m in (None, *MODALITIES):
                 for tags in TAGS if m is not None and m.value == "kinetic" else [()]:
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     lib.search(q, modality=m, tags=tags, limit=100)
+                    cpu.append(time.process_time() - c0)
                     out.append(time.perf_counter() - t0)
-    return out
+    return out, cpu
 
 
 def scale_copy(src_home: Path, dst_home: Path, target: int) -> int:
     """Copy the database and add renamed copies of every behavior until ``target`` rows."""
     from kuri_customizer import paths
+    from kuri_customizer.library import Library
+    from kuri_customizer.library.db import collection_key
+
+    Library(src_home).close()  # bring an older catalog layout up to date first
 
     dst_home.mkdir(parents=True, exist_ok=True)
     s = sqlite3.connect(str(paths.database_path(src_home)))
@@ -72,10 +80,10 @@ def scale_copy(src_home: Path, dst_home: Path, target: int) -> int:
         take = min(base, target - n)
         d.execute(
             "INSERT INTO lib_behaviors (collection, coll_order, modality, id, name, tags, description,"
-            " source, recipe, duration_s) SELECT ?, 1, modality, id, name || ' copy ' || ?, tags,"
-            " description, source, recipe, duration_s FROM lib_behaviors WHERE collection='builtin'"
-            " ORDER BY rowid LIMIT ?",
-            (f"scaled{k}", k, take),
+            " source, recipe, duration_s, keys) SELECT ?, 1, modality, id, name || ' copy ' || ?,"
+            " tags, description, source, recipe, duration_s, replace(keys, ?, ?)"
+            " FROM lib_behaviors WHERE collection='builtin' ORDER BY rowid LIMIT ?",
+            (f"scaled{k}", k, collection_key("builtin"), collection_key(f"scaled{k}"), take),
         )
         d.execute(
             "INSERT INTO lib_tags (tag, bid, modality) SELECT t.tag, c.rowid, t.modality"
@@ -147,23 +155,38 @@ def main() -> None:
             t0 = time.perf_counter()
             subprocess.run(exe, env=env, check=True, capture_output=True, cwd=REPO)
             cli.append(time.perf_counter() - t0)
-        rows.append(("warm `library stats` process (s)", f"{statistics.median(cli):.3f}", "incl. interpreter"))
+        rows.append(
+            (
+                "warm `library stats` process (s)",
+                f"{statistics.median(cli):.3f}",
+                "incl. interpreter",
+            )
+        )
 
         reps = 1 if args.quick else 3
-        small = search_times(lib, repeats=reps)
+        small, small_cpu = search_times(lib, repeats=reps)
         rows.append(
-            (f"search @ {lib.count()} p50 / p95 (ms)",
+            (f"search @ {lib.count()} p50 / p95 wall (ms)",
              f"{1e3 * statistics.median(small):.2f} / {1e3 * pct(small, 0.95):.2f}", f"{len(small)} queries")
+        )  # fmt: skip
+        rows.append(
+            (f"search @ {lib.count()} p50 / p95 CPU (ms)",
+             f"{1e3 * statistics.median(small_cpu):.2f} / {1e3 * pct(small_cpu, 0.95):.2f}", "process time")
         )  # fmt: skip
         big_home = tmp / "scaled"
         n = scale_copy(home, big_home, args.size)
         big = Library(big_home)
-        big_t = search_times(big, repeats=reps)
+        big_t, big_cpu = search_times(big, repeats=reps)
         p95 = pct(big_t, 0.95)
         rows.append(
-            (f"search @ {n} p50 / p95 (ms)",
+            (f"search @ {n} p50 / p95 wall (ms)",
              f"{1e3 * statistics.median(big_t):.2f} / {1e3 * p95:.2f}",
              f"{len(big_t)} queries; p95 ratio to {lib.count()}: {p95 / pct(small, 0.95):.2f}x")
+        )  # fmt: skip
+        rows.append(
+            (f"search @ {n} p50 / p95 CPU (ms)",
+             f"{1e3 * statistics.median(big_cpu):.2f} / {1e3 * pct(big_cpu, 0.95):.2f}",
+             f"p95 ratio to {lib.count()}: {pct(big_cpu, 0.95) / pct(small_cpu, 0.95):.2f}x")
         )  # fmt: skip
         for src in available_sources(lib):
             ts = thumb_times(lib, src.modality, 20 if args.quick else 60)
@@ -178,7 +201,12 @@ def main() -> None:
     print(f"{'measure':{width}s}  {'value':>16s}  notes")
     for name, value, note in rows:
         print(f"{name:{width}s}  {value:>16s}  {note}")
-    print(json.dumps({"cpu_count": os.cpu_count(), "quick": args.quick}))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(
+        json.dumps(
+            {"cpu_count": os.cpu_count(), "load_avg_1min": round(load, 2), "quick": args.quick}
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -75,32 +75,34 @@ def run_alignment(d: int, seed: int, noisy: bool, *, n_queries: int = 100):  # t
     w_true = unit_rows(rng, 1, d)[0]
     model = LinearBayesReward(d, rng=np.random.default_rng(seed + 1000), beta=BETA)
     table = FactorTable(d)
-    times, curve = [], []
+    times, cpu, curve = [], [], []
     for _ in range(n_queries):
         idx = rng.choice(2000, 3, replace=False)
         c = answer(feats[idx] @ w_true, rng, noisy)
         ev = Choice(feats[idx], None if c == 3 else c)
         table.extend(factors_of(ev))
-        t = time.perf_counter()
+        t, c0 = time.perf_counter(), time.process_time()
         model.update(ev)
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c0)
         curve.append(model.alignment(w_true))
     finite = bool(np.all(np.isfinite(curve)) and np.all(np.isfinite(model.samples)))
     ref = fixed_sample_alignment(table, w_true, np.random.default_rng(seed + 2000))
-    return model, table, w_true, np.array(times), np.array(curve), ref, finite
+    return model, table, w_true, np.array(times), np.array(cpu), np.array(curve), ref, finite
 
 
 def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
     print("\n## 1. Alignment after 100 queries (3 options + none), β = 20, unit-norm features")
     print(
         f"{'d':>4} {'user':>9} {'ours':>6} {'10k fixed':>9} {'gold':>6} {'ours/gold':>9} "
-        f"{'upd med ms':>10} {'upd mean':>8} {'upd p95':>8} {'align@10':>8} {'finite':>6}"
+        f"{'upd med ms':>10} {'upd mean':>8} {'upd p95':>8} {'cpu mean':>8} {'cpu p95':>8} "
+        f"{'align@10':>8} {'finite':>6}"
     )
     for d in (8, 32, 128):
         for noisy in (False, True):
             rows = []
             for seed in seeds:
-                model, table, w_true, times, curve, ref, finite = run_alignment(d, seed, noisy)
+                model, table, w_true, times, cpu, curve, ref, finite = run_alignment(d, seed, noisy)
                 gold = float("nan")
                 gold_info = ""
                 if d == 128:
@@ -109,15 +111,17 @@ def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
                     )
                     gold = g.alignment
                     gold_info = f"(gold ESS {g.effective_samples:,.0f}, tau {g.tau:.1f}, acc {g.accept_rate:.2f})"
-                rows.append((curve[-1], ref, gold, times, curve[9], finite, gold_info))
+                rows.append((curve[-1], ref, gold, times, curve[9], finite, gold_info, cpu))
             ours = np.median([r[0] for r in rows])
             ref = np.median([r[1] for r in rows])
             gold = np.median([r[2] for r in rows]) if d == 128 else float("nan")
             ratio = np.median([r[0] / r[2] for r in rows]) if d == 128 else float("nan")
             t = np.concatenate([r[3] for r in rows]) * 1e3
+            c = np.concatenate([r[7] for r in rows]) * 1e3
             print(
                 f"{d:>4} {'noisy' if noisy else 'noiseless':>9} {ours:6.3f} {ref:9.3f} {gold:6.3f} {ratio:9.3f} "
                 f"{np.median(t):10.2f} {np.mean(t):8.2f} {np.percentile(t, 95):8.2f} "
+                f"{np.mean(c):8.2f} {np.percentile(c, 95):8.2f} "
                 f"{np.median([r[4] for r in rows]):8.3f} {str(all(r[5] for r in rows)):>6}"
             )
             for r in rows:
@@ -161,7 +165,7 @@ def section_exploration(seeds: list[int]) -> None:
 
 def section_queries(n_items: int, repeats: int) -> None:
     print(f"\n## 3. Query selection on a {n_items:,}-item library (pool 500, 3 options + none)")
-    print(f"{'d':>4} {'med ms':>7} {'p95 ms':>7} {'IG ours':>8} {'IG random':>9}")
+    print(f"{'d':>4} {'med ms':>7} {'p95 ms':>7} {'cpu med':>7} {'IG ours':>8} {'IG random':>9}")
     for d in (8, 32, 128):
         rng = np.random.default_rng(d)
         feats = unit_rows(rng, n_items, d)
@@ -171,18 +175,20 @@ def section_queries(n_items: int, repeats: int) -> None:
             idx = rng.choice(n_items, 3, replace=False)
             c = answer(feats[idx] @ w_true, rng, noisy=False)
             model.update(Choice(feats[idx], None if c == 3 else c))
-        times, igs = [], []
+        times, cpu, igs = [], [], []
         u = model.reward_samples(feats, n=256)
         for i in range(repeats):
-            t = time.perf_counter()
+            t, c0 = time.perf_counter(), time.process_time()
             q = select_query(model, feats, rng=np.random.default_rng(i))
             times.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c0)
             igs.append(information_gain(u.T[q].T[None])[0])
         rand = np.stack([rng.choice(n_items, 3, replace=False) for _ in range(500)])
         ig_rand = information_gain(u.T[rand].transpose(0, 2, 1)).mean()
         t = np.array(times) * 1e3
         print(
-            f"{d:>4} {np.median(t):7.1f} {np.percentile(t, 95):7.1f} {np.median(igs):8.3f} {ig_rand:9.3f}"
+            f"{d:>4} {np.median(t):7.1f} {np.percentile(t, 95):7.1f} {np.median(cpu) * 1e3:7.1f} "
+            f"{np.median(igs):8.3f} {ig_rand:9.3f}"
         )
 
 
@@ -194,7 +200,7 @@ def section_suggest(n_items: int, n_events: int) -> None:
     print(
         f"\n## 4. Suggestion refresh: log an answer (SQLite) → sync → top-5 over {n_items:,} items"
     )
-    print(f"{'d':>4} {'p50 ms':>7} {'p95 ms':>7} {'max ms':>7}")
+    print(f"{'d':>4} {'p50 ms':>7} {'p95 ms':>7} {'max ms':>7} {'cpu p50':>7} {'cpu p95':>7}")
     for d in (32, 128):
         rng = np.random.default_rng(d)
         feats = rng.standard_normal((n_items, d)).astype(np.float32)
@@ -205,18 +211,22 @@ def section_suggest(n_items: int, n_events: int) -> None:
             store.user("bench")
             sug = Suggester(store, lambda m, s, r=refs, f=feats: (r, f), user="bench", seed=0)
             sug.suggest("idle", "visual")
-            times = []
+            times, cpu = [], []
             for _ in range(n_events):
                 opts = sug.next_query("idle", "visual")
                 r = np.array([feats[o.id] @ w_true for o in opts])
                 c = answer(r / np.sqrt(d), rng, noisy=False)
-                t = time.perf_counter()
+                t, c0 = time.perf_counter(), time.process_time()
                 store.log_query_answer("bench", "idle", "visual", opts, None if c == 3 else opts[c])
                 sug.suggest("idle", "visual", top=5)
                 times.append(time.perf_counter() - t)
+                cpu.append(time.process_time() - c0)
             store.close()
-        t = np.array(times) * 1e3
-        print(f"{d:>4} {np.median(t):7.1f} {np.percentile(t, 95):7.1f} {t.max():7.1f}")
+        t, c = np.array(times) * 1e3, np.array(cpu) * 1e3
+        print(
+            f"{d:>4} {np.median(t):7.1f} {np.percentile(t, 95):7.1f} {t.max():7.1f} "
+            f"{np.median(c):7.1f} {np.percentile(c, 95):7.1f}"
+        )
 
 
 def main() -> None:
@@ -230,7 +240,11 @@ def main() -> None:
         if args.quick
         else {"n_chains": 2000, "burn_in": 300, "n_steps": 1000}
     )
-    print(f"# bench_preference ({'quick' if args.quick else 'full'}), seeds {seeds}")
+    load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else "?"
+    print(
+        f"# bench_preference ({'quick' if args.quick else 'full'}), seeds {seeds}, load average {load}"
+    )
+    print("# wall-clock times suffer on a busy machine; 'cpu' columns are this process's CPU time")
     t0 = time.time()
     with single_blas_thread():
         if "1" in args.sections:
@@ -241,7 +255,8 @@ def main() -> None:
             section_queries(6000, 10 if args.quick else 30)
         if "4" in args.sections:
             section_suggest(6000, 20 if args.quick else 40)
-    print(f"\ntotal {time.time() - t0:.0f} s")
+    load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else "?"
+    print(f"\ntotal {time.time() - t0:.0f} s; load average at the end {load}")
 
 
 if __name__ == "__main__":

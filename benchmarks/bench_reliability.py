@@ -1,12 +1,14 @@
 """Crash safety and write latency of the store.
 
-    .venv/bin/python benchmarks/bench_reliability.py            # 100 SIGKILLs, 200 writes/kind
-    .venv/bin/python benchmarks/bench_reliability.py --quick    # 20 SIGKILLs, 50 writes/kind
+    .venv/bin/python benchmarks/bench_reliability.py          # 100 SIGKILLs, 10,000 fuzzed bundles
+    .venv/bin/python benchmarks/bench_reliability.py --quick  # 20 SIGKILLs, 1,000 fuzzed bundles
 
 Table 1: a scripted session through the Store API killed with SIGKILL at seeded random moments
 (kuri_customizer.store.crashtest): kills, events acknowledged, events lost (must be 0),
-integrity failures (must be 0). Table 2: median / p95 latency of each Store write (one
-committed, fsynced transaction) and its ratio to the median of ``log_search``.
+integrity failures (must be 0). Table 2: seeded bundle fuzzing (kuri_customizer.export.fuzz):
+cases, rejected, unexpected exceptions and multi-line messages (both must be 0). Table 3:
+median / p95 latency of each Store write (one committed, fsynced transaction; 200 calls per
+method, 50 with --quick) and its ratio to the median of ``log_search``.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from kuri_customizer.export.fuzz import fuzz_bundle, make_sample_bundle
 from kuri_customizer.store import Store
 from kuri_customizer.store.crashtest import run_kill_harness
 
@@ -58,14 +61,17 @@ def latency_table(root: Path, n: int, seed: int) -> list[tuple[str, float, float
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="20 kills, 50 writes per kind")
+    parser.add_argument("--quick", action="store_true", help="20 kills, 1,000 fuzz cases")
+    parser.add_argument("--fuzz", type=int, default=None, help="fuzzed bundles (10,000)")
     parser.add_argument("--kills", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     kills = args.kills or (20 if args.quick else 100)
     writes = 50 if args.quick else 200
+    cases = args.fuzz or (1000 if args.quick else 10_000)
     with tempfile.TemporaryDirectory() as tmp:
         report = run_kill_harness(Path(tmp) / "kill", kills=kills, seed=args.seed)
+        fuzz = fuzz_bundle(make_sample_bundle(Path(tmp) / "bundle"), cases=cases, seed=args.seed)
         rows = latency_table(Path(tmp) / "lat", writes, args.seed)
     print(f"## SIGKILL harness (seed {args.seed})")
     print("| kills | acknowledged | lost | integrity failures | events in db | s per kill |")
@@ -76,6 +82,15 @@ def main() -> int:
     )
     for p in report.problems:
         print(f"problem: {p}")
+    print(f"\n## Bundle fuzzing (seed {args.seed})")
+    print("| cases | rejected | unexpected exceptions | multi-line messages | ms per case |")
+    print("|---:|---:|---:|---:|---:|")
+    print(
+        f"| {fuzz.cases} | {fuzz.rejected} | {fuzz.unexpected} | {fuzz.multiline}"
+        f" | {1000 * fuzz.seconds / max(1, fuzz.cases):.1f} |"
+    )
+    for p in fuzz.examples:
+        print(f"unexpected: {p}")
     base = next(m for name, m, _ in rows if name == "log_search")
     print(f"\n## Store write latency ({writes} calls each; WAL, synchronous=FULL)")
     print("| method | median ms | p95 ms | ratio to log_search |")
@@ -83,6 +98,7 @@ def main() -> int:
     for name, med, p95 in rows:
         print(f"| {name} | {med:.2f} | {p95:.2f} | {med / base:.2f} |")
     ok = report.lost == 0 and report.integrity_failures == 0 and report.kills == kills
+    ok = ok and fuzz.unexpected == 0 and fuzz.multiline == 0
     return 0 if ok else 1
 
 

@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/bench_robot.py            # all 2,125 movements, 5 s playbacks
     .venv/bin/python benchmarks/bench_robot.py --quick    # every 24th movement, 2 s playbacks
+    .venv/bin/python benchmarks/bench_robot.py --timing-only  # only section 3
 
 1. Tracking: every built-in kinetic behavior on MuJoCo and on pybullet, faster than real time;
    RMS per joint of executed vs velocity-limited reference (all) and vs commanded (feasible).
@@ -74,6 +75,12 @@ def bench_tracking(ids: list[int]) -> dict[str, list[np.ndarray]]:
         print(_row("vs reference, median", np.median(ref, axis=0), REFERENCE_BOUND))
         print(_row("vs reference, p95", np.percentile(ref, 95, axis=0), REFERENCE_BOUND))
         print(_row("vs reference, max", ref.max(axis=0), REFERENCE_BOUND))
+        top = np.max([c.max_speed_executed for c in checks], axis=0)
+        print(
+            f"  {'max executed speed (rad/s)':<30} "
+            + " ".join(f"{v:9.3f}" for v in top)
+            + "   limits 2, 2, 10"
+        )
         if len(cmd):
             print(_row("vs commanded (feasible), median", np.median(cmd, axis=0), REFERENCE_BOUND))
             print(_row("vs commanded (feasible), max", cmd.max(axis=0), REFERENCE_BOUND))
@@ -188,13 +195,15 @@ def bench_timing(seconds: float, repeats: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a subset and short playbacks")
+    parser.add_argument("--timing-only", action="store_true", help="only the playback timing")
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
     ids = list(range(0, 2125, 24)) if args.quick else list(range(2125))
     load = os.getloadavg()
     print(f"machine: {os.cpu_count()} CPUs, load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
-    executed = bench_tracking(ids)
-    bench_agreement(executed)
+    if not args.timing_only:
+        executed = bench_tracking(ids)
+        bench_agreement(executed)
     bench_timing(2.0 if args.quick else 5.0, 1 if args.quick else 3)
 
 

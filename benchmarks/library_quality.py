@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import collections
 import json
+import os
 import platform
 import re
 import time
@@ -47,13 +48,12 @@ from kuri_customizer.resources import behaviors_dir, docs_dir
 SEED = 7
 
 
-def _timed(fn, repeats: int) -> list[float]:  # type: ignore[no-untyped-def]
-    out = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return out
+def _timed(fn) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """(wall seconds, CPU seconds of this process) of one call; CPU time is what a quiet
+    machine's wall time would be, the shared test machine's wall time is not."""
+    w, c = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - w, time.process_time() - c
 
 
 def visual_report(quick: bool) -> dict:
@@ -73,12 +73,13 @@ def visual_report(quick: bool) -> dict:
     ]
     sample = rng.choice(len(entries), 100, replace=False)
     src.load(entries[0].recipe)  # warm caches (fonts)
-    t64 = [
-        dt / 4
-        for i in sample
-        for dt in _timed(lambda i=i: src.load(entries[i].recipe, size=64, n_frames=4), 1)
-    ]
-    t128 = [dt for i in sample for dt in _timed(lambda i=i: src.load(entries[i].recipe), 1)]
+    t64 = (
+        np.array(
+            [_timed(lambda i=i: src.load(entries[i].recipe, size=64, n_frames=4)) for i in sample]
+        )
+        / 4
+    )
+    t128 = np.array([_timed(lambda i=i: src.load(entries[i].recipe)) for i in sample])
     pick = (
         np.arange(len(entries))
         if not quick
@@ -110,10 +111,12 @@ def visual_report(quick: bool) -> dict:
         "near_dup_n": int(flags.sum()),
         "near_dup_of": len(pick),
         "hash_s": t_hash,
-        "ms_per_64px_frame_median": 1e3 * float(np.median(t64)),
-        "ms_per_64px_frame_p95": 1e3 * float(np.percentile(t64, 95)),
-        "ms_per_128px_animation_median": 1e3 * float(np.median(t128)),
-        "ms_per_128px_animation_p95": 1e3 * float(np.percentile(t128, 95)),
+        "ms_per_64px_frame_cpu_median": 1e3 * float(np.median(t64[:, 1])),
+        "ms_per_64px_frame_cpu_p95": 1e3 * float(np.percentile(t64[:, 1], 95)),
+        "ms_per_64px_frame_wall_median": 1e3 * float(np.median(t64[:, 0])),
+        "ms_per_128px_animation_cpu_median": 1e3 * float(np.median(t128[:, 1])),
+        "ms_per_128px_animation_cpu_p95": 1e3 * float(np.percentile(t128[:, 1], 95)),
+        "ms_per_128px_animation_wall_median": 1e3 * float(np.median(t128[:, 0])),
     }
 
 
@@ -127,11 +130,10 @@ def auditory_report(quick: bool) -> dict:
         else np.sort(rng.choice(len(entries), 300, replace=False))
     )
     src.load(entries[0].recipe)  # warm imports
-    waves, times = [], []
+    waves, t_list = [], []
     for i in pick:
-        t = time.perf_counter()
-        waves.append(src.load(entries[i].recipe).waveform)
-        times.append(time.perf_counter() - t)
+        t_list.append(_timed(lambda i=i: waves.append(src.load(entries[i].recipe).waveform)))
+    times = np.array(t_list)
     durs = np.array([len(w) / SAMPLE_RATE for w in waves])
     lufs = np.array([loudness_lufs(w, SAMPLE_RATE) for w in waves])
     peaks = np.array([float(np.max(np.abs(w))) for w in waves])
@@ -153,9 +155,10 @@ def auditory_report(quick: bool) -> dict:
         "near_dup_n": int((dist < NEAR_DUP_DIST).sum()),
         "nn_dist_p1": float(np.percentile(dist, 1)),
         "nn_dist_median": float(np.median(dist)),
-        "load_ms_median": 1e3 * float(np.median(times)),
-        "load_ms_p95": 1e3 * float(np.percentile(times, 95)),
-        "load_ms_max": 1e3 * float(np.max(times)),
+        "load_ms_cpu_median": 1e3 * float(np.median(times[:, 1])),
+        "load_ms_cpu_p95": 1e3 * float(np.percentile(times[:, 1], 95)),
+        "load_ms_cpu_max": 1e3 * float(np.max(times[:, 1])),
+        "load_ms_wall_median": 1e3 * float(np.median(times[:, 0])),
     }
 
 
@@ -181,12 +184,14 @@ def contact_sheet(path: Path, *, n: int = 200, cols: int = 20, tile: int = 96) -
 
 
 def markdown(v: dict, a: dict, command: str) -> str:
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     words = sorted(v["top_words"].items(), key=lambda kv: kv[1])
     word_rows = "\n".join(f"| {w} | {c} |" for w, c in words)
     return f"""# Built-in library quality
 
 Measured by `{command}` on {platform.machine()} ({platform.python_version()}, {time.strftime("%Y-%m-%d")}).
-Timings are medians on a shared 2-core machine; re-run the command to reproduce.
+Timings: CPU time of the measuring process per call (wall time in brackets; the 2-core
+machine was shared, load average {load}); first renders include font and glyph caching.
 
 ## Visual ({v["count"]} animations)
 
@@ -200,8 +205,8 @@ Timings are medians on a shared 2-core machine; re-run the command to reproduce.
 | fps | {v["fps_min"]:.0f}–{v["fps_max"]:.0f} | 15–30 |
 | fewest behaviors for a top-40 word | {min(v["top_words"].values())} | ≥ 20 |
 | near-duplicate rate | {100 * v["near_dup_rate"]:.2f} % ({v["near_dup_n"]} of {v["near_dup_of"]}) | ≤ 1 % |
-| render, 64 px, per frame (n_frames=4) | {v["ms_per_64px_frame_median"]:.2f} ms (p95 {v["ms_per_64px_frame_p95"]:.2f}) | ≤ 3 ms |
-| render, full 128 px animation | {v["ms_per_128px_animation_median"]:.1f} ms (p95 {v["ms_per_128px_animation_p95"]:.1f}) | ≪ 100 ms |
+| render, 64 px, per frame (n_frames=4), CPU | {v["ms_per_64px_frame_cpu_median"]:.2f} ms median, p95 {v["ms_per_64px_frame_cpu_p95"]:.2f} (wall {v["ms_per_64px_frame_wall_median"]:.2f}) | ≤ 3 ms |
+| render, full 128 px animation (24–36 frames), CPU | {v["ms_per_128px_animation_cpu_median"]:.1f} ms median, p95 {v["ms_per_128px_animation_cpu_p95"]:.1f} (wall {v["ms_per_128px_animation_wall_median"]:.1f}) | ≪ 100 ms |
 | `entries()` (no rendering) | {1e3 * v["entries_s"]:.0f} ms | |
 
 The seeded generator alone gives {v["raw_note"]}; the behaviors it made as near-duplicates were
@@ -234,7 +239,7 @@ Behaviors per top-40 vocabulary word (tags):
 | sounds with an end click | {a["end_clicks"]} | 0 |
 | near-duplicate rate | {100 * a["near_dup_rate"]:.2f} % ({a["near_dup_n"]}) | ≤ 1 % |
 | nearest-neighbour MFCC distance, 1st percentile / median | {a["nn_dist_p1"]:.2f} / {a["nn_dist_median"]:.2f} | |
-| synthesis per sound | {a["load_ms_median"]:.1f} ms median, p95 {a["load_ms_p95"]:.1f}, max {a["load_ms_max"]:.1f} | < 20 ms |
+| synthesis per sound, CPU | {a["load_ms_cpu_median"]:.1f} ms median, p95 {a["load_ms_cpu_p95"]:.1f}, max {a["load_ms_cpu_max"]:.1f} (wall median {a["load_ms_wall_median"]:.1f}) | < 20 ms |
 
 Near-duplicate: a sound whose MFCC statistics (means of MFCC 1–12 over each third of the
 sound plus their standard deviations; 48 numbers) lie within Euclidean distance
@@ -261,12 +266,11 @@ def main() -> None:
         print(f"{key:44s} {val:>14.4f}" if isinstance(val, float) else f"{key:44s} {val!s:>14s}")
     low = sorted(v["top_words"].items(), key=lambda kv: kv[1])[:5]
     print("fewest-tagged top words:", ", ".join(f"{w}={c}" for w, c in low))
+    text = markdown(v, a, "python benchmarks/library_quality.py")
     if not args.quick:
         docs = docs_dir()
         contact_sheet(docs / "images" / "contact_sheet_visual.png")
-        atomic_write_text(
-            docs / "library_quality.md", markdown(v, a, "python benchmarks/library_quality.py")
-        )
+        atomic_write_text(docs / "library_quality.md", text)
         print(
             f"wrote {docs / 'library_quality.md'} and {docs / 'images' / 'contact_sheet_visual.png'}"
         )

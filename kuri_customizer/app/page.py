@@ -68,8 +68,12 @@ class Page:
         self.built = False
         self._lock = threading.RLock()
         self.errors: list[str] = []
-        self.gui.configure_theme(control_width="large", brand_color=(58, 110, 165))
+        self.gui.configure_theme(
+            control_width="large", brand_color=(58, 110, 165), show_share_button=False
+        )
         self.gui.set_panel_label("Kuri Customizer")
+        self.gui.main_panel.dock_right()
+        self.gui.main_panel.set_width(440)
         self._build_scene()
         self._build_library_status()
 

@@ -319,8 +319,10 @@ class FinalizePanel(_Panel):
         for m in MODALITIES:
             if m in finals:
                 ref = finals[m]
-                shown = "none" if ref is None else self.page.services.behavior(ref).name
-                final = f"✓ **{html.escape(shown)}**"
+                if ref is None:
+                    final = "✗ none (left out)"
+                else:
+                    final = f"✓ **{html.escape(self.page.services.behavior(ref).name)}**"
             else:
                 final = "not decided"
             lines.append(f"- {m.value}: {final}")

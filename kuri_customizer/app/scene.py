@@ -16,10 +16,11 @@ import numpy as np
 from kuri_customizer.app import media
 from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL, AuditoryData
 
-CAMERA_POSITION = (1.05, -0.55, 0.62)
+CAMERA_POSITION = (0.92, -0.38, 0.52)
 """Initial camera (metres, world frame): in front of Kuri, a little to its right, above."""
-CAMERA_LOOK_AT = (0.0, 0.0, 0.30)
-"""Point the initial camera looks at: Kuri's chest."""
+CAMERA_LOOK_AT = (0.06, 0.12, 0.27)
+"""Point the initial camera looks at: beside Kuri's chest, so the robot sits left of the
+control panel."""
 SCREEN_SIZE_M = 0.09
 """Edge of the chest screen (KURI.md) when the model does not say."""
 
@@ -176,6 +177,8 @@ class SceneOutput:
             self._label = str(info.get("label") or info.get("title") or "")
             self.max_joint_change = 0.0
         self._set_audio_html("")
+        if not info.get("has_visual", True):
+            self.scene.blank_screen()
         self._on_status(f"▶ Playing {self._label}".strip())
 
     def on_joints(self, t: float, commanded: np.ndarray, executed: np.ndarray) -> None:

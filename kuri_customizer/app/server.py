@@ -78,6 +78,8 @@ class AppServer:
         self.pages: dict[int, Page] = {}
         self.rejected: list[int] = []
         self._lock = threading.RLock()
+        self._close_lock = threading.Lock()
+        self._stopped = False
         self.server: Any = None
         self._opener: threading.Thread | None = None
 
@@ -102,12 +104,19 @@ class AppServer:
         return self
 
     def stop(self) -> None:
-        """Stop every page's player and the server."""
-        with self._lock:
-            pages = list(self.pages.values())
-            self.pages.clear()
-        for page in pages:
-            page.close()
+        """Stop every page's player, the learning threads and the server.
+
+        When this returns no page touches the store any more (a late disconnect sees the
+        server stopped), so the caller may close it.
+        """
+        with self._close_lock:
+            self._stopped = True
+            with self._lock:
+                pages = list(self.pages.values())
+                self.pages.clear()
+            for page in pages:
+                page.close()
+        self.services.close()
         if self.server is not None:
             self.server.stop()
             self.server = None
@@ -146,6 +155,8 @@ class AppServer:
         return secrets.compare_digest(path.partition("?")[0], TOKEN_PATH + self.token)
 
     def _connect(self, client: Any) -> None:
+        if self._stopped:
+            return
         if not self._authorized(client):
             self.rejected.append(client.client_id)
             self._hang_up(client)
@@ -168,10 +179,13 @@ class AppServer:
             )
 
     def _disconnect(self, client: Any) -> None:
-        with self._lock:
-            page = self.pages.pop(client.client_id, None)
-        if page is not None:
-            page.close()
+        with self._close_lock:
+            if self._stopped:
+                return
+            with self._lock:
+                page = self.pages.pop(client.client_id, None)
+            if page is not None:
+                page.close()
 
     def _progress(self, status: LibraryStatus) -> None:
         with self._lock:

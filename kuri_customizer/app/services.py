@@ -139,6 +139,9 @@ class Services:
         except KuriError as exc:
             self.status.error = str(exc)
             report(f"Could not open the library: {exc}", 0.0)
+        except Exception as exc:  # a crashed build worker and the like: say it on the page
+            self.status.error = f"{type(exc).__name__}: {exc}"
+            report(f"Could not open the library: {self.status.error}", 0.0)
         finally:
             self._ready.set()
 
@@ -443,6 +446,10 @@ class Services:
         return [pool[int(i)] for i in idx]
 
     def _notify_trainer(self, user: str, modality: Modality) -> None:
+        """Tell the background trainer about a new exploration (it retrains when enough
+        arrived; it never blocks the page)."""
+        if not self.learning or self._suggester_factory is not None:
+            return
         with self._lock:
             if self._trainer is False:
                 return
@@ -450,16 +457,24 @@ class Services:
                 try:
                     from kuri_customizer.learning.worker import BackgroundTrainer
 
-                    self._trainer = BackgroundTrainer(self.data_dir)
-                except Exception:
+                    self._trainer = BackgroundTrainer(self.data_dir, self.library)
+                except Exception:  # learning layer absent: explorations are still logged
                     self._trainer = False
                     return
-        for method in ("notify", "notify_exploration", "request"):
-            fn = getattr(self._trainer, method, None)
-            if fn is not None:
-                with contextlib.suppress(Exception):
-                    fn(user=user, modality=modality)
-                return
+            trainer = self._trainer
+        with contextlib.suppress(Exception):
+            trainer.notify(user, modality)
+
+    def close(self) -> None:
+        """Stop the background learning threads (the store and library stay open)."""
+        with self._lock:
+            trainer, self._trainer = self._trainer, None
+            pool, self._pool = self._pool, None
+        if trainer not in (None, False):
+            with contextlib.suppress(Exception):
+                trainer.close()
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
 
     # ------------------------------------------------------------------ export
     def export(self, user: str) -> tuple[str, bytes, Path]:

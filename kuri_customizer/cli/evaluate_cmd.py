@@ -75,6 +75,9 @@ def evaluate(
     quick: Annotated[
         bool, typer.Option("--quick", help="A small run (≤ 5 min): simulated kinetic.")
     ] = False,
+    threads: Annotated[
+        int, typer.Option("--threads", help="torch threads (1 is fastest for these small models).")
+    ] = 1,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
     data_dir: DataDirOpt = None,
 ) -> None:
@@ -88,7 +91,7 @@ def evaluate(
     from kuri_customizer.evaluation.report import write_report
     from kuri_customizer.evaluation.runner import EvalSettings, quick_settings, run_evaluation
 
-    torch.set_num_threads(max(1, torch.get_num_threads()))
+    torch.set_num_threads(threads)
     pops = {"both": ("study", "simulated"), "study": ("study",), "simulated": ("simulated",)}
     if population not in pops:
         raise ValidationError(
@@ -138,7 +141,7 @@ def evaluate(
         if v is not None
     }
     if tchanges:
-        train = dataclasses.replace(train, **tchanges)
+        train = dataclasses.replace(train, **tchanges)  # type: ignore[arg-type]
         changes["train"] = train
     settings = dataclasses.replace(base, **changes)
     if "study" in settings.populations and study is None:

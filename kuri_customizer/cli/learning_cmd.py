@@ -9,13 +9,20 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
 from kuri_customizer.errors import KuriError, ValidationError
-from kuri_customizer.names import MODALITIES, SIGNALS, Modality, Signal, parse_modality, parse_signal
+from kuri_customizer.names import (
+    MODALITIES,
+    SIGNALS,
+    Modality,
+    Signal,
+    parse_modality,
+    parse_signal,
+)
 
 
 def _modalities(text: str) -> list[Modality]:
@@ -31,7 +38,9 @@ def _signals(text: str) -> list[Signal | None]:
 
 
 def train_cmd(
-    modality: Annotated[str, typer.Option("--modality", help="visual, auditory, kinetic or all.")] = "kinetic",
+    modality: Annotated[
+        str, typer.Option("--modality", help="visual, auditory, kinetic or all.")
+    ] = "kinetic",
     signal: Annotated[
         str, typer.Option("--signal", help="A signal, 'all' (one model for all signals) or 'each'.")
     ] = "all",
@@ -41,20 +50,27 @@ def train_cmd(
     dim: Annotated[int, typer.Option("--dim", help="Feature size d (8, 16, 32, 64, 128).")] = 16,
     source: Annotated[str, typer.Option("--source", help="study, local or both.")] = "study",
     study: Annotated[
-        Optional[Path], typer.Option("--study", help="The study data folder (for study/both).")
+        Path | None, typer.Option("--study", help="The study data folder (for study/both).")
     ] = None,
     collection: Annotated[
-        Optional[str],
-        typer.Option("--collection", help="Collection holding the study's visual/auditory ids (default study)."),
+        str | None,
+        typer.Option(
+            "--collection",
+            help="Collection holding the study's visual/auditory ids (default study).",
+        ),
     ] = None,
-    user: Annotated[Optional[str], typer.Option("--user", help="Local sets of this user only.")] = None,
+    user: Annotated[
+        str | None, typer.Option("--user", help="Local sets of this user only.")
+    ] = None,
     epochs: Annotated[int, typer.Option("--epochs", help="Maximum epochs.")] = 100,
     nproc: Annotated[int, typer.Option("--nproc", help="Processes (DDP, gloo, CPU).")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
     queries: Annotated[
         bool, typer.Option("--queries/--no-queries", help="Train on 3-option query sets too.")
     ] = True,
-    patience: Annotated[int, typer.Option("--patience", help="Early-stopping patience (0 = off).")] = 30,
+    patience: Annotated[
+        int, typer.Option("--patience", help="Early-stopping patience (0 = off).")
+    ] = 30,
     threads: Annotated[int, typer.Option("--threads", help="Torch threads per process.")] = 2,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
@@ -110,15 +126,17 @@ def train_cmd(
 
 def embed_cmd(
     model: Annotated[
-        Optional[str],
+        str | None,
         typer.Option("--model", help="Model NAME, NAME@N or file; default: the features in use."),
     ] = None,
     modality: Annotated[
-        Optional[str], typer.Option("--modality", help="Modality (when --model is not given).")
+        str | None, typer.Option("--modality", help="Modality (when --model is not given).")
     ] = None,
-    user: Annotated[Optional[str], typer.Option("--user", help="Use this user's model by default.")] = None,
+    user: Annotated[
+        str | None, typer.Option("--user", help="Use this user's model by default.")
+    ] = None,
     output: Annotated[
-        Optional[Path], typer.Option("--output", "-o", help="Also write refs + features to this .npz.")
+        Path | None, typer.Option("--output", "-o", help="Also write refs + features to this .npz.")
     ] = None,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
@@ -134,13 +152,12 @@ def embed_cmd(
     from kuri_customizer.library import open_library
 
     root = resolve_data_dir(data_dir)
-    lib = open_library(root, build=True, progress=not json_out)
-    if model is not None:
-        fm = load_model(root, model)
-    elif modality is not None:
-        fm = default_model(root, lib, parse_modality(modality, field="--modality"), user=user)
-    else:
+    if model is None and modality is None:
         raise KuriError("embed: give --model NAME or --modality M")
+    fm = load_model(root, model) if model is not None else None  # fails fast on a bad name
+    lib = open_library(root, build=True, progress=not json_out)
+    if fm is None:
+        fm = default_model(root, lib, parse_modality(str(modality), field="--modality"), user=user)
     t0 = time.perf_counter()
     refs, feats = library_embeddings(root, lib, fm.modality, fm)
     seconds = time.perf_counter() - t0
@@ -163,7 +180,9 @@ def embed_cmd(
     if json_out:
         print_json(info)
     else:
-        typer.echo(f"{info['count']} {info['modality']} behaviors embedded with {fm.key} (d={info['dim']}) in {seconds:.1f} s")
+        typer.echo(
+            f"{info['count']} {info['modality']} behaviors embedded with {fm.key} (d={info['dim']}) in {seconds:.1f} s"
+        )
 
 
 def models_cmd(data_dir: DataDirOpt = None, json_out: JsonOpt = False) -> None:
@@ -178,7 +197,9 @@ def models_cmd(data_dir: DataDirOpt = None, json_out: JsonOpt = False) -> None:
         typer.echo("no feature models yet (kuri-customizer train ...)")
     for r in rows:
         acc = r["val_acc"]
-        typer.echo(f"{r['name']}  v{r['current']}  ({len(r['versions'])} versions)  val_acc={'-' if acc is None else f'{acc:.3f}'}")
+        typer.echo(
+            f"{r['name']}  v{r['current']}  ({len(r['versions'])} versions)  val_acc={'-' if acc is None else f'{acc:.3f}'}"
+        )
 
 
 def register(app: typer.Typer) -> None:

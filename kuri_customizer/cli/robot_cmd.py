@@ -138,6 +138,11 @@ def check(
             ("max vs commanded (feasible)", s.max_rms_commanded_feasible),
         ):
             typer.echo(f"{label:<28} " + " ".join(f"{x:8.4f}" for x in row))
+        typer.echo(
+            f"{'max executed speed (rad/s)':<28} "
+            + " ".join(f"{x:8.3f}" for x in s.max_speed_executed)
+            + "   (limits 2, 2, 10)"
+        )
     if summary.within_bounds < summary.count:
         raise typer.Exit(1)
 

@@ -106,7 +106,7 @@ def suggest_cmd(
         return
     typer.echo(f"suggestions for {user}, signal {sig.value}")
     for m, block in result["modalities"].items():
-        typer.echo(f"\n{m} ({block['evidence']} answers)")
+        typer.echo(f"\n{m} (evidence: {block['evidence']})")
         for i, s in enumerate(block["suggestions"], 1):
             why = f"  — {s['explanation']['text']}" if s["explanation"] else ""
             typer.echo(

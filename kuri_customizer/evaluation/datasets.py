@@ -294,10 +294,12 @@ def export_dataset(
         if not all(all(ref in row for ref in t) for t in ranked) or not ranked:
             continue
         rows = [[row[ref] for ref in t] for t in ranked]
-        ex = tuple(sorted({row[ref] for u, ref in finals.get(sig, []) if u != user and ref in row}))
+        exemplars = tuple(
+            sorted({row[ref] for u, ref in finals.get(sig, []) if u != user and ref in row})
+        )
         parts.append(
             EvalParticipant(
-                f"user:{user}", sig, modality, participant_pairs(rows), rows[-1][-1], ex
+                f"user:{user}", sig, modality, participant_pairs(rows), rows[-1][-1], exemplars
             )
         )
     tags, texts = _library_texts(lib, list(table.refs))

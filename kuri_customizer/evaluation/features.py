@@ -90,7 +90,7 @@ def learned_features(
     method: str,
     dim: int,
     settings: TrainSettings,
-    weights: Sequence[float] | None = None,
+    weights: Sequence[float] | np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """Train one method and embed every item.
 

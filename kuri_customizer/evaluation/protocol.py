@@ -64,6 +64,8 @@ class ParticipantScore:
     """Paper's alignment after the last query."""
     explainability: float
     """max cosine of Φ(favorite) with the exemplars (nan when there are none)."""
+    explainability_centered: float
+    """The same after subtracting the library's mean feature (labelled extra)."""
     curve: np.ndarray
     """Mean paper-alignment curve over seeds, shape (Q + 1,)."""
     curve_mean: np.ndarray
@@ -152,6 +154,12 @@ def score_participant(
         if part.exemplars
         else float("nan")
     )
+    centered = F - F.mean(axis=0, keepdims=True)
+    expl_c = (
+        metrics.nearest_exemplar_cosine(centered[part.favorite], centered[list(part.exemplars)])
+        if part.exemplars
+        else float("nan")
+    )
     return ParticipantScore(
         pid=part.pid,
         tpa_test=float(np.mean(test)) if test else float("nan"),
@@ -162,6 +170,7 @@ def score_participant(
         else float("nan"),
         final_alignment=float(curve[-1]),
         explainability=expl,
+        explainability_centered=expl_c,
         curve=curve,
         curve_mean=curve_m,
     )

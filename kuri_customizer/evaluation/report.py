@@ -34,7 +34,8 @@ METRIC_LABELS = {
     "auc_mean": "AUC of alignment (authors' code: cos of posterior mean)",
     "tpa_test": "held-out preference accuracy (30 test pairs)",
     "tpa_train": "training-pair accuracy (70 pairs; what the paper published as TPA)",
-    "explainability": "max cos(favorite, designers' exemplars)",
+    "explainability": "explainability: max cos(favorite, designers' exemplars)",
+    "explainability_centered": "explainability, centered features (extra): max cos after subtracting the library mean",
     "final_alignment": "alignment after the last query",
 }
 
@@ -164,13 +165,13 @@ def _plots(part: ModalityResult, by: dict, out: Path) -> list[str]:
     if part.noise:
         fig, ax = plt.subplots(figsize=(7, 3.5))
         for m in methods:
-            pts = defaultdict(list)
+            by_eps: dict[float, list[float]] = defaultdict(list)
             for r in part.noise:
                 if r["method"] == m:
-                    pts[r["eps"]].append(r["final_alignment"])
-            if pts:
-                eps = sorted(pts)
-                st = [_stat(pts[e]) for e in eps]
+                    by_eps[r["eps"]].append(r["final_alignment"])
+            if by_eps:
+                eps = sorted(by_eps)
+                st = [_stat(by_eps[e]) for e in eps]
                 ax.errorbar(
                     eps, [s[0] for s in st], yerr=[s[1] for s in st], marker="o", capsize=2, label=m
                 )
@@ -217,7 +218,14 @@ def write_report(results: EvalResults, out: Path, *, command: str = "") -> dict[
             )
         title = f"{part.population} / {part.modality.value}"
         md += [f"## {title}", ""] + [f"- {n}" for n in part.notes] + [""]
-        for metric in ("auc", "auc_mean", "tpa_test", "tpa_train", "explainability"):
+        for metric in (
+            "auc",
+            "auc_mean",
+            "tpa_test",
+            "tpa_train",
+            "explainability",
+            "explainability_centered",
+        ):
             t = _table(part, metric, by)
             if t:
                 md += [f"### {METRIC_LABELS[metric]}", "", t, ""]

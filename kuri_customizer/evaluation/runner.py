@@ -148,7 +148,7 @@ def _neural_fitter(epochs: int) -> protocol.RewardFitter:
 
 def _method_features(
     ds: Dataset, method: str, dim: int, s: EvalSettings, cache: dict[str, np.ndarray],
-    *, weights: Sequence[float] | None = None,
+    *, weights: Sequence[float] | np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict[str, Any]]:  # fmt: skip
     if method in LEARNED:
         return learned_features(ds.modality, ds.x, ds.train_sets, ds.val_sets, method=method, dim=dim,
@@ -308,9 +308,7 @@ def run_evaluation(
     out = EvalResults(settings)
     say = log or (lambda _msg: None)
     lib = open_library(data_dir, build=False, progress=False)
-    from kuri_customizer.library.build import build_builtin
-
-    build_builtin(lib, progress=progress, thumbs=False)
+    _ensure_records(lib, settings.modalities, say)
     todo: list[tuple[str, Modality]] = [
         (p, m) for p in settings.populations for m in settings.modalities
     ]
@@ -394,3 +392,24 @@ def _simulated_table(
     table = library_inputs(data_dir, lib, modality)
     keep = [i for i, r in enumerate(table.refs) if r.is_builtin]
     return type(table)(modality, tuple(table.refs[i] for i in keep), table.x[keep], table.version)
+
+
+def _ensure_records(lib: Any, modalities: Sequence[Modality], say: Callable[[str], None]) -> None:
+    """Write the builtin catalog records of ``modalities`` when missing or stale (no thumbnails:
+    the evaluation needs none)."""
+    from kuri_customizer.errors import NotFoundError
+    from kuri_customizer.library.build import write_records
+    from kuri_customizer.names import BUILTIN
+
+    for m in modalities:
+        try:
+            source = lib.source(m)
+        except NotFoundError as exc:
+            say(f"builtin {m.value}: {exc}")
+            continue
+        if (
+            lib.source_version(BUILTIN, m) != source.version
+            or lib.count(m, collection=BUILTIN) == 0
+        ):
+            say(f"building the builtin {m.value} catalog records")
+            write_records(lib, source)

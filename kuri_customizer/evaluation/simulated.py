@@ -168,7 +168,7 @@ class SimulatedUser:
         return shown[np.argsort(-keys)[:k]]
 
     def choice_probabilities(
-        self, options_idx: Sequence[int], *, progress: float = 1.0
+        self, options_idx: Sequence[int] | np.ndarray, *, progress: float = 1.0
     ) -> np.ndarray:
         """P(option k) for k = 0..K-1 and P(none) last; shape (K + 1,)."""
         u = np.append(self.utility(np.asarray(options_idx), progress=progress), self.none_utility)
@@ -177,14 +177,18 @@ class SimulatedUser:
         return z / z.sum()
 
     def choose(
-        self, options_idx: Sequence[int], rng: np.random.Generator, *, progress: float = 1.0
+        self,
+        options_idx: Sequence[int] | np.ndarray,
+        rng: np.random.Generator,
+        *,
+        progress: float = 1.0,
     ) -> int | None:
         """Answer a query: the index of the chosen option, or None for "none of these"."""
         p = self.choice_probabilities(options_idx, progress=progress)
         k = int(rng.choice(len(p), p=p))
         return None if k == len(p) - 1 else k
 
-    def rank(self, idx: Sequence[int], rng: np.random.Generator) -> np.ndarray:
+    def rank(self, idx: Sequence[int] | np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Rank items (Plackett–Luce at T_rank); returns them worst to best, shape (len(idx),)."""
         items = np.asarray(idx, dtype=np.int64)
         keys = self.utility(items) / self.model.temperature_rank + rng.gumbel(size=items.size)

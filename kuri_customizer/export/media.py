@@ -249,6 +249,8 @@ def read_gif(data: bytes, *, where: str) -> np.ndarray:
         raise ValidationError(f"{where}: not a readable GIF ({_reason(exc)})") from None
     if not frames:
         raise ValidationError(f"{where}: GIF holds no frames")
+    if len({f.shape for f in frames}) != 1:
+        raise ValidationError(f"{where}: GIF frames differ in size")
     return np.stack(frames)
 
 

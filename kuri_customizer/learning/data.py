@@ -146,7 +146,11 @@ def index_sets(sets: Sequence[PresentedSet], table: InputTable) -> IndexedData:
         missing += s.size - len(ex) - len(ig)
         ex_set = set(ex)
         ig = [i for i in ig if i not in ex_set]
-        item = IndexedSet(np.array(sorted(ex_set), dtype=np.int64), np.array(sorted(set(ig)), dtype=np.int64), s.user)
+        item = IndexedSet(
+            np.array(sorted(ex_set), dtype=np.int64),
+            np.array(sorted(set(ig)), dtype=np.int64),
+            s.user,
+        )
         if item.can_sample:
             out.append(item)
         else:
@@ -177,7 +181,11 @@ def split_by_user(
     n_val = min(len(users) - 1, max(1, int(round(val_fraction * len(users)))))
     held = sorted(str(u) for u in rng.permutation(users)[:n_val])
     held_set = set(held)
-    return [s for s in sets if s.user not in held_set], [s for s in sets if s.user in held_set], held
+    return (
+        [s for s in sets if s.user not in held_set],
+        [s for s in sets if s.user in held_set],
+        held,
+    )
 
 
 def fingerprint(sets: Sequence[PresentedSet], *extra: object) -> str:

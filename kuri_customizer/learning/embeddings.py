@@ -69,7 +69,9 @@ def _as_model(data_dir: Path, model: FeatureModel | str | Path) -> FeatureModel:
 def embed_table(model: FeatureModel, table: InputTable) -> np.ndarray:
     """Features of every row of ``table``, shape (N, d), float32."""
     if model.modality is not table.modality:
-        raise ValueError(f"model {model.name} encodes {model.modality.value}, not {table.modality.value}")
+        raise ValueError(
+            f"model {model.name} encodes {model.modality.value}, not {table.modality.value}"
+        )
     return model.embed(table.x)
 
 
@@ -104,7 +106,11 @@ def library_embeddings(
     """
     root = Path(data_dir)
     m = parse_modality(modality)
-    fm = default_model(root, lib, m, user=user, signal=signal) if model is None else _as_model(root, model)
+    fm = (
+        default_model(root, lib, m, user=user, signal=signal)
+        if model is None
+        else _as_model(root, model)
+    )
     if fm.modality is not m:
         raise ValueError(f"model {fm.name} encodes {fm.modality.value}, not {m.value}")
     version = str(lib.version)

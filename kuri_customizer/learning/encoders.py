@@ -49,10 +49,18 @@ METHODS: dict[str, MethodSpec] = {
 }
 """The six methods: ``random`` is the untrained (seeded) encoder."""
 
-MARGINS: dict[Modality, float] = {Modality.VISUAL: 0.1, Modality.AUDITORY: 0.1, Modality.KINETIC: 2.0}
+MARGINS: dict[Modality, float] = {
+    Modality.VISUAL: 0.1,
+    Modality.AUDITORY: 0.1,
+    Modality.KINETIC: 2.0,
+}
 """The paper's triplet margins α."""
 
-BETAS: dict[Modality, float] = {Modality.VISUAL: 1.0, Modality.AUDITORY: 10.0, Modality.KINETIC: 10.0}
+BETAS: dict[Modality, float] = {
+    Modality.VISUAL: 1.0,
+    Modality.AUDITORY: 10.0,
+    Modality.KINETIC: 10.0,
+}
 """The paper's KL weights β."""
 
 INPUT_SHAPES: dict[Modality, tuple[int, ...]] = {
@@ -99,7 +107,11 @@ class _ConvTrunk(nn.Module):
         with torch.no_grad():
             flat = int(self.conv(torch.zeros(1, c, h, w)).numel())
         self.mlp = nn.Sequential(
-            nn.Flatten(), nn.Linear(flat, 256), nn.LeakyReLU(0.2), nn.Linear(256, 256), nn.LeakyReLU(0.2)
+            nn.Flatten(),
+            nn.Linear(flat, 256),
+            nn.LeakyReLU(0.2),
+            nn.Linear(256, 256),
+            nn.LeakyReLU(0.2),
         )
         self.out_features = 256
 
@@ -113,7 +125,11 @@ class _GRUTrunk(nn.Module):
     def __init__(self, in_shape: tuple[int, ...], hidden: int = 64) -> None:
         super().__init__()
         self.gru = nn.GRU(
-            input_size=in_shape[-1], hidden_size=hidden, num_layers=2, batch_first=True, bidirectional=True
+            input_size=in_shape[-1],
+            hidden_size=hidden,
+            num_layers=2,
+            batch_first=True,
+            bidirectional=True,
         )
         self.hidden = hidden
         self.mlp = nn.Sequential(nn.Linear(2 * hidden, 128), nn.LeakyReLU(0.2))
@@ -178,14 +194,20 @@ class FeatureNet(nn.Module):
         self.method = method
         self.spec = method_spec(method)
         shape = INPUT_SHAPES[modality]
-        self.trunk: nn.Module = _GRUTrunk(shape) if modality is Modality.KINETIC else _ConvTrunk(shape)
+        self.trunk: nn.Module = (
+            _GRUTrunk(shape) if modality is Modality.KINETIC else _ConvTrunk(shape)
+        )
         width = int(self.trunk.out_features)  # type: ignore[arg-type]
-        self.head = nn.Sequential(nn.Linear(width, 128), nn.LeakyReLU(0.2), nn.Linear(128, self.dim))
+        self.head = nn.Sequential(
+            nn.Linear(width, 128), nn.LeakyReLU(0.2), nn.Linear(128, self.dim)
+        )
         self.logvar_head: nn.Module | None = nn.Linear(width, self.dim) if self.spec.vae else None
         self.decoder: nn.Module | None = None
         if self.spec.recon:
             self.decoder = (
-                _MLPDecoder(self.dim, shape) if modality is Modality.KINETIC else _ConvDecoder(self.dim, shape)
+                _MLPDecoder(self.dim, shape)
+                if modality is Modality.KINETIC
+                else _ConvDecoder(self.dim, shape)
             )
 
     def forward(
@@ -225,7 +247,9 @@ class FeatureNet(nn.Module):
         """Features of every row of ``x`` (N, *input shape) → (N, d), deterministic."""
         was = self.training
         self.eval()
-        outs = [self.forward(x[i : i + batch_size].float())[0] for i in range(0, len(x), batch_size)]
+        outs = [
+            self.forward(x[i : i + batch_size].float())[0] for i in range(0, len(x), batch_size)
+        ]
         self.train(was)
         if not outs:
             return torch.zeros(0, self.dim)

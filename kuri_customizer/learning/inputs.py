@@ -52,7 +52,9 @@ def visual_input(data: VisualData) -> np.ndarray:
 
     frames = np.asarray(data.frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or len(frames) == 0:
-        raise ValidationError(f"visual data: frames must have shape (T, H, W, 3), got {frames.shape}")
+        raise ValidationError(
+            f"visual data: frames must have shape (T, H, W, 3), got {frames.shape}"
+        )
     idx = (np.arange(VISUAL_FRAMES) * len(frames)) // VISUAL_FRAMES
     out = np.empty((VISUAL_FRAMES, VISUAL_SIZE, VISUAL_SIZE, 3), dtype=np.float32)
     for j, i in enumerate(idx):
@@ -150,7 +152,11 @@ class InputTable:
 
 
 def table_from_data(
-    modality: Modality, refs: Sequence[BehaviorRef], data: Sequence[BehaviorData], *, version: str = ""
+    modality: Modality,
+    refs: Sequence[BehaviorRef],
+    data: Sequence[BehaviorData],
+    *,
+    version: str = "",
 ) -> InputTable:
     """An input table from loaded behavior data (tests, small collections)."""
     x = np.stack([encoder_input(modality, d) for d in data]).astype(np.float16)
@@ -180,7 +186,11 @@ def _fast_loader(lib: Any, modality: Modality) -> Callable[[BehaviorRef], Behavi
 def cache_path(data_dir: Path, modality: Modality, lib_version: str) -> Path:
     """Where :func:`library_inputs` caches a modality's inputs."""
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(lib_version))[:80]
-    return paths.cache_dir(Path(data_dir)) / "learning" / f"inputs-{modality.value}-{safe}-v{INPUTS_VERSION}.npz"
+    return (
+        paths.cache_dir(Path(data_dir))
+        / "learning"
+        / f"inputs-{modality.value}-{safe}-v{INPUTS_VERSION}.npz"
+    )
 
 
 def library_inputs(

@@ -66,7 +66,9 @@ def recon_loss(reconstruction: torch.Tensor, target: torch.Tensor) -> torch.Tens
         Shape (B,).
     """
     if reconstruction.shape != target.shape:
-        raise ValueError(f"reconstruction shape {tuple(reconstruction.shape)} != {tuple(target.shape)}")
+        raise ValueError(
+            f"reconstruction shape {tuple(reconstruction.shape)} != {tuple(target.shape)}"
+        )
     return ((reconstruction - target) ** 2).flatten(1).mean(dim=1)
 
 

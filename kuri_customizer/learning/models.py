@@ -122,7 +122,7 @@ def current_version(root: Path, name: str) -> int | None:
     try:
         v = int(json.loads(ptr.read_text())["version"])
     except (ValueError, KeyError, TypeError, json.JSONDecodeError):
-        raise ValidationError(f"{ptr}: corrupt; expected {{\"version\": N}}") from None
+        raise ValidationError(f'{ptr}: corrupt; expected {{"version": N}}') from None
     return v if (features_dir(root) / name / f"v{v:04d}.pt").is_file() else None
 
 
@@ -173,10 +173,14 @@ def load_file(path: Path) -> FeatureModel:
         if obj.get("format") != FORMAT:
             raise ValueError("format")
         meta = obj["meta"]
-        net = make_net(parse_modality(meta["modality"]), int(meta["dim"]), str(meta["method"]), seed=0)
+        net = make_net(
+            parse_modality(meta["modality"]), int(meta["dim"]), str(meta["method"]), seed=0
+        )
         net.load_state_dict(obj["state"])
     except Exception as exc:
-        raise ValidationError(f"model file {path}: not a {FORMAT} file ({type(exc).__name__})") from None
+        raise ValidationError(
+            f"model file {path}: not a {FORMAT} file ({type(exc).__name__})"
+        ) from None
     net.eval()
     return FeatureModel(dict(meta), net, path, hashlib.sha256(data).hexdigest()[:16])
 
@@ -200,7 +204,9 @@ def resolve(root: Path, spec: str | Path) -> Path:
         v = current_version(root, name)
     path = features_dir(root) / name / f"v{(v or 0):04d}.pt"
     if v is None or not path.is_file():
-        raise NotFoundError(f"model {text!r}: not found in {features_dir(root)} (see `kuri-customizer models`)")
+        raise NotFoundError(
+            f"model {text!r}: not found in {features_dir(root)} (see `kuri-customizer models`)"
+        )
     return path
 
 

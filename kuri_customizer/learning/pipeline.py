@@ -95,7 +95,9 @@ def train_model(
     init_state = None
     if init is not None:
         if init.modality is not modality or init.dim != dim:
-            raise KuriError(f"--init {init.name}: encodes {init.modality.value} d={init.dim}, need {modality.value} d={dim}")
+            raise KuriError(
+                f"--init {init.name}: encodes {init.modality.value} d={init.dim}, need {modality.value} d={dim}"
+            )
         init_state = {k: v.clone() for k, v in init.net.state_dict().items()}
     result = train(config, table.x, train_sets, val_sets, init_state=init_state, progress=progress)
     scope = scope or (user_scope(user) if (user and source == "local") else "population")
@@ -111,7 +113,9 @@ def train_model(
         "epochs_run": len(result.history) - 1,
         "steps": result.steps,
         "seconds": result.seconds,
-        "history": [{k: clean(v) if k != "epoch" else v for k, v in h.items()} for h in result.history],
+        "history": [
+            {k: clean(v) if k != "epoch" else v for k, v in h.items()} for h in result.history
+        ],
     }
     meta = {
         "name": name,
@@ -122,7 +126,11 @@ def train_model(
         "data_fingerprint": fingerprint(sets, source, include_queries, collection),
         "library_version": table.version,
         "inputs_version": INPUTS_VERSION,
-        "config": {**config.to_json(), "include_queries": include_queries, "val_fraction": val_fraction},
+        "config": {
+            **config.to_json(),
+            "include_queries": include_queries,
+            "val_fraction": val_fraction,
+        },
         "n_sets": len(sets),
         "n_train_sets": len(train_sets),
         "n_val_sets": len(val_sets),
@@ -134,7 +142,10 @@ def train_model(
     if save:
         model = save_model(root, result.net, meta)
     else:
-        model = FeatureModel({**meta, "version": 0, "modality": modality.value, "method": method, "dim": dim}, result.net)
+        model = FeatureModel(
+            {**meta, "version": 0, "modality": modality.value, "method": method, "dim": dim},
+            result.net,
+        )
     summary = {
         "name": model.name,
         "version": model.version,

@@ -29,7 +29,11 @@ from kuri_customizer.names import Modality
 DEFAULT_DIM = 16
 """Feature size of the default features."""
 
-PRETRAIN_EPOCHS: dict[Modality, int] = {Modality.KINETIC: 8, Modality.AUDITORY: 20, Modality.VISUAL: 4}
+PRETRAIN_EPOCHS: dict[Modality, int] = {
+    Modality.KINETIC: 8,
+    Modality.AUDITORY: 20,
+    Modality.VISUAL: 4,
+}
 """Autoencoder epochs per modality (one epoch = one pass over the library)."""
 
 SCOPE = "pretrained"
@@ -63,7 +67,9 @@ def ensure_pretrained(
         progress: per-epoch callback.
     """
     with _LOCK:
-        return _ensure(data_dir, lib, modality, dim=dim, table=table, epochs=epochs, progress=progress)
+        return _ensure(
+            data_dir, lib, modality, dim=dim, table=table, epochs=epochs, progress=progress
+        )
 
 
 def _ensure(

@@ -146,7 +146,9 @@ class FinalSignal:
 def _file(study_dir: Path, rel: Path) -> Path:
     path = Path(study_dir) / rel
     if not path.is_file():
-        raise NotFoundError(f"{path}: study file not found; pass --study DIR pointing at the study data")
+        raise NotFoundError(
+            f"{path}: study file not found; pass --study DIR pointing at the study data"
+        )
     return path
 
 

@@ -19,6 +19,7 @@ item of each ranking.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from kuri_customizer.errors import ValidationError
+from kuri_customizer.errors import NotFoundError, ValidationError
 from kuri_customizer.learning.queries import select_query
 from kuri_customizer.learning.rewards._threads import single_blas_thread
 from kuri_customizer.learning.rewards.evidence import (
@@ -135,6 +136,9 @@ class Suggester:
         seed: seeds every posterior.
         beta: rationality of the user model.
         n_particles: SMC particles per posterior.
+        n_moves: MALA moves per particle after each resampling (fewer than the model's default
+            keeps the refresh after an event fast).
+        population_ttl_s: how long other users' finalized signals are cached.
         exploration_weight: weight of a try as evidence (0 = tries are ignored; default).
         ranking_mode: ``plackett_luce`` (default) or ``pairs``.
     """
@@ -148,6 +152,8 @@ class Suggester:
         seed: int = 0,
         beta: float = 20.0,
         n_particles: int = 512,
+        n_moves: int = 4,
+        population_ttl_s: float = 10.0,
         exploration_weight: float = 0.0,
         ranking_mode: RankingMode = DEFAULT_RANKING_MODE,
     ) -> None:
@@ -157,6 +163,11 @@ class Suggester:
         self.seed = int(seed)
         self.beta = float(beta)
         self.n_particles = int(n_particles)
+        self.n_moves = int(n_moves)
+        self.population_ttl_s = float(population_ttl_s)
+        self._population_cache: dict[
+            tuple[Signal, Modality], tuple[float, list[tuple[BehaviorRef, str]]]
+        ] = {}
         self.exploration_weight = float(exploration_weight)
         self.ranking_mode: RankingMode = ranking_mode
         self._states: dict[tuple[Signal, Modality], _State] = {}
@@ -184,6 +195,7 @@ class Suggester:
             n_particles=self.n_particles,
             rng=np.random.default_rng([self.seed, key]),
             beta=self.beta,
+            n_moves=self.n_moves,
         )
         st = _State(refs, {r: i for i, r in enumerate(refs)}, raw, feats, model)
         self._states[(signal, modality)] = st
@@ -246,7 +258,7 @@ class Suggester:
         if evidence or st.scores is None:
             with single_blas_thread():
                 st.scores = st.model.expected_reward(st.feats)
-                st.sigma = st.model.uncertainty(st.feats)
+            st.sigma = None  # the whole library's uncertainty is computed on demand
 
     # -------------------------------------------------------------- scoring
     def scores(
@@ -254,7 +266,10 @@ class Suggester:
     ) -> tuple[list[BehaviorRef], np.ndarray, np.ndarray]:
         """(refs, expected reward (N,), uncertainty (N,)) of the whole library, synced."""
         st = self.sync(signal, modality)
-        assert st.scores is not None and st.sigma is not None
+        if st.sigma is None:
+            with single_blas_thread():
+                st.sigma = st.model.uncertainty(st.feats)
+        assert st.scores is not None
         return st.refs, st.scores, st.sigma
 
     def n_evidence(self, signal: Signal | str, modality: Modality | str) -> int:
@@ -285,23 +300,30 @@ class Suggester:
         self, st: _State, signal: Signal, modality: Modality
     ) -> list[tuple[BehaviorRef, str]]:
         out: list[tuple[BehaviorRef, str]] = [(r, src) for r, src in st.chosen.items()]
-        mine = (
-            self.store.final_signals(self.user).get(signal, {}).get(modality)
-            if self._has_user(self.user)
-            else None
-        )
+        try:
+            mine = self.store.final_signals(self.user).get(signal, {}).get(modality)
+        except NotFoundError:
+            mine = None
         if mine is not None:
             out.insert(0, (mine, "you finalized"))
+        out.extend(self._population(signal, modality))
+        return [(r, src) for r, src in out if r in st.index]
+
+    def _population(self, signal: Signal, modality: Modality) -> list[tuple[BehaviorRef, str]]:
+        """Other users' finalized behaviors for (signal, modality), cached a few seconds."""
+        now = time.monotonic()
+        hit = self._population_cache.get((signal, modality))
+        if hit is not None and now - hit[0] < self.population_ttl_s:
+            return hit[1]
+        found: list[tuple[BehaviorRef, str]] = []
         for u in self.store.list_users():
             if u.name == self.user:
                 continue
             ref = self.store.final_signals(u.name).get(signal, {}).get(modality)
             if ref is not None:
-                out.append((ref, f"finalized by {u.name}"))
-        return [(r, src) for r, src in out if r in st.index]
-
-    def _has_user(self, name: str) -> bool:
-        return any(u.name == name for u in self.store.list_users())
+                found.append((ref, f"finalized by {u.name}"))
+        self._population_cache[(signal, modality)] = (now, found)
+        return found
 
     def suggest(
         self,
@@ -328,7 +350,7 @@ class Suggester:
             raise ValidationError(f"diversity: expected 0..1, got {diversity}")
         sig, mod = parse_signal(signal), parse_modality(modality)
         st = self.sync(sig, mod)
-        assert st.scores is not None and st.sigma is not None
+        assert st.scores is not None
         n = len(st.refs)
         if n == 0:
             return []
@@ -359,14 +381,18 @@ class Suggester:
             max_sim = np.maximum(max_sim, sim)
             live &= sim < max_similarity
         ex_idx = np.array([st.index[r] for r, _ in exemplars], dtype=np.int64)
+        chosen_ids = cand[picked]
+        sigma = (
+            st.model.uncertainty(st.feats[chosen_ids]) if st.sigma is None else st.sigma[chosen_ids]
+        )
         out = []
-        for j in picked:
+        for j_pick, j in enumerate(picked):
             i = int(cand[j])
             out.append(
                 Suggestion(
                     st.refs[i],
                     float(st.scores[i]),
-                    float(st.sigma[i]),
+                    float(sigma[j_pick]),
                     self._explain(unit, i, ex_idx, exemplars, st),
                 )
             )

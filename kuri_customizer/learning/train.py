@@ -23,7 +23,7 @@ import os
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -97,7 +97,9 @@ class TrainConfig:
         method_spec(self.method)
         check_dim(self.dim)
         if self.epochs < 0 or self.batch_size < 1 or self.nproc < 1 or self.triplets_per_set < 1:
-            raise ValidationError("train: epochs ≥ 0, batch_size ≥ 1, nproc ≥ 1, triplets_per_set ≥ 1")
+            raise ValidationError(
+                "train: epochs ≥ 0, batch_size ≥ 1, nproc ≥ 1, triplets_per_set ≥ 1"
+            )
         if self.clock not in ("wall", "cpu"):
             raise ValidationError(f"train: clock must be wall or cpu, got {self.clock!r}")
         if self.lr <= 0:
@@ -207,7 +209,9 @@ def fit(
 
     result = TrainResult(net=net)
     result.initial_val_acc = result.val_acc = validate()
-    result.history.append({"epoch": 0, "loss": float("nan"), "val_acc": result.val_acc, "seconds": 0.0})
+    result.history.append(
+        {"epoch": 0, "loss": float("nan"), "val_acc": result.val_acc, "seconds": 0.0}
+    )
     if progress is not None and rank == 0:
         progress(0, config.epochs, result.history[-1])
     triplet_mode = spec.triplet
@@ -234,7 +238,9 @@ def fit(
             trip = sample_triplets(sets, step_units, rng) if triplet_mode else None
             eps = None
             if spec.vae:
-                eps_all = torch.randn((batch, 3 if triplet_mode else 1, config.dim), generator=noise)
+                eps_all = torch.randn(
+                    (batch, 3 if triplet_mode else 1, config.dim), generator=noise
+                )
                 eps = eps_all[lo:hi].reshape(-1, config.dim)
             rows = trip[lo:hi].reshape(-1) if trip is not None else step_units[lo:hi]
             xb = x[torch.as_tensor(rows)]
@@ -242,7 +248,9 @@ def fit(
             per_item = torch.zeros(local)
             if triplet_mode:
                 m = mu.view(local, 3, -1)
-                per_item = per_item + symmetric_triplet_loss(m[:, 0], m[:, 1], m[:, 2], margin=config.alpha)
+                per_item = per_item + symmetric_triplet_loss(
+                    m[:, 0], m[:, 1], m[:, 2], margin=config.alpha
+                )
             if rec is not None:
                 r = config.recon_weight * recon_loss(rec, xb)
                 per_item = per_item + (r.view(local, 3).sum(1) if triplet_mode else r)
@@ -263,7 +271,9 @@ def fit(
         total, count = _sum_all(total, count, world)
         acc = validate()
         elapsed = now() - start
-        result.history.append({"epoch": epoch, "loss": total / max(count, 1), "val_acc": acc, "seconds": elapsed})
+        result.history.append(
+            {"epoch": epoch, "loss": total / max(count, 1), "val_acc": acc, "seconds": elapsed}
+        )
         if progress is not None and rank == 0:
             progress(epoch, config.epochs, result.history[-1])
         if not math.isnan(acc) and (acc > best or math.isnan(best)):
@@ -329,7 +339,11 @@ def train(
     Returns:
         The result; with DDP the network and history come from rank 0.
     """
-    xt = torch.as_tensor(np.asarray(x, dtype=np.float32)) if not isinstance(x, torch.Tensor) else x.float()
+    xt = (
+        torch.as_tensor(np.asarray(x, dtype=np.float32))
+        if not isinstance(x, torch.Tensor)
+        else x.float()
+    )
     if config.nproc == 1:
         return fit(config, xt, train_sets, val_sets, init_state=init_state, progress=progress)
     return _train_ddp(config, xt, train_sets, val_sets, init_state=init_state, progress=progress)
@@ -350,11 +364,21 @@ def _train_ddp(
         tmpdir = Path(tmp)
         payload = tmpdir / "payload.pt"
         torch.save(
-            {"config": config, "x": x, "train": list(train_sets), "val": list(val_sets), "init": init_state},
+            {
+                "config": config,
+                "x": x,
+                "train": list(train_sets),
+                "val": list(val_sets),
+                "init": init_state,
+            },
             payload,
         )
         ctx = mp.start_processes(
-            _ddp_entry, args=(config.nproc, str(tmpdir)), nprocs=config.nproc, join=False, start_method="spawn"
+            _ddp_entry,
+            args=(config.nproc, str(tmpdir)),
+            nprocs=config.nproc,
+            join=False,
+            start_method="spawn",
         )
         out_path = tmpdir / "result.pt"
         progress_path = tmpdir / "progress.pt"
@@ -366,8 +390,7 @@ def _train_ddp(
     net = make_net(config.modality, config.dim, config.method, seed=config.seed)
     net.load_state_dict(out["state"])
     net.eval()
-    res = out["result"]
-    return replace(res, net=net)
+    return TrainResult(net=net, **out["fields"])
 
 
 def _relay_progress(path: Path, seen: int, config: TrainConfig, progress: ProgressFn | None) -> int:
@@ -406,7 +429,8 @@ def _ddp_entry(rank: int, world: int, tmp: str) -> None:
         )  # fmt: skip
         if rank == 0:
             state = {k: v.detach().clone() for k, v in res.net.state_dict().items()}
-            torch.save({"state": state, "result": replace(res, net=None)}, tmpdir / "result.tmp")
+            fields = {k: v for k, v in vars(res).items() if k != "net"}
+            torch.save({"state": state, "fields": fields}, tmpdir / "result.tmp")
             os.replace(tmpdir / "result.tmp", tmpdir / "result.pt")
     finally:
         dist.destroy_process_group()

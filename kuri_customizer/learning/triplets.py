@@ -39,7 +39,9 @@ def sample_triplet(s: IndexedSet, rng: np.random.Generator) -> tuple[int, int, i
         ValueError: the set cannot give a triplet (see :attr:`IndexedSet.can_sample`).
     """
     if not s.can_sample:
-        raise ValueError("presented set needs ≥ 1 explored, ≥ 1 ignored and one side with ≥ 2 items")
+        raise ValueError(
+            "presented set needs ≥ 1 explored, ≥ 1 ignored and one side with ≥ 2 items"
+        )
     explored_side = bool(rng.random() < 0.5)
     if explored_side and len(s.explored) < 2:
         explored_side = False

@@ -65,7 +65,8 @@ class BackgroundTrainer:
 
     Args:
         data_dir: the data directory (database, models, caches).
-        lib: the open library.
+        lib: the open library (None: the trainer opens the data directory's catalog itself,
+            without building, at its first job).
         every: new explorations of (user, modality) that trigger a job.
         method: training method of the personal model (a triplet method).
         epochs: maximum epochs per job.
@@ -79,7 +80,7 @@ class BackgroundTrainer:
     def __init__(
         self,
         data_dir: Path,
-        lib: Any,
+        lib: Any = None,
         *,
         every: int = 10,
         method: str = "clea",
@@ -93,7 +94,7 @@ class BackgroundTrainer:
         if every < 1:
             raise ValueError("every must be ≥ 1")
         self.data_dir = Path(data_dir)
-        self.lib = lib
+        self._lib = lib
         self.every = every
         self.method = method
         self.epochs = epochs
@@ -113,8 +114,20 @@ class BackgroundTrainer:
         self._idle = threading.Event()
         self._idle.set()
         self._jobs = 0
-        self._thread = threading.Thread(target=self._run, name="kuri-background-trainer", daemon=True)
+        self._thread = threading.Thread(
+            target=self._run, name="kuri-background-trainer", daemon=True
+        )
         self._thread.start()
+
+    @property
+    def lib(self) -> Any:
+        """The library the jobs read (opened at first use when none was given)."""
+        with self._lock:
+            if self._lib is None:
+                from kuri_customizer.library import open_library
+
+                self._lib = open_library(self.data_dir, build=False, progress=False)
+            return self._lib
 
     # ---- what the app calls --------------------------------------------------------------
     def notify(self, user: str, modality: Modality | str, n: int = 1) -> bool:
@@ -184,11 +197,17 @@ class BackgroundTrainer:
         k_val = max(1, int(round(self.val_fraction * len(sets))))
         train_sets, val_sets = sets[: len(sets) - k_val], sets[len(sets) - k_val :]
 
-        def done(swapped: bool, new_acc: float, model: FeatureModel, reason: str, old: float) -> RetrainEvent:
-            return RetrainEvent(user, modality, swapped, old, new_acc, model, reason, time.perf_counter() - start)
+        def done(
+            swapped: bool, new_acc: float, model: FeatureModel, reason: str, old: float
+        ) -> RetrainEvent:
+            return RetrainEvent(
+                user, modality, swapped, old, new_acc, model, reason, time.perf_counter() - start
+            )
 
         if len(sets) < self.min_sets or not train_sets:
-            return done(False, math.nan, current, f"{len(sets)} usable sets; need {self.min_sets}", math.nan)
+            return done(
+                False, math.nan, current, f"{len(sets)} usable sets; need {self.min_sets}", math.nan
+            )
         config = TrainConfig(
             modality=modality, method=self.method, dim=current.dim, epochs=self.epochs, seed=seed,
             patience=max(5, self.epochs // 4), batch_size=64,
@@ -201,7 +220,13 @@ class BackgroundTrainer:
         res = train(config, table.x, train_sets, val_sets, init_state=init)
         new_acc = res.val_acc
         if res.best_epoch == 0 or not new_acc >= old_acc:
-            return done(False, new_acc, current, f"held-out accuracy {new_acc:.3f} < {old_acc:.3f} (kept)", old_acc)
+            return done(
+                False,
+                new_acc,
+                current,
+                f"held-out accuracy {new_acc:.3f} < {old_acc:.3f} (kept)",
+                old_acc,
+            )
         meta = {
             "name": model_name(user_scope(user), modality, None, self.method, current.dim),
             "scope": user_scope(user),
@@ -220,4 +245,6 @@ class BackgroundTrainer:
         }  # fmt: skip
         model = save_model(self.data_dir, res.net, meta)
         library_embeddings(self.data_dir, self.lib, modality, model)  # refresh the cache now
-        return done(True, new_acc, model, f"held-out accuracy {old_acc:.3f} → {new_acc:.3f}", old_acc)
+        return done(
+            True, new_acc, model, f"held-out accuracy {old_acc:.3f} → {new_acc:.3f}", old_acc
+        )

@@ -98,7 +98,7 @@ def build_builtin(
         t0 = time.perf_counter()
         did: dict[str, Any] = {"version": source.version}
         if force or not complete or version != source.version:
-            n = write_records(lib, source, on_progress=on_progress)
+            n = write_records(lib, source, on_progress=on_progress, force=force)
             did["records"] = n
             thumbs_complete = False
         if thumbs and (force or not thumbs_complete):
@@ -110,8 +110,14 @@ def build_builtin(
     return report
 
 
-def write_records(lib: Library, source: Any, *, on_progress: ProgressCallback | None = None) -> int:
-    """Replace the builtin records of ``source.modality`` in one transaction."""
+def write_records(
+    lib: Library, source: Any, *, on_progress: ProgressCallback | None = None, force: bool = True
+) -> int:
+    """Replace the builtin records of ``source.modality`` in one transaction.
+
+    With ``force=False`` nothing is written when the same version is already complete (a
+    concurrent build got there first).
+    """
     m: Modality = source.modality
     entries = source.entries()
     stage = f"{m.value} records"
@@ -137,6 +143,12 @@ def write_records(lib: Library, source: Any, *, on_progress: ProgressCallback | 
         )
         tag_rows.append(tags)
     with lib.transaction() as conn:
+        done = conn.execute(
+            "SELECT 1 FROM lib_sources WHERE collection=? AND modality=? AND version=? AND complete=1",
+            (BUILTIN, m.value, source.version),
+        ).fetchone()
+        if done and not force:  # another process finished the same build while we waited
+            return len(rows)
         conn.execute(
             "DELETE FROM lib_behaviors WHERE collection=? AND modality=?", (BUILTIN, m.value)
         )

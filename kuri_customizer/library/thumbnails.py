@@ -212,5 +212,5 @@ def kinetic_thumbnail(trajectory: np.ndarray, times: np.ndarray | None = None) -
     for label, color in zip(JOINT_LEGEND, JOINT_COLORS, strict=True):
         draw.rectangle([x, 5, x + 6, 11], fill=color)
         draw.text((x + 9, 2), label, fill=(60, 60, 60))
-        x += 13 + 6 * len(label)
+        x += 15 + int(draw.textlength(label))
     return np.asarray(img)

@@ -11,7 +11,7 @@ trajectory itself on the feasible ones.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -74,6 +74,8 @@ class BehaviorCheck:
     """(3,) rad: executed vs commanded."""
     max_commanded: np.ndarray
     """(3,) rad: largest absolute deviation executed vs commanded."""
+    max_speed_executed: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """(3,) rad/s: fastest executed motion between two control ticks."""
 
     @property
     def feasible(self) -> bool:
@@ -98,6 +100,7 @@ class BehaviorCheck:
             "rms_reference": [round(float(x), 5) for x in self.rms_reference],
             "rms_commanded": [round(float(x), 5) for x in self.rms_commanded],
             "max_commanded": [round(float(x), 5) for x in self.max_commanded],
+            "max_speed_executed": [round(float(x), 4) for x in self.max_speed_executed],
             "within_bounds": self.within_bounds,
         }
 
@@ -112,12 +115,18 @@ def check_behavior(
 
 def judge(result: Tracking, feas: Feasibility, *, ref: str = "") -> BehaviorCheck:
     """The metrics of a :class:`Tracking`."""
+    if len(result.times) > 1:
+        speed = np.abs(np.diff(result.executed, axis=0)) / np.diff(result.times)[:, None]
+        max_speed = speed.max(axis=0)
+    else:
+        max_speed = np.zeros(3)
     return BehaviorCheck(
         ref=ref,
         feasibility=feas,
         rms_reference=rms(result.executed, result.reference),
         rms_commanded=rms(result.executed, result.commanded),
         max_commanded=np.abs(result.executed - result.commanded).max(axis=0),
+        max_speed_executed=max_speed,
     )
 
 
@@ -136,6 +145,8 @@ class CheckSummary:
     """(3,) rad."""
     max_rms_commanded_feasible: np.ndarray
     """(3,) rad, over the feasible behaviors (zeros if none)."""
+    max_speed_executed: np.ndarray
+    """(3,) rad/s: fastest executed motion between ticks over all behaviors."""
 
     def as_dict(self) -> dict:
         """JSON-ready summary."""
@@ -148,6 +159,7 @@ class CheckSummary:
             "p95_rms_reference": self.p95_rms_reference.round(5).tolist(),
             "max_rms_reference": self.max_rms_reference.round(5).tolist(),
             "max_rms_commanded_feasible": self.max_rms_commanded_feasible.round(5).tolist(),
+            "max_speed_executed": self.max_speed_executed.round(4).tolist(),
         }
 
 
@@ -163,6 +175,7 @@ def summarize(checks: list[BehaviorCheck]) -> CheckSummary:
         p95_rms_reference=np.percentile(ref, 95, axis=0) if len(ref) else np.zeros(3),
         max_rms_reference=ref.max(axis=0) if len(ref) else np.zeros(3),
         max_rms_commanded_feasible=np.max(feas, axis=0) if feas else np.zeros(3),
+        max_speed_executed=np.max([c.max_speed_executed for c in checks], axis=0),
     )
 
 

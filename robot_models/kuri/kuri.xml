@@ -8,6 +8,7 @@
     <geom contype="0" conaffinity="0" group="1"/>
   </default>
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.93 0.94 0.96" rgb2="0.62 0.66 0.72" width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.80" rgb2="0.74 0.74 0.72" width="512" height="512"/>
     <material name="floor" texture="grid" texrepeat="8 8" reflectance="0.05"/>
     <material name="body" rgba="0.745098 0.788235 0.796078 1" specular="0.3" shininess="0.4"/>

@@ -52,6 +52,12 @@ class Shots:
         ARTIFACTS.mkdir(exist_ok=True)
 
     def save(self, name: str, *, doc: bool = False) -> Path:
+        # The software-WebGL warning of viser is about this headless browser, not the app.
+        close = self.page.locator(".mantine-Notification-root").filter(
+            has_text="Software WebGL"
+        )
+        if close.count():
+            close.locator("button").first.click()
         path = ARTIFACTS / f"app_{name}.png"
         self.page.screenshot(path=str(path))
         if doc and self.docs:
@@ -70,7 +76,10 @@ def field(page, label: str):
 
 def button(page, name: str):
     """The visible button whose text is ``name`` (a regex when it starts with ^)."""
-    text = re.compile(name) if name.startswith("^") else re.compile(f"^\\s*{re.escape(name)}\\s*$")
+    if name.startswith("^"):
+        text = re.compile("^\\s*" + name[1:])
+    else:
+        text = re.compile(f"^\\s*{re.escape(name)}\\s*$")
     return page.locator("button:visible").filter(has_text=text).first
 
 
@@ -286,9 +295,6 @@ def run_e2e(home: Path) -> None:
 
             # Finalize: keep the visual and the kinetic choice, no sound.
             page.get_by_role("tab", name="Finalize").click()
-            time.sleep(1)
-            page.screenshot(path="/tmp/kapp/fin.png")
-            print([b.inner_text() for b in page.locator("button:visible").all()])
             button(page, "^Keep visual: ").click()
             button(page, "No auditory").click()
             button(page, "^Keep kinetic: ").click()
@@ -320,7 +326,7 @@ def run_e2e(home: Path) -> None:
             page.get_by_role("tab", name="Finalize").click()
             text = page.locator("body").inner_text()
             name = app.services.behavior(BehaviorRef.parse(visual_ref)).name
-            assert name in text and "none" in text
+            assert name in text and "none (left out)" in text
             assert "3/3" in text
             Shots(page).save("resumed", doc=True)
             browser.close()

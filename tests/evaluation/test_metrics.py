@@ -89,8 +89,11 @@ def test_paired_tests_match_scipy_and_bonferroni() -> None:
 
     rng = np.random.default_rng(0)
     base = rng.normal(size=12)
-    scores = {"a": base + 1.0 + 0.1 * rng.normal(size=12), "b": base + 0.05 * rng.normal(size=12),
-              "c": base + 0.02 * rng.normal(size=12)}
+    scores = {
+        "a": base + 1.0 + 0.1 * rng.normal(size=12),
+        "b": base + 0.05 * rng.normal(size=12),
+        "c": base + 0.02 * rng.normal(size=12),
+    }
     tests = m.paired_tests(scores, against="c")
     assert [(t.a, t.b) for t in tests] == [("a", "c"), ("b", "c")]
     ref = stats.ttest_rel(scores["a"], scores["c"])

@@ -20,7 +20,9 @@ from kuri_customizer.names import Modality
 HEADER = "condition,rank,signal,trial,modality,id,pid,name,time\r\n"
 
 
-def _write(folder: Path, name: str, pid: int, trials: list[list[int]], modality: str = "kinetic") -> None:
+def _write(
+    folder: Path, name: str, pid: int, trials: list[list[int]], modality: str = "kinetic"
+) -> None:
     lines = [HEADER]
     for t, items in enumerate(trials):  # items worst to best; written in rank order
         for rank, ident in enumerate(items):
@@ -56,7 +58,9 @@ def test_loader_on_fixture(tmp_path: Path) -> None:
 
 def test_loader_rejects_a_bad_file(tmp_path: Path) -> None:
     root = _fixture(tmp_path)
-    (root / "ranking" / "results" / "4idle.csv").write_text(HEADER + "random,9,idle,0,kinetic,1,4,x,0\r\n")
+    (root / "ranking" / "results" / "4idle.csv").write_text(
+        HEADER + "random,9,idle,0,kinetic,1,4,x,0\r\n"
+    )
     with pytest.raises(KuriError, match="4idle.csv"):
         load_rankings(root)
     with pytest.raises(KuriError, match="ranking results not found"):

@@ -120,7 +120,9 @@ def test_population_structure_users_of_a_signal_agree_more() -> None:
     world = PopulationModel.create(A.shape[1], seed=0, individual_scale=0.3)
     pop = simulate_population(A, range(200), Modality.KINETIC, model=world, n_users=6, seed=3)
     w = {s: [u.weights for u in pop.users if u.signal is s] for s in Signal}
-    within = np.mean([np.corrcoef(x, y)[0, 1] for x in w[Signal.IDLE] for y in w[Signal.IDLE] if x is not y])
+    within = np.mean(
+        [np.corrcoef(x, y)[0, 1] for x in w[Signal.IDLE] for y in w[Signal.IDLE] if x is not y]
+    )
     across = np.mean([np.corrcoef(x, y)[0, 1] for x in w[Signal.IDLE] for y in w[Signal.HAS_ITEM]])
     assert within > across
 
@@ -128,7 +130,9 @@ def test_population_structure_users_of_a_signal_agree_more() -> None:
 def test_rankings_follow_the_study_protocol() -> None:
     A = _attributes()
     world = PopulationModel.create(A.shape[1], seed=0)
-    users = [SimulatedUser(A, signal="idle", rng=np.random.default_rng(i), model=world) for i in range(4)]
+    users = [
+        SimulatedUser(A, signal="idle", rng=np.random.default_rng(i), model=world) for i in range(4)
+    ]
     for r in simulate_rankings(users, n_items=200, seed=0):
         assert len(r.trials) == 10 and all(len(set(t)) == 5 for t in r.trials)
         assert {t[-1] for t in r.trials[:4]} <= set(r.trials[4])
@@ -141,6 +145,10 @@ def test_bad_input_is_a_kuri_error() -> None:
         SimulatedUser(np.zeros((1, 3)), signal="idle", rng=np.random.default_rng(0))
     with pytest.raises(KuriError, match="ids"):
         simulate_population(
-            _attributes(), range(5), Modality.VISUAL,
-            model=PopulationModel.create(12, seed=0), n_users=1, seed=0,
+            _attributes(),
+            range(5),
+            Modality.VISUAL,
+            model=PopulationModel.create(12, seed=0),
+            n_users=1,
+            seed=0,
         )

@@ -22,6 +22,6 @@ def test_two_processes_match_one() -> None:
     )  # fmt: skip
     assert one.steps == two.steps > 0
     assert seen == [0, 1, 2, 3]
-    for (k, a), b in zip(one.net.state_dict().items(), two.net.state_dict().values()):
+    for (k, a), b in zip(one.net.state_dict().items(), two.net.state_dict().values(), strict=True):
         assert torch.allclose(a, b, atol=1e-5, rtol=1e-4), k
     assert abs(one.history[-1]["val_acc"] - two.history[-1]["val_acc"]) < 1e-9

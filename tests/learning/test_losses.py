@@ -37,10 +37,14 @@ def test_triplet_hand_made() -> None:
 
 @given(feats, feats, feats, st.floats(0, 5))
 @settings(max_examples=60, deadline=None)
-def test_symmetric_in_anchor_positive(a: np.ndarray, p: np.ndarray, n: np.ndarray, m: float) -> None:
+def test_symmetric_in_anchor_positive(
+    a: np.ndarray, p: np.ndarray, n: np.ndarray, m: float
+) -> None:
     ta, tp, tn = map(torch.from_numpy, (a, p, n))
     assert torch.allclose(
-        symmetric_triplet_loss(ta, tp, tn, margin=m), symmetric_triplet_loss(tp, ta, tn, margin=m), atol=1e-3
+        symmetric_triplet_loss(ta, tp, tn, margin=m),
+        symmetric_triplet_loss(tp, ta, tn, margin=m),
+        atol=1e-3,
     )
 
 
@@ -67,7 +71,10 @@ def test_recon_and_kl() -> None:
     assert torch.allclose(kl_loss(mu + 1.0, lv), torch.full((3,), 0.5))
 
 
-@given(arrays(np.float32, (3, 4), elements=st.floats(-5, 5, width=32)), arrays(np.float32, (3, 4), elements=st.floats(-5, 5, width=32)))
+@given(
+    arrays(np.float32, (3, 4), elements=st.floats(-5, 5, width=32)),
+    arrays(np.float32, (3, 4), elements=st.floats(-5, 5, width=32)),
+)
 @settings(max_examples=40, deadline=None)
 def test_kl_nonnegative(mu: np.ndarray, lv: np.ndarray) -> None:
     assert torch.all(kl_loss(torch.from_numpy(mu), torch.from_numpy(lv)) >= -1e-5)

@@ -41,7 +41,7 @@ def test_preprocessing_shapes() -> None:
     sr = 16000
     t = np.arange(sr) / sr
     mel = log_mel(np.sin(2 * np.pi * 880 * t).astype(np.float32), sr)
-    assert mel.shape == (64, 64) and 0.0 <= mel.min() and mel.max() <= 1.0
+    assert mel.shape == (64, 64) and mel.min() >= 0.0 and mel.max() <= 1.0
     assert mel[:, :12].mean() > mel[:, 20:].mean()  # 1 s of sound, then silence
     frames = np.zeros((12, 64, 64, 3), dtype=np.uint8)
     frames[6:, :, :, 0] = 255
@@ -57,7 +57,10 @@ def test_versions_and_atomic_current(tmp_path: Path) -> None:
     assert (m1.version, m2.version) == (1, 2) and versions(tmp_path, name) == [1, 2]
     assert current_version(tmp_path, name) == 2 and m1.key != m2.key
     assert load_model(tmp_path, name).version == 2
-    assert load_model(tmp_path, f"{name}@1").version == 1 and load_model(tmp_path, f"{name}@v1").meta["metrics"]["val_acc"] == 0.6
+    assert (
+        load_model(tmp_path, f"{name}@1").version == 1
+        and load_model(tmp_path, f"{name}@v1").meta["metrics"]["val_acc"] == 0.6
+    )
     # a run that died before its rename leaves only a temp file: version 2 stays current
     (m2.path.parent / ".v0003.pt.123.tmp").write_bytes(b"partial")
     assert load_model(tmp_path, name).version == 2

@@ -45,7 +45,10 @@ def test_mislabelled_rows_fixed(study_dir: Path) -> None:
     assert fixed[1035].user == "study:14" and fixed[1035].signal is Signal.SEARCHING
     assert all(r.collection == BUILTIN for r in fixed[1035].options)
     assert all(r.collection == "study" for r in fixed[1305].options)
-    assert max(r.id for s in fixed.values() if s.modality is Modality.AUDITORY for r in s.options) <= 866
+    assert (
+        max(r.id for s in fixed.values() if s.modality is Modality.AUDITORY for r in s.options)
+        <= 866
+    )
 
 
 def test_names_and_collections(study_dir: Path) -> None:
@@ -74,7 +77,7 @@ def test_missing_and_bad_files(tmp_path: Path) -> None:
         load_explorations(tmp_path)
     (tmp_path / "exploration").mkdir()
     (tmp_path / "exploration" / "plays_and_options.csv").write_text(
-        "pid,type,signal,explored,ignored\n3,kinetic,idle,\"1,x\",2\n"
+        'pid,type,signal,explored,ignored\n3,kinetic,idle,"1,x",2\n'
     )
     with pytest.raises(ValidationError, match="line 2: explored"):
         load_explorations(tmp_path)

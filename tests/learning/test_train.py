@@ -20,7 +20,9 @@ from .conftest import preference_sets, tiny_table
 def test_kinetic_methods_loss_drops(method: str) -> None:
     table = tiny_table(Modality.KINETIC, n=40)
     sets = preference_sets(table, 24)
-    cfg = TrainConfig(Modality.KINETIC, method=method, dim=8, epochs=8, batch_size=16, seed=0, patience=0)
+    cfg = TrainConfig(
+        Modality.KINETIC, method=method, dim=8, epochs=8, batch_size=16, seed=0, patience=0
+    )
     res = train(cfg, table.x, sets[:18], sets[18:])
     losses = [h["loss"] for h in res.history[1:]]
     assert len(losses) == 8 and all(math.isfinite(v) for v in losses)
@@ -42,28 +44,40 @@ def test_random_is_untrained_and_seeded() -> None:
     table = tiny_table(Modality.KINETIC, n=10)
     res = train(TrainConfig(Modality.KINETIC, method="random", dim=8, seed=3), table.x, [], [])
     ref = make_net(Modality.KINETIC, 8, "random", seed=3)
-    assert all(torch.equal(a, b) for a, b in zip(res.net.state_dict().values(), ref.state_dict().values()))
+    assert all(
+        torch.equal(a, b)
+        for a, b in zip(res.net.state_dict().values(), ref.state_dict().values(), strict=True)
+    )
     assert res.steps == 0
 
 
 def test_deterministic_with_seed() -> None:
     table = tiny_table(Modality.KINETIC, n=30)
     sets = preference_sets(table, 16)
-    cfg = TrainConfig(Modality.KINETIC, method="clea+vae", dim=8, epochs=3, batch_size=8, seed=5, patience=0)
+    cfg = TrainConfig(
+        Modality.KINETIC, method="clea+vae", dim=8, epochs=3, batch_size=8, seed=5, patience=0
+    )
     a = train(cfg, table.x, sets, [])
     b = train(cfg, table.x, sets, [])
-    for (k, va), vb in zip(a.net.state_dict().items(), b.net.state_dict().values()):
+    for (k, va), vb in zip(a.net.state_dict().items(), b.net.state_dict().values(), strict=True):
         assert torch.equal(va, vb), k
     x = torch.as_tensor(table.x.astype(np.float32))
     assert torch.equal(a.net.embed(x), a.net.embed(x))  # fixed GRU state: no randomness
-    c = train(TrainConfig(Modality.KINETIC, method="clea+vae", dim=8, epochs=3, batch_size=8, seed=6), table.x, sets, [])
+    c = train(
+        TrainConfig(Modality.KINETIC, method="clea+vae", dim=8, epochs=3, batch_size=8, seed=6),
+        table.x,
+        sets,
+        [],
+    )
     assert not torch.equal(a.net.embed(x), c.net.embed(x))
 
 
 def test_clea_learns_and_early_stopping_keeps_best() -> None:
     table = tiny_table(Modality.KINETIC, n=60)
     sets = preference_sets(table, 60, users=6)
-    cfg = TrainConfig(Modality.KINETIC, method="clea", dim=8, epochs=40, batch_size=32, seed=0, patience=5)
+    cfg = TrainConfig(
+        Modality.KINETIC, method="clea", dim=8, epochs=40, batch_size=32, seed=0, patience=5
+    )
     res = train(cfg, table.x, sets[:45], sets[45:])
     accs = [h["val_acc"] for h in res.history]
     assert res.val_acc == max(accs) and res.val_acc > res.initial_val_acc + 0.1
@@ -82,4 +96,6 @@ def test_bad_config() -> None:
         TrainConfig(Modality.KINETIC, method="simclr")
     with pytest.raises(ValidationError, match="dim"):
         TrainConfig(Modality.KINETIC, dim=0)
-    assert TrainConfig(Modality.KINETIC).alpha == 2.0 and TrainConfig(Modality.VISUAL).kl_beta == 1.0
+    assert (
+        TrainConfig(Modality.KINETIC).alpha == 2.0 and TrainConfig(Modality.VISUAL).kl_beta == 1.0
+    )

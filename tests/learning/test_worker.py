@@ -96,15 +96,33 @@ def test_pipeline_on_local_sets(tmp_path: Path) -> None:
         tmp_path, lib, modality=Modality.KINETIC, method="clea+ae", dim=8, source="local", epochs=3, seed=0,
     )  # fmt: skip
     assert summary["name"] == "population.kinetic.all.clea+ae.d8" and summary["version"] == 1
-    assert summary["sets"] == {"total": 24, "train": 18, "val": 6, "unusable": 0, "options_not_in_library": 0}
+    assert summary["sets"] == {
+        "total": 24,
+        "train": 18,
+        "val": 6,
+        "unusable": 0,
+        "options_not_in_library": 0,
+    }
     assert len(summary["held_out_users"]) == 1
     meta = model.meta
-    for key in ("method", "modality", "signal", "dim", "data_fingerprint", "library_version", "metrics"):
+    for key in (
+        "method",
+        "modality",
+        "signal",
+        "dim",
+        "data_fingerprint",
+        "library_version",
+        "metrics",
+    ):
         assert key in meta
     assert len(meta["metrics"]["history"]) == 4
-    personal, s2 = train_model(tmp_path, lib, modality=Modality.KINETIC, dim=8, source="local", user="ann", epochs=2)
+    personal, s2 = train_model(
+        tmp_path, lib, modality=Modality.KINETIC, dim=8, source="local", user="ann", epochs=2
+    )
     assert personal.name == "user-ann.kinetic.all.clea.d8" and s2["sets"]["val"] >= 1
     with pytest.raises(KuriError, match="no presented set"):
-        train_model(tmp_path, lib, modality=Modality.KINETIC, source="local", user="nobody", epochs=1)
+        train_model(
+            tmp_path, lib, modality=Modality.KINETIC, source="local", user="nobody", epochs=1
+        )
     with pytest.raises(KuriError, match="--study"):
         train_model(tmp_path, lib, modality=Modality.KINETIC, source="study", epochs=1)

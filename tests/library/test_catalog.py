@@ -200,3 +200,57 @@ def test_auditory_thumbnail_is_a_spectrogram(tmp_path) -> None:
     high = np.asarray(Image.open(lib.thumbnail("auditory:5")), dtype=float)
     # brightest row: a higher tone sits higher in the image (smaller row index)
     assert high.sum(axis=(1, 2)).argmax() < low.sum(axis=(1, 2)).argmax()
+
+
+def test_concurrent_builds_agree(tmp_path) -> None:
+    import threading
+
+    errors = []
+
+    def run() -> None:
+        try:
+            lib = Library(tmp_path)
+            build_builtin(lib, progress=False, workers=1, sources=[FakeKinetic("fake-9", 25)])
+            lib.close()
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    lib = Library(tmp_path)
+    assert lib.count("kinetic") == 25 and len(lib.search("head", limit=100)) == 25
+
+
+def test_older_catalog_layout_is_replaced(tmp_path) -> None:
+    import sqlite3
+
+    from kuri_customizer import paths
+
+    conn = sqlite3.connect(str(paths.database_path(tmp_path)))
+    conn.executescript(
+        "CREATE TABLE lib_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+        "INSERT INTO lib_meta VALUES ('schema_version', '1');"
+        "CREATE TABLE lib_behaviors (rowid INTEGER PRIMARY KEY, name TEXT);"
+        "CREATE VIRTUAL TABLE lib_fts USING fts5 (name);"
+        "CREATE TABLE store_users (id INTEGER PRIMARY KEY, name TEXT);"
+        "INSERT INTO store_users VALUES (1, 'alice');"
+    )
+    conn.close()
+    lib = _lib(tmp_path, FakeKinetic())
+    assert lib.count("kinetic") == 30 and lib.search("nod", modality="kinetic")
+    assert lib.execute("SELECT name FROM store_users") == [("alice",)]  # other layers' tables stay
+
+
+def test_session_uses_a_temporary_home() -> None:
+    import os
+    import tempfile
+
+    from kuri_customizer import paths
+
+    home = os.environ["KURI_CUSTOMIZER_HOME"]
+    assert home.startswith(tempfile.gettempdir())
+    assert paths.data_dir() == paths.data_dir(home)

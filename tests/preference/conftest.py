@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,7 +40,7 @@ def simulate_choices(
 
 
 @pytest.fixture
-def unit_features() -> "callable":  # type: ignore[valid-type]
+def unit_features() -> Callable[[int, int, int], tuple[np.ndarray, np.ndarray]]:
     def make(n: int, d: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         rng = np.random.default_rng(seed)
         f = rng.standard_normal((n, d))
@@ -58,7 +59,9 @@ class FakeStore:
     answers: list[QueryAnswer] = field(default_factory=list)
     ranks: list[Ranking] = field(default_factory=list)
     sets: list[PresentedSet] = field(default_factory=list)
-    finals: dict[str, dict[Signal, dict[Modality, BehaviorRef | None]]] = field(default_factory=dict)
+    finals: dict[str, dict[Signal, dict[Modality, BehaviorRef | None]]] = field(
+        default_factory=dict
+    )
     _ids: itertools.count = field(default_factory=lambda: itertools.count(1))
 
     def _check(self, user: str) -> None:
@@ -74,7 +77,9 @@ class FakeStore:
         opts = tuple(BehaviorRef.parse(o) for o in options)
         ch = None if choice is None else BehaviorRef.parse(choice)
         self.answers.append(
-            QueryAnswer(i, user, parse_signal(signal), parse_modality(modality), time.time(), opts, ch)
+            QueryAnswer(
+                i, user, parse_signal(signal), parse_modality(modality), time.time(), opts, ch
+            )
         )
         return i
 
@@ -82,14 +87,16 @@ class FakeStore:
         self._check(user)
         i = next(self._ids)
         refs = tuple(BehaviorRef.parse(o) for o in worst_to_best)
-        self.ranks.append(Ranking(i, user, parse_signal(signal), parse_modality(modality), time.time(), refs))
+        self.ranks.append(
+            Ranking(i, user, parse_signal(signal), parse_modality(modality), time.time(), refs)
+        )
         return i
 
     def finalize(self, user, signal, modality, ref) -> None:  # type: ignore[no-untyped-def]
         self._check(user)
-        self.finals.setdefault(user, {}).setdefault(parse_signal(signal), {})[parse_modality(modality)] = (
-            None if ref is None else BehaviorRef.parse(ref)
-        )
+        self.finals.setdefault(user, {}).setdefault(parse_signal(signal), {})[
+            parse_modality(modality)
+        ] = None if ref is None else BehaviorRef.parse(ref)
 
     def final_signals(self, user: str) -> dict[Signal, dict[Modality, BehaviorRef | None]]:
         self._check(user)

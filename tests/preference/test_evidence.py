@@ -25,7 +25,10 @@ finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
 
 
 @settings(max_examples=60, deadline=None)
-@given(arrays(np.float64, st.tuples(st.integers(1, 4), st.integers(2, 6)), elements=finite), st.floats(0.01, 100))
+@given(
+    arrays(np.float64, st.tuples(st.integers(1, 4), st.integers(2, 6)), elements=finite),
+    st.floats(0.01, 100),
+)
 def test_choice_probabilities_sum_to_one(rewards: np.ndarray, beta: float) -> None:
     p = choice_probs(rewards, beta=beta)
     assert np.all(np.isfinite(p))

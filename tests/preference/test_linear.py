@@ -54,7 +54,13 @@ def test_extreme_features_give_finite_values(scale: float) -> None:
         model.update(Choice(feats[[i, i + 1, i + 2]], i % 3))
         model.update(Preference(feats[i], feats[i + 5]))
     model.update(Ranking(feats[:5]))
-    for arr in (model.samples, model.weights, model.mean_w, model.expected_reward(feats), model.uncertainty(feats)):
+    for arr in (
+        model.samples,
+        model.weights,
+        model.mean_w,
+        model.expected_reward(feats),
+        model.uncertainty(feats),
+    ):
         assert np.all(np.isfinite(arr))
     assert np.all(np.linalg.norm(model.samples, axis=1) <= 1 + 1e-9)
 

@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kuri_customizer.learning.rewards.evidence import Choice, FactorTable, factors_of, logsumexp_rows
+from kuri_customizer.learning.rewards.evidence import (
+    Choice,
+    FactorTable,
+    factors_of,
+    logsumexp_rows,
+)
 from kuri_customizer.learning.rewards.linear import LinearBayesReward
 from kuri_customizer.learning.rewards.mcmc import (
     _target_v,
@@ -44,7 +49,8 @@ def test_gradient_in_gaussian_coordinates_matches_finite_differences() -> None:
         e = np.zeros(d)
         e[j] = 1e-6
         num[:, j] = (
-            _target_v(v + e, table, eff, 3.0, fast=False)[2] - _target_v(v - e, table, eff, 3.0, fast=False)[2]
+            _target_v(v + e, table, eff, 3.0, fast=False)[2]
+            - _target_v(v - e, table, eff, 3.0, fast=False)[2]
         ) / 2e-6
     np.testing.assert_allclose(g, num, atol=1e-5)
 
@@ -72,7 +78,13 @@ def test_gold_standard_reports_effective_samples(unit_features) -> None:  # type
     table = FactorTable(4)
     table.extend(factors_of(simulate_choices(feats, w_true, 20, np.random.default_rng(7))))
     g = gold_standard_alignment(
-        table, w_true, beta=20.0, rng=np.random.default_rng(8), n_chains=200, burn_in=50, n_steps=100
+        table,
+        w_true,
+        beta=20.0,
+        rng=np.random.default_rng(8),
+        n_chains=200,
+        burn_in=50,
+        n_steps=100,
     )
     assert 0.5 < g.alignment <= 1.0
     assert g.tau >= 1.0 and g.effective_samples <= 200 * 100

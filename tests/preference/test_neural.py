@@ -32,7 +32,12 @@ def test_learns_held_out_preferences_and_reports_uncertainty() -> None:
     model = NeuralReward(8, seed=1, n_members=3, epochs=30, hidden=64)
     model.fit(_pairs(feats[:300], w, 120, rng))
     test = _pairs(feats[300:], w, 200, rng)
-    acc = np.mean([model.expected_reward(p.preferred[None])[0] > model.expected_reward(p.other[None])[0] for p in test])
+    acc = np.mean(
+        [
+            model.expected_reward(p.preferred[None])[0] > model.expected_reward(p.other[None])[0]
+            for p in test
+        ]
+    )
     assert acc > 0.8
     sigma = model.uncertainty(feats)
     assert sigma.shape == (400,) and np.all(sigma >= 0) and sigma.max() > 0

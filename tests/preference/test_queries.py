@@ -64,3 +64,14 @@ def test_select_query_draws_distinct_items_from_the_library(unit_features) -> No
     assert information_gain(u.T[q].T[None])[0] > 1.5 * ig_rand
     with pytest.raises(ValidationError):
         select_query(model, feats[:2], rng=np.random.default_rng(0))
+
+
+@settings(max_examples=30, deadline=None)
+@given(arrays(np.float64, (40, 16), elements=st.floats(-150, 150)), st.booleans())
+def test_fast_pool_information_gain_equals_log_space_formula(u: np.ndarray, none: bool) -> None:
+    from kuri_customizer.learning.queries import _Pool
+
+    sets = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 39], [10, 20, 30]])
+    fast = _Pool(u, 3).ig([sets[:, 0], sets[:, 1], sets[:, 2]], none_option=none)
+    exact = information_gain(u[sets].transpose(0, 2, 1), none_option=none)
+    np.testing.assert_allclose(fast, exact, atol=1e-9)

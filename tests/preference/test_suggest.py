@@ -32,7 +32,9 @@ def _provider(refs, feats):  # type: ignore[no-untyped-def]
     return lambda modality, signal: (refs, feats)
 
 
-def _answer_like_a_bell_lover(options: list[BehaviorRef], bell: np.ndarray, feats: np.ndarray) -> BehaviorRef | None:
+def _answer_like_a_bell_lover(
+    options: list[BehaviorRef], bell: np.ndarray, feats: np.ndarray
+) -> BehaviorRef | None:
     with_bell = [r for r in options if bell[r.id]]
     if not with_bell:
         return None
@@ -47,7 +49,9 @@ def test_scripted_bell_lover_moves_the_suggestions(fake_store, library) -> None:
     for _ in range(15):
         options = sug.next_query("idle", "auditory")
         assert len(set(options)) == 3
-        fake_store.log_query_answer("alice", "idle", "auditory", options, _answer_like_a_bell_lover(options, bell, feats))
+        fake_store.log_query_answer(
+            "alice", "idle", "auditory", options, _answer_like_a_bell_lover(options, bell, feats)
+        )
     top = sug.suggest("idle", "auditory", top=5)
     n_bell = sum(bool(bell[s.ref.id]) for s in top)
     assert n_bell >= 3, (n_bell, [str(s.ref) for s in top])
@@ -125,12 +129,17 @@ def test_population_exemplars_and_whole_signal(fake_store, library) -> None:  # 
     sug = Suggester(fake_store, lambda m, s: (by_mod[m], feats), user="dan", seed=0, n_particles=64)
     top = sug.suggest(Signal.IDLE, Modality.AUDITORY, top=3)
     assert len(top) == 3
-    assert all(s.explanation is not None and s.explanation.source.startswith("finalized by") for s in top)
+    assert all(
+        s.explanation is not None and s.explanation.source.startswith("finalized by") for s in top
+    )
     assert "resembles" in top[0].explanation.text  # type: ignore[union-attr]
     whole = sug.suggest_signal("idle")
     assert set(whole.best) == set(Modality)
     assert all(v is not None for v in whole.best.values())
-    assert [u for u, _, _ in whole.from_users] and {u for u, _, _ in whole.from_users} <= {"eve", "fay"}
+    assert [u for u, _, _ in whole.from_users] and {u for u, _, _ in whole.from_users} <= {
+        "eve",
+        "fay",
+    }
     with pytest.raises(ValidationError):
         sug.suggest("idle", "auditory", top=0)
     bad = Suggester(fake_store, lambda m, s: (refs, np.full((N_ITEMS, 2), np.nan)), user="dan")
@@ -148,14 +157,23 @@ def test_works_with_the_real_store(tmp_path, library) -> None:  # type: ignore[n
         sug = Suggester(store, _provider(refs, feats), user="gus", seed=0, n_particles=128)
         for _ in range(5):
             opts = sug.next_query("has_info", "auditory")
-            store.log_query_answer("gus", "has_info", "auditory", opts, _answer_like_a_bell_lover(opts, bell, feats))
+            store.log_query_answer(
+                "gus", "has_info", "auditory", opts, _answer_like_a_bell_lover(opts, bell, feats)
+            )
         pid = store.log_presented("gus", "has_info", "auditory", refs[:20], context="search")
         store.log_try("gus", pid, refs[3])
         store.log_ranking("gus", "has_info", "auditory", refs[20:25])
         assert sug.n_evidence("has_info", "auditory") == 6
         top = sug.suggest("has_info", "auditory", top=5)
         assert len(top) == 5
-        weak = Suggester(store, _provider(refs, feats), user="gus", seed=0, n_particles=128, exploration_weight=0.3)
+        weak = Suggester(
+            store,
+            _provider(refs, feats),
+            user="gus",
+            seed=0,
+            n_particles=128,
+            exploration_weight=0.3,
+        )
         assert weak.n_evidence("has_info", "auditory") == 7
     finally:
         store.close()

@@ -69,6 +69,9 @@ def test_tracking_within_bounds(backend, movements, ident: int) -> None:
         assert (result.rms_commanded <= REFERENCE_BOUND).all()
     assert result.within_bounds
     assert result.feasible == feasibility(movements[ident]).feasible
+    # The setpoint never exceeds the limits; the servo's catch-up after a sudden reversal
+    # may, briefly (benchmarks/bench_robot.py: at most ~1.2x over all 2,125 movements).
+    assert (result.max_speed_executed <= JOINT_VELOCITY_LIMIT * 1.25).all()
 
 
 def test_infeasible_movement_deviates_from_command(movements) -> None:

@@ -162,7 +162,9 @@ def test_robot_check_an_imported_collection(capsys, tmp_path: Path) -> None:
     t = np.linspace(0, 2, 21)
     for name, amp in (("slow.csv", 0.2), ("fast.csv", 0.7)):
         speed = 4 * np.pi if name == "fast.csv" else np.pi  # fast: up to 8.8 rad/s on pan
-        rows = ["time,pan,tilt,eyelids"] + [f"{x:.3f},{amp * np.sin(speed * x):.4f},0,0.1" for x in t]
+        rows = ["time,pan,tilt,eyelids"] + [
+            f"{x:.3f},{amp * np.sin(speed * x):.4f},0,0.1" for x in t
+        ]
         (folder / name).write_text("\n".join(rows) + "\n")
     home = tmp_path / "lib"
     lib = open_library(home, build=False, progress=False)
@@ -170,10 +172,23 @@ def test_robot_check_an_imported_collection(capsys, tmp_path: Path) -> None:
         import_collection(lib, folder, modality="kinetic", collection="mine", in_process=True)
     finally:
         lib.close()
-    code, out, err = run(capsys, "robot", "check", "--collection", "mine", "--data-dir", str(home), "--json")
+    code, out, err = run(
+        capsys, "robot", "check", "--collection", "mine", "--data-dir", str(home), "--json"
+    )
     assert code == 0, err
     doc = json.loads(out)
     assert [b["ref"] for b in doc["behaviors"]] == ["mine/kinetic:0", "mine/kinetic:1"]
     assert [b["feasible"] for b in doc["behaviors"]] == [False, True]  # sorted: fast, slow
     code, _, err = run(capsys, "robot", "check", "--collection", "nosuch", "--data-dir", str(home))
     assert code == 2 and "nosuch" in err
+
+
+def test_render_mid_behavior_differs_from_neutral(capsys, tmp_path: Path) -> None:
+    from PIL import Image
+
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    size = ("--width", "64", "--height", "64")
+    assert run(capsys, "render", "-o", str(a), *size)[0] == 0
+    assert run(capsys, "render", "kinetic:630", "--time", "2.6", "-o", str(b), *size)[0] == 0
+    diff = np.abs(np.asarray(Image.open(a), float) - np.asarray(Image.open(b), float))
+    assert diff.mean() > 0.5  # the head turned and the lids dropped

@@ -77,3 +77,34 @@ def test_no_sound_device_warns_once_and_continues(tmp_path: Path) -> None:
     assert out["reason"] == "finished"
     assert all(v != v for v in out["sound_start_t"])  # NaN: no sink reported a start
     assert out["wall"] < 5.0  # two 0.4 s playbacks: nothing hung
+
+
+def test_a_stuck_device_does_not_hang(monkeypatch: pytest.MonkeyPatch) -> None:
+    import threading
+    import time
+    import types
+    import warnings
+
+    import numpy as np
+
+    from kuri_customizer.library.records import AuditoryData
+    from kuri_customizer.robot import speaker
+
+    release = threading.Event()
+    fake = types.ModuleType("simpleaudio")
+    fake.play_buffer = lambda *args: release.wait(10)  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "simpleaudio", fake)
+    monkeypatch.setattr(speaker, "_warned", False)
+    out = speaker.SpeakerOutput(open_timeout_s=0.2)
+    snd = AuditoryData(np.zeros(100, np.float32), 8000)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        t0 = time.perf_counter()
+        assert out.on_sound(0.0, snd) is None
+        assert out.on_sound(1.0, snd) is None  # known bad: skipped at once, no second warning
+        elapsed = time.perf_counter() - t0
+    release.set()
+    assert elapsed < 1.0 and out.available is False
+    assert [str(w.message) for w in caught] == [
+        "no local sound device (timed out); continuing without sound"
+    ]

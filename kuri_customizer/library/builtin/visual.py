@@ -281,28 +281,7 @@ class VisualSource:
         Raises:
             KuriError: for a malformed recipe or option.
         """
-        for key in ("style", "glyph", "motion", "palette", "background", "tempo"):
-            if key not in recipe:
-                raise KuriError(f"visual recipe: field {key!r} missing (got {sorted(recipe)})")
-        if not isinstance(size, int) or not MIN_SIZE <= size <= MAX_SIZE:
-            raise KuriError(
-                f"visual load: size must be an int in [{MIN_SIZE}, {MAX_SIZE}], got {size!r}"
-            )
-        motion = MOTIONS.get(recipe["motion"])
-        if motion is None:
-            raise KuriError(
-                f"visual recipe: motion {recipe['motion']!r} unknown; expected one of {', '.join(MOTION_NAMES)}"
-            )
-        if recipe["tempo"] not in TEMPOS:
-            raise KuriError(
-                f"visual recipe: tempo {recipe['tempo']!r} unknown; expected slow, medium or fast"
-            )
-        try:
-            codepoint = int(str(recipe["glyph"]), 16)
-        except ValueError:
-            raise KuriError(
-                f"visual recipe: glyph {recipe['glyph']!r} is not a hex code point"
-            ) from None
+        codepoint = _validate(recipe, size)
         total, fps = TEMPOS[recipe["tempo"]]
         if n_frames is None:
             indices = np.arange(total)
@@ -314,6 +293,43 @@ class VisualSource:
             indices = (np.arange(n_frames) * total) // n_frames
         frames = render_frames(recipe, [int(i) for i in indices], size=size, codepoint=codepoint)
         return VisualData(frames=frames, fps=fps * len(indices) / total)
+
+    def representative_frame(self, recipe: dict, *, size: int = 96) -> np.ndarray:
+        """The one frame that shows an animation best (``poster_index``), for thumbnails.
+
+        Returns:
+            Shape (size, size, 3), uint8 RGB.
+
+        Raises:
+            KuriError: for a malformed recipe or size.
+        """
+        codepoint = _validate(recipe, size)
+        return render_frames(recipe, [poster_index(recipe)], size=size, codepoint=codepoint)[0]
+
+
+def _validate(recipe: dict, size: int) -> int:
+    """Check a recipe and a size; returns the glyph's code point."""
+    for key in ("style", "glyph", "motion", "palette", "background", "tempo"):
+        if key not in recipe:
+            raise KuriError(f"visual recipe: field {key!r} missing (got {sorted(recipe)})")
+    if not isinstance(size, int) or not MIN_SIZE <= size <= MAX_SIZE:
+        raise KuriError(
+            f"visual load: size must be an int in [{MIN_SIZE}, {MAX_SIZE}], got {size!r}"
+        )
+    if recipe["motion"] not in MOTIONS:
+        raise KuriError(
+            f"visual recipe: motion {recipe['motion']!r} unknown; expected one of {', '.join(MOTION_NAMES)}"
+        )
+    if recipe["tempo"] not in TEMPOS:
+        raise KuriError(
+            f"visual recipe: tempo {recipe['tempo']!r} unknown; expected slow, medium or fast"
+        )
+    try:
+        return int(str(recipe["glyph"]), 16)
+    except ValueError:
+        raise KuriError(
+            f"visual recipe: glyph {recipe['glyph']!r} is not a hex code point"
+        ) from None
 
 
 def frame_count(recipe: dict) -> int:

@@ -111,19 +111,23 @@ def _bump(t: float, at: float, width: float) -> float:
 
 
 def pulse(ctx: FrameContext, t: float) -> None:
+    """Scale swells and shrinks once per loop."""
     ctx.draw_icon(s=1.0 + 0.2 * math.cos(TAU * t))
 
 
 def heartbeat(ctx: FrameContext, t: float) -> None:
+    """Two quick beats (lub-dub), then rest."""
     ctx.draw_icon(s=1.0 + 0.22 * _bump(t, 0.0, 0.045) + 0.14 * _bump(t, 0.18, 0.045))
 
 
 def breathe(ctx: FrameContext, t: float) -> None:
+    """Slow fade and swell, like breathing."""
     w = 0.5 - 0.5 * math.cos(TAU * t)
     ctx.draw_icon(s=0.84 + 0.16 * w, opacity=0.3 + 0.7 * w)
 
 
 def glow(ctx: FrameContext, t: float) -> None:
+    """Steady icon in a pulsing halo."""
     w = 0.5 - 0.5 * math.cos(TAU * t)
     for k, rad in enumerate((0.5, 0.42, 0.34)):
         ctx.dot(0.5, 0.5, rad * (0.8 + 0.2 * w), opacity=(0.08 + 0.1 * w) * (k + 1) / 2)
@@ -131,24 +135,29 @@ def glow(ctx: FrameContext, t: float) -> None:
 
 
 def blink(ctx: FrameContext, t: float) -> None:
+    """On, briefly off, on again."""
     on = _smooth(abs(t - 0.5) * 12.0 - 1.5)
     ctx.draw_icon(opacity=0.12 + 0.88 * on)
 
 
 def spin(ctx: FrameContext, t: float) -> None:
+    """One full turn per loop."""
     ctx.draw_icon(angle=360.0 * t)
 
 
 def flip(ctx: FrameContext, t: float) -> None:
+    """Turns around its vertical axis like a coin (back side in the accent colour)."""
     c = math.cos(TAU * (t + 0.08))
     ctx.draw_icon(sx=max(0.04, abs(c)), color=None if c >= 0 else mix(ctx.icon, ctx.accent, 0.6))
 
 
 def rock(ctx: FrameContext, t: float) -> None:
+    """Tilts left and right."""
     ctx.draw_icon(angle=16.0 * math.cos(TAU * t))
 
 
 def swing(ctx: FrameContext, t: float) -> None:
+    """Swings from a pivot above it, like a bell."""
     ctx.draw_icon(
         angle=24.0 * math.cos(TAU * t) * (0.7 + 0.3 * math.cos(TAU * t)),
         pivot=(0.0, -0.55),
@@ -157,6 +166,7 @@ def swing(ctx: FrameContext, t: float) -> None:
 
 
 def shake(ctx: FrameContext, t: float) -> None:
+    """A burst of side-to-side shaking mid-loop."""
     env = math.sin(math.pi * min(1.0, t / 0.6)) if t < 0.6 else 0.0
     ctx.draw_icon(
         dx=0.1 * env * math.sin(TAU * 5.0 * t), angle=-5.0 * env * math.sin(TAU * 5.0 * t)
@@ -164,11 +174,13 @@ def shake(ctx: FrameContext, t: float) -> None:
 
 
 def jelly(ctx: FrameContext, t: float) -> None:
+    """Squashes and stretches."""
     w = math.cos(TAU * t)
     ctx.draw_icon(sx=1.0 + 0.14 * w, sy=1.0 - 0.14 * w)
 
 
 def tada(ctx: FrameContext, t: float) -> None:
+    """Grows and wiggles, then rests."""
     if t < 0.6:
         u = t / 0.6
         ctx.draw_icon(
@@ -187,6 +199,7 @@ def _shadow(ctx: FrameContext, lift: float) -> None:
 
 
 def bounce(ctx: FrameContext, t: float) -> None:
+    """Jumps and lands with a squash over its shadow."""
     h = abs(math.sin(math.pi * t))
     squash = max(0.0, 0.15 - h) / 0.15
     _shadow(ctx, h)
@@ -194,6 +207,7 @@ def bounce(ctx: FrameContext, t: float) -> None:
 
 
 def drop(ctx: FrameContext, t: float) -> None:
+    """Falls in from above and bounces to rest."""
     if t < 0.3:
         y = -1.3 * (1.0 - (t / 0.3) ** 2)
     elif t < 0.5:
@@ -206,12 +220,14 @@ def drop(ctx: FrameContext, t: float) -> None:
 
 
 def float_(ctx: FrameContext, t: float) -> None:
+    """Hovers up and down over its shadow."""
     h = 0.5 - 0.5 * math.cos(TAU * t)
     _shadow(ctx, h)
     ctx.draw_icon(dy=-0.12 * h)
 
 
 def zoom(ctx: FrameContext, t: float) -> None:
+    """Grows in from small, holds, shrinks away."""
     if t < 0.4:
         s = 0.15 + 0.85 * _ease_out_back(t / 0.4)
     elif t < 0.85:
@@ -222,6 +238,7 @@ def zoom(ctx: FrameContext, t: float) -> None:
 
 
 def slide(ctx: FrameContext, t: float) -> None:
+    """Slides in from the left, holds, leaves to the right."""
     span = 0.5 + 0.5 * ctx.size / ctx.side
     if t < 0.35:
         x = -span * (1.0 - _ease_out_back(t / 0.35))
@@ -233,6 +250,7 @@ def slide(ctx: FrameContext, t: float) -> None:
 
 
 def peek(ctx: FrameContext, t: float) -> None:
+    """Rises from behind a horizon line, looks, sinks back."""
     u = _smooth(t / 0.3) if t < 0.7 else 1.0 - _smooth((t - 0.7) / 0.3)
     alpha = ctx.draw_icon(dy=0.95 * (1.0 - u), opacity=0.0)
     horizon = int(ctx.size / 2 + ctx.side * 0.55)
@@ -242,6 +260,7 @@ def peek(ctx: FrameContext, t: float) -> None:
 
 
 def fill(ctx: FrameContext, t: float) -> None:
+    """Fills with colour from the bottom up."""
     level = _smooth(t / 0.75)
     alpha = ctx.draw_icon(opacity=0.28)
     n = ctx.size
@@ -252,6 +271,7 @@ def fill(ctx: FrameContext, t: float) -> None:
 
 
 def shine(ctx: FrameContext, t: float) -> None:
+    """A highlight sweeps diagonally across the icon."""
     alpha = ctx.draw_icon(color=mix(ctx.icon, ctx.screen, 0.25))
     n = ctx.size
     pos = (-0.3 + 1.6 * t) * 2.0 * n
@@ -260,6 +280,7 @@ def shine(ctx: FrameContext, t: float) -> None:
 
 
 def orbit(ctx: FrameContext, t: float) -> None:
+    """A dot with a trail circles the icon."""
     ctx.draw_icon(s=0.85)
     for k in range(5):
         a = TAU * (t - 0.035 * k)
@@ -272,6 +293,7 @@ def orbit(ctx: FrameContext, t: float) -> None:
 
 
 def ripple(ctx: FrameContext, t: float) -> None:
+    """Rings spread out from behind the icon."""
     n = ctx.size
     for k in range(2):
         u = (t + 0.5 * k) % 1.0
@@ -285,6 +307,7 @@ def ripple(ctx: FrameContext, t: float) -> None:
 
 
 def radar(ctx: FrameContext, t: float) -> None:
+    """A sweep turns behind the icon inside range rings."""
     n = ctx.size
     blend(ctx.canvas, sector(n, 360.0 * t, 100.0), ctx.accent, 0.45)
     blend(ctx.canvas, ring(n, n * 0.46, max(1.0, n * 0.015)), ctx.accent, 0.6)
@@ -293,6 +316,7 @@ def radar(ctx: FrameContext, t: float) -> None:
 
 
 def progress(ctx: FrameContext, t: float) -> None:
+    """A ring fills around the icon."""
     n = ctx.size
     blend(ctx.canvas, ring(n, n * 0.43, n * 0.045), ctx.accent, 0.2)
     blend(
@@ -304,12 +328,14 @@ def progress(ctx: FrameContext, t: float) -> None:
 
 
 def spinner(ctx: FrameContext, t: float) -> None:
+    """A loading arc turns around the icon."""
     n = ctx.size
     blend(ctx.canvas, ring(n, n * 0.44, n * 0.03, start=360.0 * t, extent=90.0), ctx.accent)
     ctx.draw_icon(s=0.8)
 
 
 def dash(ctx: FrameContext, t: float) -> None:
+    """A ring of dots with one lit dot moving round."""
     for k in range(10):
         a = TAU * (k / 10.0 + t / 10.0)
         ctx.dot(
@@ -322,6 +348,7 @@ def dash(ctx: FrameContext, t: float) -> None:
 
 
 def typing(ctx: FrameContext, t: float) -> None:
+    """Three dots bounce in turn below the icon."""
     ctx.draw_icon(s=0.78, dy=-0.16)
     for k in range(3):
         h = max(0.0, math.sin(TAU * (t - 0.15 * k)))
@@ -329,6 +356,7 @@ def typing(ctx: FrameContext, t: float) -> None:
 
 
 def sparkle(ctx: FrameContext, t: float) -> None:
+    """Sparkles twinkle around the icon."""
     ctx.draw_icon(s=0.85)
     spots = ((0.18, 0.2), (0.83, 0.27), (0.8, 0.82), (0.2, 0.76), (0.5, 0.1))
     for k, (x, y) in enumerate(spots):
@@ -339,6 +367,7 @@ def sparkle(ctx: FrameContext, t: float) -> None:
 
 
 def bubbles(ctx: FrameContext, t: float) -> None:
+    """Bubbles rise from the icon, like a sleeper's."""
     ctx.draw_icon(s=0.82, dy=0.08, dx=-0.08)
     for k in range(3):
         u = (t + k / 3.0) % 1.0
@@ -351,6 +380,7 @@ def bubbles(ctx: FrameContext, t: float) -> None:
 
 
 def badge(ctx: FrameContext, t: float) -> None:
+    """A notification dot pops in at the corner and pulses."""
     ctx.draw_icon(s=0.88, dy=0.04)
     pop = _ease_out_back((t - 0.1) / 0.2) if t > 0.1 else 0.0
     beat = 1.0 + 0.12 * math.sin(TAU * 2.0 * t) * (t > 0.3)
@@ -359,6 +389,7 @@ def badge(ctx: FrameContext, t: float) -> None:
 
 
 def scan(ctx: FrameContext, t: float) -> None:
+    """A scan line sweeps up and down, lighting the icon."""
     n = ctx.size
     u = 0.5 - 0.5 * math.cos(TAU * t)
     alpha = ctx.draw_icon(opacity=0.35)

@@ -6,6 +6,7 @@ shape (H, W) in [0, 1]; the motion module composes them into frames.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -14,6 +15,7 @@ import numpy as np
 from kuri_customizer.errors import KuriError
 
 RGB = tuple[int, int, int]
+_FONT_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -135,6 +137,11 @@ def glyph_mask(font_file: str, codepoint: int, side: int) -> np.ndarray:
     Raises:
         KuriError: when the font has no such glyph.
     """
+    with _FONT_LOCK:  # one FreeType face is shared by every thread
+        return _rasterise(font_file, codepoint, side)
+
+
+def _rasterise(font_file: str, codepoint: int, side: int) -> np.ndarray:
     from PIL import Image, ImageDraw
 
     font = _font(font_file, side)

@@ -235,3 +235,21 @@ def test_render_frames_matches_load(entries: list[BuiltinEntry]) -> None:
     total = frame_count(r)
     picked = render_frames(r, [0, total // 2, total - 1], size=40)
     assert np.array_equal(picked, full[[0, total // 2, total - 1]])
+
+
+def test_representative_frame(source: VisualSource, entries: list[BuiltinEntry]) -> None:
+    e = entries[999]
+    frame = source.representative_frame(e.recipe)
+    assert frame.shape == (96, 96, 3) and frame.dtype == np.uint8
+    full = source.load(e.recipe, size=96).frames
+    assert np.array_equal(frame, full[poster_index(e.recipe)])
+    with pytest.raises(KuriError, match="motion"):
+        source.representative_frame({**e.recipe, "motion": "nope"})
+
+
+def test_smaller_library_option() -> None:
+    small = VisualSource(n_behaviors=1500)
+    assert len(small.entries()) == 1500
+    assert small.version != VisualSource.version
+    with pytest.raises(KuriError, match="n_behaviors"):
+        VisualSource(n_behaviors=0)

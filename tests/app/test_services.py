@@ -1,0 +1,86 @@
+"""The app's adapter to the learning layer: never blocks a click, says what is missing."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from kuri_customizer.app.session import ClientSession
+from kuri_customizer.names import BehaviorRef, Modality, Signal
+
+
+@dataclass
+class _Expl:
+    text: str
+
+
+@dataclass
+class _Sug:
+    ref: BehaviorRef
+    score: float
+    explanation: _Expl | None
+
+
+class FakeSuggester:
+    """Prefers higher ids; evidence = number of tries seen."""
+
+    def __init__(self, user: str) -> None:
+        self.user = user
+        self.synced: list[tuple[Signal, Modality]] = []
+
+    def sync(self, signal, modality):
+        time.sleep(0.05)
+        self.synced.append((signal, modality))
+
+    def order(self, signal, modality, refs):
+        return sorted(refs, key=lambda r: -r.id)
+
+    def n_evidence(self, signal, modality):
+        return 1
+
+    def next_query(self, signal, modality, *, k=3):
+        return [BehaviorRef.builtin(modality, i) for i in (7, 8, 9)][:k]
+
+    def suggest(self, signal, modality, *, top=5):
+        return [
+            _Sug(BehaviorRef.builtin(modality, 140 - i), 1.0 - 0.1 * i, _Expl("resembles x"))
+            for i in range(top)
+        ]
+
+
+def wait_ready(services, user, signal, modality):
+    end = time.monotonic() + 10
+    while not services.learning_ready(user, signal, modality):
+        assert time.monotonic() < end
+        time.sleep(0.02)
+
+
+def test_learning_off_says_what_suggestions_need(fake_services):
+    s = ClientSession(fake_services)
+    s.select_user("ann")
+    result = s.suggestions(Modality.VISUAL)
+    assert isinstance(result, str) and "learning" in result
+
+
+def test_order_queries_and_suggestions_once_the_model_is_warm(fake_services):
+    fake_services.learning = True
+    fake_services._suggester_factory = FakeSuggester
+    s = ClientSession(fake_services, player=fake_services.make_player([]))
+    s.select_user("ann")
+    first = s.search(Modality.KINETIC, "")
+    assert first.refs[0].id == 0  # relevance order while the model warms up
+    msg = s.suggestions(Modality.KINETIC)
+    assert isinstance(msg, str) and "Preparing" in msg
+    wait_ready(fake_services, "ann", Signal.IDLE, Modality.KINETIC)
+    again = s.search(Modality.KINETIC, "")
+    assert [r.id for r in again.refs] == sorted((r.id for r in first.refs), reverse=True)
+    q = s.new_quick_choice(Modality.KINETIC)
+    assert [r.id for r in q.refs] == [7, 8, 9]
+    sugg = s.suggestions(Modality.KINETIC)
+    assert not isinstance(sugg, str)
+    assert [x.ref.id for x in sugg] == [140, 139, 138, 137, 136]
+    assert sugg[0].why == "resembles x"
+    assert s.suggested is not None and s.suggested.presented_id is not None
+    s.try_option(sugg[1].ref, context="suggestions")
+    rows = [p for p in fake_services.store.presented_sets(user="ann") if p.context == "suggestions"]
+    assert [r.id for r in rows[-1].explored] == [139]
