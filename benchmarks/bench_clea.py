@@ -175,7 +175,7 @@ def section_modalities(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
         "\n## Visual and auditory CLEA training on the built-in library (simulated explorations)\n"
     )
     print(
-        "| modality | items | train sets | input cache (s, first time) | s / epoch | epochs | val acc untrained → best |"
+        "| modality | items | train sets | input cache (wall s) | CPU s / epoch | epochs | val acc untrained → best |"
     )
     print("|---|---|---|---|---|---|---|")
     for modality in (Modality.VISUAL, Modality.AUDITORY):
@@ -188,7 +188,9 @@ def section_modalities(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
         sets = simulated_sets(lib, modality, n_users=8 if quick else 24, seed=7, searches=4)
         tr, va, _ = split_by_user(index_sets(sets, table).sets, seed=0)
         epochs = 2 if quick else 10
-        cfg = TrainConfig(modality, method="clea+ae", dim=16, epochs=epochs, seed=0, patience=0)
+        cfg = TrainConfig(
+            modality, method="clea+ae", dim=16, epochs=epochs, seed=0, patience=0, clock="cpu"
+        )
         res = train(cfg, table.x, tr, va)
         print(f"| {modality.value} | {len(table.refs)} | {len(tr)} | {t_in:.1f} | {res.seconds / epochs:.2f} | "
               f"{epochs} | {res.initial_val_acc:.3f} → {res.val_acc:.3f} |")  # fmt: skip
@@ -200,30 +202,34 @@ def section_embed(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
     from kuri_customizer.learning.models import save_model
 
     print("\n## Re-embedding the full library (inputs cached; d = 16)\n")
-    print("| modality | items | median s | runs | target |")
-    print("|---|---|---|---|---|")
+    print("| modality | items | median wall s | median CPU s | runs | target |")
+    print("|---|---|---|---|---|---|")
     for modality, target in (
         (Modality.KINETIC, 20),
         (Modality.AUDITORY, 20),
         (Modality.VISUAL, 60),
     ):
         if not lib.count(modality):
-            print(f"| {modality.value} | 0 | - | - | {target} s |")
+            print(f"| {modality.value} | 0 | - | - | - | {target} s |")
             continue
+        t0, c0 = time.perf_counter(), time.process_time()
         library_inputs(root, lib, modality)
-        times = []
+        t_in, c_in = time.perf_counter() - t0, time.process_time() - c0
+        walls, cpus = [], []
         for k in range(1 if quick else 3):
-            model = save_model(
-                root,
-                make_net(modality, 16, "clea", seed=k),
-                {"name": f"bench.{modality.value}.all.clea.d16"},
-            )
+            name = f"bench.{modality.value}.all.clea.d16"
+            model = save_model(root, make_net(modality, 16, "clea", seed=k), {"name": name})
             emb.clear_memory_cache()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             emb.library_embeddings(root, lib, modality, model)
-            times.append(time.perf_counter() - t0)
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
         print(
-            f"| {modality.value} | {lib.count(modality)} | {statistics.median(times):.2f} | {len(times)} | ≤ {target} s |"
+            f"| {modality.value} | {lib.count(modality)} | {statistics.median(walls):.2f} | "
+            f"{statistics.median(cpus):.2f} | {len(walls)} | ≤ {target} s |"
+        )
+        print(
+            f"|   (inputs, {'cached' if t_in < 5 else 'first time'}) | | {t_in:.1f} | {c_in:.1f} | 1 | |"
         )
 
 

@@ -115,6 +115,14 @@ def thumb_times(lib, modality, n: int) -> list[float]:
     return out
 
 
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process and its finished children."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="kinetic-only cold build, fewer repeats")
@@ -128,6 +136,7 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench-library-"))
     try:
         home = tmp / "home"
+        c0 = cpu_seconds()
         t0 = time.perf_counter()
         if args.quick:
             lib = Library(home)
@@ -138,7 +147,12 @@ def main() -> None:
             lib = open_library(home, progress=True)
             label = "cold build, records + thumbnails (s)"
         cold = time.perf_counter() - t0
-        rows.append((label, f"{cold:.1f}", f"{lib.count()} behaviors"))
+        cold_cpu = cpu_seconds() - c0
+        rows.append((label, f"{cold:.1f}", f"{lib.count()} behaviors, wall"))
+        rows.append(
+            (label.replace("(s)", "CPU (s)"), f"{cold_cpu:.1f}",
+             f"all processes; / 2 cores = {cold_cpu / 2:.1f} s on an idle machine")
+        )  # fmt: skip
         if args.quick:  # the rest of the records (no thumbnails) so search sees the whole library
             build_builtin(lib, progress=False, thumbs=False)
 

@@ -233,13 +233,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one seed, smaller gold standard")
     ap.add_argument("--sections", default="1234", help="which sections to run, e.g. 13")
+    ap.add_argument("--seeds", type=int, default=None, help="number of seeds (quick 1, full 3)")
+    ap.add_argument("--gold-chains", type=int, default=None, help="gold-standard chains")
+    ap.add_argument("--gold-steps", type=int, default=None, help="gold-standard recorded moves")
     args = ap.parse_args()
-    seeds = [0] if args.quick else [0, 1, 2]
+    seeds = list(range(args.seeds if args.seeds else (1 if args.quick else 3)))
     gold = (
         {"n_chains": 1000, "burn_in": 200, "n_steps": 400}
         if args.quick
         else {"n_chains": 2000, "burn_in": 300, "n_steps": 1000}
     )
+    if args.gold_chains:
+        gold["n_chains"] = args.gold_chains
+    if args.gold_steps:
+        gold["n_steps"] = args.gold_steps
     load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else "?"
     print(
         f"# bench_preference ({'quick' if args.quick else 'full'}), seeds {seeds}, load average {load}"

@@ -193,6 +193,29 @@ Measured by `{command}` on {platform.machine()} ({platform.python_version()}, {t
 Timings: CPU time of the measuring process per call (wall time in brackets; the 2-core
 machine was shared, load average {load}); first renders include font and glyph caching.
 
+## How the libraries are made
+
+- **Visual** (`kuri_customizer/library/builtin/visual*.py`): a recipe is a Font Awesome Free
+  pictogram (solid or outline glyph, rendered with Pillow from the installed
+  `fontawesomefree` fonts), one of 31 motions (pulse, heartbeat, breathe, glow, blink, spin,
+  flip, rock, swing, shake, jelly, tada, bounce, drop, float, zoom, slide, peek, fill, shine,
+  orbit, ripple, radar sweep, progress ring, spinner, dot ring, typing dots, sparkle, bubbles,
+  notification badge, scan line), one of 18 palettes, 7 backgrounds, 3 tempos (2.4 s at 15 fps,
+  1.5 s at 20 fps, 1.0 s at 24 fps) and a loop phase. Icons named by the curated vocabulary
+  (`behaviors/visual_vocabulary.json`, 30 groups aligned with idle / searching / has_item /
+  has_info) get more behaviors and motions that suit their signal; every usable Font Awesome
+  icon gets at least one. Tags: the group words, the icon's Font Awesome search terms, motion,
+  mood, colour, tempo and background words.
+- **Auditory** (`kuri_customizer/library/builtin/auditory*.py`): 27 kinds (beep, beeps, chirp
+  up/down, major/minor arpeggio, motif, purr, whistle, alarm, buzz, robot babble, ding-dong,
+  whoosh, trill, heartbeat, chime, pops, siren, zap, tick-tock, question, sad trombone,
+  computing, hum, sonar ping, fanfare) × 3 pitch bands × 3 tempos × 4 timbres (pure sine,
+  hollow square, buzzy sawtooth, metallic FM). Each recipe holds its resolved note events, so
+  synthesis (band-limited oscillators, bell partials, ring-modulated noise bands, envelopes;
+  numpy + scipy.signal) is a pure function of the recipe. Then a 25 Hz DC high-pass,
+  raised-cosine fades (10 ms in, 30 ms out) and loudness normalization (BS.1770-like
+  K-weighting and gating, soft peak limiting, peak ≤ 0.98).
+
 ## Visual ({v["count"]} animations)
 
 | measure | value | target |

@@ -66,6 +66,7 @@ class Page:
         self.scene: RobotScene | None = None
         self.output: SceneOutput | None = None
         self.built = False
+        self._closed = False
         self._lock = threading.RLock()
         self.errors: list[str] = []
         self.gui.configure_theme(
@@ -73,7 +74,7 @@ class Page:
         )
         self.gui.set_panel_label("Kuri Customizer")
         self.gui.main_panel.dock_right()
-        self.gui.main_panel.set_width(440)
+        self.gui.main_panel.set_width(380)
         self._build_scene()
         self._build_library_status()
 
@@ -81,7 +82,11 @@ class Page:
     def guard(self, fn: Callable[..., Any]) -> Callable[..., None]:
         """Wrap a callback: a KuriError becomes a notification, anything else is logged."""
 
-        def run(_event: Any = None) -> None:
+        def run(event: Any = None) -> None:
+            # viser also calls update callbacks when the server itself sets a value (then the
+            # event has no client): those are not clicks and must not log anything.
+            if event is not None and getattr(event, "client", None) is None:
+                return
             try:
                 with self._lock:
                     fn()
@@ -124,10 +129,18 @@ class Page:
         if self.output is None:
             return
         try:
-            self.session.player = self.services.make_player([self.output])
+            player = self.services.make_player([self.output])
         except Exception as exc:
             self.errors.append(f"player: {exc}")
             self._set_status(f"The robot cannot move: {exc}")
+            return
+        with self._lock:
+            if not self._closed:
+                self.session.player = player
+                return
+        close = getattr(player, "close", None)  # the page closed while the player started
+        if close is not None:
+            close()
 
     def _set_audio(self, content: str) -> None:
         if self.built:
@@ -191,7 +204,11 @@ class Page:
             self.stop_btn.on_click(self.guard(self.session.stop))
             self.camera_btn.on_click(self.guard(self._reset_camera))
 
-            self.tabs = gui.add_tab_group(order=4)
+            # The activities get their own panel on the left, so the options and the robot
+            # are visible together.
+            self.tabs = gui.add_panel(order=4)
+            self.tabs.dock_left()
+            self.tabs.set_width(430)
             self.explore = panels.ExplorePanel(self)
             self.quick = panels.QuickChoicePanel(self)
             self.rank = panels.RankPanel(self)
@@ -298,6 +315,8 @@ class Page:
 
     def close(self) -> None:
         """The page closed: stop its player and end its store session."""
+        with self._lock:
+            self._closed = True
         player = self.session.player
         if player is not None:
             with contextlib.suppress(Exception):

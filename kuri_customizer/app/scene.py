@@ -16,11 +16,10 @@ import numpy as np
 from kuri_customizer.app import media
 from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL, AuditoryData
 
-CAMERA_POSITION = (0.92, -0.38, 0.52)
+CAMERA_POSITION = (0.95, -0.42, 0.55)
 """Initial camera (metres, world frame): in front of Kuri, a little to its right, above."""
-CAMERA_LOOK_AT = (0.06, 0.12, 0.27)
-"""Point the initial camera looks at: beside Kuri's chest, so the robot sits left of the
-control panel."""
+CAMERA_LOOK_AT = (0.0, 0.0, 0.27)
+"""Point the initial camera looks at: Kuri's chest."""
 SCREEN_SIZE_M = 0.09
 """Edge of the chest screen (KURI.md) when the model does not say."""
 

@@ -67,35 +67,44 @@ def _register() -> None:
 _register()
 
 
+def _usage_error_classes() -> tuple[type[BaseException], ...]:
+    """Click's exception classes, and typer's vendored copies where it has them."""
+    classes: list[type[BaseException]] = []
+    for mod_name in ("click.exceptions", "typer._click.exceptions"):
+        try:
+            mod = __import__(mod_name, fromlist=["ClickException"])
+        except ImportError:
+            continue
+        for name in ("ClickException", "Abort"):
+            cls = getattr(mod, name, None)
+            if isinstance(cls, type):
+                classes.append(cls)
+    return tuple(classes)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the CLI, turning user errors into one line on stderr."""
     try:
-        app(args=argv, standalone_mode=False)
+        rc = app(args=argv, standalone_mode=False)
     except KuriError as exc:
         typer.echo(f"error: {exc}", err=True)
         return 2
     except typer.Exit as exc:
         return int(exc.exit_code or 0)
-    except typer.Abort:
-        typer.echo("aborted", err=True)
-        return 130
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         return 130
-    except Exception as exc:  # click usage errors and the like
-        import click
-
-        if isinstance(exc, click.exceptions.UsageError):
-            typer.echo(f"error: {exc.format_message()}", err=True)
-            return 2
-        if isinstance(exc, click.exceptions.ClickException):
-            typer.echo(f"error: {exc.format_message()}", err=True)
-            return exc.exit_code
-        if isinstance(exc, (OSError, ValueError)):
-            typer.echo(f"error: {exc}", err=True)
-            return 1
-        raise
-    return 0
+    except _usage_error_classes() as exc:
+        fmt = getattr(exc, "format_message", None)
+        if fmt is None:  # Abort
+            typer.echo("aborted", err=True)
+            return 130
+        typer.echo(f"error: {' '.join(str(fmt()).split())}", err=True)
+        return int(getattr(exc, "exit_code", 2) or 2)
+    except (OSError, ValueError) as exc:
+        typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
+        return 1
+    return int(rc) if isinstance(rc, int) else 0
 
 
 if __name__ == "__main__":

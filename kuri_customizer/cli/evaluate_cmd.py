@@ -32,6 +32,13 @@ def _csv_list(text: str | None, *, field: str) -> list[str]:
 
 def evaluate(
     out: Annotated[Path, typer.Option("--out", help="Folder for the results (created).")],
+    merge: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--merge",
+            help="Join earlier output folders (e.g. method subsets run in parallel) into --out.",
+        ),
+    ] = None,
     study: Annotated[
         Path | None,
         typer.Option("--study", help="The study's folder, or a `study export` folder."),
@@ -75,6 +82,9 @@ def evaluate(
     quick: Annotated[
         bool, typer.Option("--quick", help="A small run (≤ 5 min): simulated kinetic.")
     ] = False,
+    noise_seeds: Annotated[
+        int | None, typer.Option("--noise-seeds", help="Noise draws per participant and ε.")
+    ] = None,
     threads: Annotated[
         int, typer.Option("--threads", help="torch threads (1 is fastest for these small models).")
     ] = 1,
@@ -88,10 +98,15 @@ def evaluate(
     import torch
 
     from kuri_customizer.evaluation.features import ALL_METHODS
-    from kuri_customizer.evaluation.report import write_report
+    from kuri_customizer.evaluation.report import merge_results, write_report
     from kuri_customizer.evaluation.runner import EvalSettings, quick_settings, run_evaluation
 
     torch.set_num_threads(threads)
+    if merge:
+        merged = merge_results(list(merge))
+        files = write_report(merged, out, command=_command())
+        typer.echo(f"merged {len(merge)} runs: wrote {len(files)} files to {out}")
+        return
     pops = {"both": ("study", "simulated"), "study": ("study",), "simulated": ("simulated",)}
     if population not in pops:
         raise ValidationError(
@@ -123,6 +138,7 @@ def evaluate(
         ("seeds", seeds, 1),
         ("n_queries", queries, 1),
         ("max_participants", participants, 1),
+        ("noise_seeds", noise_seeds, 1),
     ):
         if value is not None:
             if value < lo:
@@ -161,17 +177,20 @@ def evaluate(
     )  # fmt: skip
     if not results.parts:
         raise KuriError("nothing was evaluated: " + "; ".join(results.skipped or ["no dataset"]))
-    command = (
-        "kuri-customizer evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-        if len(sys.argv) > 2
-        else ""
-    )
-    files = write_report(results, out, command=command)
+    files = write_report(results, out, command=_command())
     for skipped in results.skipped:
         typer.echo(f"skipped: {skipped}", err=True)
     typer.echo(
         f"wrote {len(files)} files to {out} ({results.seconds / 60:.1f} min); see {out / 'report.md'}"
     )
+
+
+def _command() -> str:
+    """The command line that produced the results (for the report)."""
+    args = sys.argv[1:]
+    if args and args[0] == "evaluate":
+        return "kuri-customizer " + " ".join(shlex.quote(a) for a in args)
+    return ""
 
 
 def register(app: typer.Typer) -> None:

@@ -90,36 +90,46 @@ def train_cmd(
     root = resolve_data_dir(data_dir)
     lib = open_library(root, build=True, progress=not json_out)
     results: list[dict[str, Any]] = []
-    for m in _modalities(modality):
-        for s in _signals(signal):
-            label = f"{m.value}/{s.value if s else 'all'} {method} d={dim}"
-            bar = tqdm(total=epochs, desc=label, disable=json_out, unit="epoch", leave=True)
+    combos = [(m, s) for m in _modalities(modality) for s in _signals(signal)]
+    for m, s in combos:
+        label = f"{m.value}/{s.value if s else 'all'} {method} d={dim}"
+        bar = tqdm(total=epochs, desc=label, disable=json_out, unit="epoch", leave=True)
 
-            def progress(epoch: int, total: int, metrics: dict, bar: Any = bar) -> None:
-                bar.n = epoch
-                acc = metrics.get("val_acc")
-                bar.set_postfix(val_acc=f"{acc:.3f}" if acc == acc and acc is not None else "-")
-                bar.refresh()
+        def progress(epoch: int, total: int, metrics: dict, bar: Any = bar) -> None:
+            bar.n = epoch
+            acc = metrics.get("val_acc")
+            bar.set_postfix(val_acc=f"{acc:.3f}" if acc == acc and acc is not None else "-")
+            bar.refresh()
 
-            try:
-                _, summary = train_model(
-                    root, lib, modality=m, method=method, dim=dim, signal=s, source=source,
-                    study_dir=study, user=user, include_queries=queries, collection=collection,
-                    epochs=epochs, nproc=nproc, seed=seed, patience=patience, progress=progress,
-                )  # fmt: skip
-            finally:
-                bar.close()
-            results.append(summary)
+        try:
+            _, summary = train_model(
+                root, lib, modality=m, method=method, dim=dim, signal=s, source=source,
+                study_dir=study, user=user, include_queries=queries, collection=collection,
+                epochs=epochs, nproc=nproc, seed=seed, patience=patience, progress=progress,
+            )  # fmt: skip
+        except KuriError as exc:
+            if len(combos) == 1:
+                raise
+            # several models asked for: one without data is skipped, the rest still train
+            results.append(
+                {"modality": m.value, "signal": s.value if s else "all", "skipped": str(exc)}
+            )
             if not json_out:
-                mt = summary["metrics"]
-                acc = mt["val_acc"]
-                typer.echo(
-                    f"saved {summary['name']} v{summary['version']}: val triplet accuracy "
-                    f"{'-' if acc is None else f'{acc:.3f}'} (untrained "
-                    f"{'-' if mt['initial_val_acc'] is None else format(mt['initial_val_acc'], '.3f')}),"
-                    f" {summary['sets']['train']} train / {summary['sets']['val']} val sets,"
-                    f" {mt['seconds']:.1f} s"
-                )
+                typer.echo(f"skipped {label}: {exc}", err=True)
+            continue
+        finally:
+            bar.close()
+        results.append(summary)
+        if not json_out:
+            mt = summary["metrics"]
+            acc = mt["val_acc"]
+            typer.echo(
+                f"saved {summary['name']} v{summary['version']}: val triplet accuracy "
+                f"{'-' if acc is None else f'{acc:.3f}'} (untrained "
+                f"{'-' if mt['initial_val_acc'] is None else format(mt['initial_val_acc'], '.3f')}),"
+                f" {summary['sets']['train']} train / {summary['sets']['val']} val sets,"
+                f" {mt['seconds']:.1f} s"
+            )
     if json_out:
         print_json(results)
 

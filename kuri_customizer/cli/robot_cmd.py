@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -216,17 +217,10 @@ def play(
 
         outputs.append(RosOutput(dry_run=dry_run))
     player = SignalPlayer(backend, outputs, realtime=realtime)
-    interrupted = False
-    try:
-        player.play(visual, auditory, kinetic, loop=loop, cycles=cycles, info={"behaviors": labels})
-        try:
-            while not player.wait(0.2):
-                pass
-        except KeyboardInterrupt:
-            interrupted = True
-            player.stop()
-    finally:
-        player.close()
+    with warnings.catch_warnings():
+        # A missing sound device and the like: one plain line, not a Python warning dump.
+        warnings.showwarning = _one_line_warning
+        interrupted = _run_player(player, visual, auditory, kinetic, loop, cycles, labels)
     timing = recorder.timing()
     timing_out = {k: (None if math.isnan(v) else round(v, 6)) for k, v in timing.items()}
     result: dict[str, Any] = {
@@ -258,6 +252,34 @@ def play(
         raise KuriError(f"playback failed: {player.last_reason[len('error: ') :]}")
     if interrupted:
         raise typer.Exit(130)
+
+
+def _one_line_warning(message: Any, category: Any, *args: Any, **kwargs: Any) -> None:
+    typer.echo(f"warning: {message}", err=True)
+
+
+def _run_player(
+    player: Any,
+    visual: Any,
+    auditory: Any,
+    kinetic: Any,
+    loop: bool,
+    cycles: int | None,
+    labels: list[str],
+) -> bool:
+    """Play and wait; True when interrupted (Ctrl-C stops the playback cleanly)."""
+    interrupted = False
+    try:
+        player.play(visual, auditory, kinetic, loop=loop, cycles=cycles, info={"behaviors": labels})
+        try:
+            while not player.wait(0.2):
+                pass
+        except KeyboardInterrupt:
+            interrupted = True
+            player.stop()
+    finally:
+        player.close()
+    return interrupted
 
 
 def _resolve_play(

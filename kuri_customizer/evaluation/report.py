@@ -316,4 +316,69 @@ def write_report(results: EvalResults, out: Path, *, command: str = "") -> dict[
     }
     paths.atomic_write_text(out / "settings.json", json.dumps(meta, indent=2, default=str))
     paths.atomic_write_text(out / "report.md", "\n".join(md) + "\n")
+    paths.atomic_write_text(
+        out / "results.json", json.dumps(results_to_json(results), default=float)
+    )
     return {p.name: p for p in out.iterdir() if p.is_file()}
+
+
+def results_to_json(results: EvalResults) -> dict[str, Any]:
+    """Every number of a run as plain JSON (``--merge`` reads it back)."""
+    return {
+        "settings": results.settings.to_json(),
+        "skipped": results.skipped,
+        "seconds": results.seconds,
+        "parts": [
+            {
+                "population": p.population, "modality": p.modality.value, "rows": p.rows, "curves": p.curves,
+                "noise": p.noise, "training": p.training, "weighting": p.weighting, "notes": p.notes,
+                "completeness_dim": p.completeness_dim,
+            }
+            for p in results.parts
+        ],
+    }  # fmt: skip
+
+
+def merge_results(folders: list[Path]) -> EvalResults:
+    """Join runs (e.g. method subsets run in parallel) into one; settings of the first, with the
+    union of methods and dims. Participants and seeds must match across runs (same settings).
+
+    Raises:
+        KuriError: a folder without ``results.json``.
+    """
+    import dataclasses
+
+    from kuri_customizer.errors import KuriError
+    from kuri_customizer.evaluation.features import TrainSettings
+    from kuri_customizer.evaluation.runner import EvalSettings
+    from kuri_customizer.names import parse_modality
+
+    loaded = []
+    for f in folders:
+        path = Path(f) / "results.json"
+        if not path.is_file():
+            raise KuriError(f"--merge {f}: no results.json (not an evaluate output folder)")
+        loaded.append(json.loads(path.read_text()))
+    s0 = dict(loaded[0]["settings"])
+    s0["modalities"] = tuple(parse_modality(m) for m in s0["modalities"])
+    s0["train"] = TrainSettings(**s0["train"])
+    for k in ("populations", "methods", "dims", "noise_eps"):
+        s0[k] = tuple(s0[k])
+    methods = tuple(dict.fromkeys(m for d in loaded for m in d["settings"]["methods"]))
+    dims = tuple(sorted({x for d in loaded for x in d["settings"]["dims"]}))
+    settings = dataclasses.replace(EvalSettings(**s0), methods=methods, dims=dims)
+    out = EvalResults(settings, seconds=sum(d["seconds"] for d in loaded))
+    by_key: dict[tuple[str, str], ModalityResult] = {}
+    for d in loaded:
+        out.skipped += [s for s in d["skipped"] if s not in out.skipped]
+        for p in d["parts"]:
+            key = (p["population"], p["modality"])
+            if key not in by_key:
+                by_key[key] = ModalityResult(p["population"], parse_modality(p["modality"]),
+                                             notes=list(p["notes"]), completeness_dim=p["completeness_dim"])  # fmt: skip
+                out.parts.append(by_key[key])
+            mr = by_key[key]
+            for name in ("rows", "curves", "noise", "training", "weighting"):
+                getattr(mr, name).extend(p[name])
+            mr.notes += [n for n in p["notes"] if n not in mr.notes]
+    return out

@@ -59,7 +59,9 @@ def import_signals(data_dir: Path, path: Path, user: str) -> dict[Signal, dict[M
 
 
 def user_files(data_dir: Path, user: str) -> list[Path]:
-    """Files and folders in the data directory that belong to ``user`` (models, exports)."""
+    """Files and folders in the data directory that belong to ``user``: personal models
+    (``models/**/user-<name>.*``), embeddings cached with them (``cache/learning/*user-<name>.*``),
+    exports (``exports/kuri-signals-<name>-*``) and ``users/<name>/``."""
     root = Path(data_dir)
     part = safe_file_part(user)
     out: list[Path] = []
@@ -68,6 +70,9 @@ def user_files(data_dir: Path, user: str) -> list[Path]:
         prefix = f"user-{part}."
         out += sorted(p for p in models.rglob("*") if p.name.startswith(prefix))
         out += sorted(p for p in models.rglob(f"user-{part}") if p.is_dir())
+    learning_cache = root / "cache" / "learning"
+    if learning_cache.is_dir():  # embeddings computed with the user's personal models
+        out += sorted(p for p in learning_cache.rglob(f"*user-{part}.*") if p.is_file())
     exports = root / "exports"
     if exports.is_dir():
         out += sorted(exports.glob(f"kuri-signals-{part}-*"))

@@ -106,6 +106,29 @@ def _serialize(meta: dict[str, Any], net: FeatureNet) -> bytes:
     return buf.getvalue()
 
 
+def _plain(meta: dict[str, Any]) -> dict[str, Any]:
+    """``meta`` as plain JSON types (numpy scalars → numbers; NaN → None; others → str), so
+    the file loads with ``torch.load(weights_only=True)``."""
+
+    def default(obj: Any) -> Any:
+        if isinstance(obj, np.generic):
+            return obj.item()
+        if isinstance(obj, np.ndarray):
+            return obj.tolist()
+        return str(obj)
+
+    def nan_to_none(obj: Any) -> Any:
+        if isinstance(obj, float) and obj != obj:
+            return None
+        if isinstance(obj, dict):
+            return {k: nan_to_none(v) for k, v in obj.items()}
+        if isinstance(obj, list):
+            return [nan_to_none(v) for v in obj]
+        return obj
+
+    return nan_to_none(json.loads(json.dumps(meta, default=default)))
+
+
 def versions(root: Path, name: str) -> list[int]:
     """Stored versions of ``name``, ascending."""
     d = features_dir(root) / name
@@ -149,6 +172,7 @@ def save_model(root: Path, net: FeatureNet, meta: dict[str, Any]) -> FeatureMode
         "dim": net.dim,
         "format": FORMAT,
     }
+    meta = _plain(meta)
     data = _serialize(meta, net)
     path = d / f"v{version:04d}.pt"
     paths.atomic_write_bytes(path, data)

@@ -136,7 +136,7 @@ def train_model(
         "n_val_sets": len(val_sets),
         "held_out_users": held,
         "init": init.key if init is not None else None,
-        "torch": torch.__version__,
+        "torch": str(torch.__version__),
         "metrics": metrics,
     }
     if save:

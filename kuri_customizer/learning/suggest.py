@@ -204,10 +204,19 @@ class Suggester:
 
     def model(self, signal: Signal | str, modality: Modality | str) -> LinearBayesReward:
         """The current posterior for (signal, modality), synced with the store."""
-        return self.sync(signal, modality).model
+        return self._synced(signal, modality).model
 
-    def sync(self, signal: Signal | str, modality: Modality | str) -> _State:
-        """Apply every event logged since the last call; re-score the library."""
+    def sync(self, signal: Signal | str, modality: Modality | str) -> int:
+        """Apply every event logged since the last call and re-score the library.
+
+        Returns:
+            How many new pieces of evidence the posterior took in.
+        """
+        sig, mod = parse_signal(signal), parse_modality(modality)
+        before = self._states[(sig, mod)].n_evidence if (sig, mod) in self._states else 0
+        return self._synced(sig, mod).n_evidence - before
+
+    def _synced(self, signal: Signal | str, modality: Modality | str) -> _State:
         sig, mod = parse_signal(signal), parse_modality(modality)
         st = self._state(sig, mod)
         self._sync(st, sig, mod)
@@ -227,6 +236,7 @@ class Suggester:
                 evidence.append(Choice(st.feats[idx], None))
             elif qa.choice in qa.options:
                 st.chosen.setdefault(qa.choice, "you chose")
+                st.rejected.discard(qa.choice)  # a later choice overrides a "none of these"
                 evidence.append(Choice(st.feats[idx], list(qa.options).index(qa.choice)))
         for rk in self.store.rankings(user=self.user, signal=signal, modality=modality):
             if ("r", rk.id) in st.seen:
@@ -236,6 +246,7 @@ class Suggester:
                 continue
             idx = [st.index[r] for r in rk.worst_to_best]
             st.rejected.add(rk.worst_to_best[0])
+            st.rejected.discard(rk.worst_to_best[-1])
             st.chosen.setdefault(rk.worst_to_best[-1], "you ranked high")
             evidence.append(Ranking(st.feats[idx], mode=self.ranking_mode))
         for ps in self.store.presented_sets(user=self.user, signal=signal, modality=modality):
@@ -265,7 +276,7 @@ class Suggester:
         self, signal: Signal | str, modality: Modality | str
     ) -> tuple[list[BehaviorRef], np.ndarray, np.ndarray]:
         """(refs, expected reward (N,), uncertainty (N,)) of the whole library, synced."""
-        st = self.sync(signal, modality)
+        st = self._synced(signal, modality)
         if st.sigma is None:
             with single_blas_thread():
                 st.sigma = st.model.uncertainty(st.feats)
@@ -274,13 +285,13 @@ class Suggester:
 
     def n_evidence(self, signal: Signal | str, modality: Modality | str) -> int:
         """How many answers/rankings (and weighted tries) the posterior holds."""
-        return self.sync(signal, modality).n_evidence
+        return self._synced(signal, modality).n_evidence
 
     def order(
         self, signal: Signal | str, modality: Modality | str, refs: Sequence[BehaviorRef]
     ) -> list[BehaviorRef]:
         """``refs`` sorted best first once evidence exists (unchanged before; unknown refs last)."""
-        st = self.sync(signal, modality)
+        st = self._synced(signal, modality)
         if st.n_evidence == 0 or st.scores is None:
             return list(refs)
         scores = st.scores
@@ -290,7 +301,7 @@ class Suggester:
         self, signal: Signal | str, modality: Modality | str, *, k: int = 3, pool_size: int = 500
     ) -> list[BehaviorRef]:
         """The k options of the next quick choice, by expected information gain."""
-        st = self.sync(signal, modality)
+        st = self._synced(signal, modality)
         rng = np.random.default_rng([self.seed, st.n_evidence, len(st.seen)])
         excl = np.array([st.index[r] for r in st.rejected if r in st.index], dtype=np.int64)
         idx = select_query(st.model, st.feats, k=k, pool_size=pool_size, rng=rng, exclude=excl)
@@ -349,7 +360,7 @@ class Suggester:
         if not 0.0 <= diversity <= 1.0:
             raise ValidationError(f"diversity: expected 0..1, got {diversity}")
         sig, mod = parse_signal(signal), parse_modality(modality)
-        st = self.sync(sig, mod)
+        st = self._synced(sig, mod)
         assert st.scores is not None
         n = len(st.refs)
         if n == 0:
@@ -422,7 +433,7 @@ class Suggester:
         for mod in MODALITIES:
             picks = self.suggest(sig, mod, top=1)
             best[mod] = picks[0] if picks else None
-            st = self.sync(sig, mod)
+            st = self._synced(sig, mod)
             assert st.scores is not None
             sc = st.scores
             standardized[mod] = (st.index, (sc - sc.mean()) / (sc.std() + 1e-12))

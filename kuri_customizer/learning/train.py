@@ -279,7 +279,7 @@ def fit(
         if not math.isnan(acc) and (acc > best or math.isnan(best)):
             best, best_epoch, stale = acc, epoch, 0
             best_state = {k: v.clone() for k, v in net.state_dict().items()}
-        else:
+        elif not math.isnan(acc):
             stale += 1
         if math.isnan(acc) or not triplet_mode:
             best_epoch, best_state = epoch, None  # type: ignore[assignment]

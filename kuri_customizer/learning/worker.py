@@ -224,7 +224,7 @@ class BackgroundTrainer:
                 False,
                 new_acc,
                 current,
-                f"held-out accuracy {new_acc:.3f} < {old_acc:.3f} (kept)",
+                f"no epoch beat the current model on held-out sets ({new_acc:.3f} vs {old_acc:.3f}); kept",
                 old_acc,
             )
         meta = {

@@ -341,7 +341,11 @@ class _Transaction:
 
     def __enter__(self) -> sqlite3.Connection:
         self.lib._lock.acquire()
-        self.lib._conn.execute("BEGIN IMMEDIATE")
+        try:
+            self.lib._conn.execute("BEGIN IMMEDIATE")
+        except BaseException:
+            self.lib._lock.release()
+            raise
         return self.lib._conn
 
     def __exit__(self, exc_type: object, *rest: object) -> None:

@@ -178,7 +178,7 @@ class SignalPlayer:
                 if id(out) not in self._broken:
                     self._broken.add(id(out))
                     msg = f"player output {type(out).__name__}.{method} failed: {exc!r}"
-                    log.warning(msg)
+                    log.info(msg)
                     warnings.warn(msg, RuntimeWarning, stacklevel=2)
         return results
 

@@ -32,8 +32,35 @@ def _warn_once(message: str) -> None:
         if _warned:
             return
         _warned = True
-    log.warning(message)
+    log.info(message)
     warnings.warn(message, RuntimeWarning, stacklevel=3)
+
+
+_alsa_quiet: Any = None
+
+
+def _silence_alsa_errors() -> None:
+    """Route libasound's own error prints (``ALSA lib pcm.c: ... Unknown PCM``) to nowhere;
+    our one warning says what happened. Harmless where libasound is absent."""
+    global _alsa_quiet
+    if _alsa_quiet is not None:
+        return
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("asound")
+    if not name:
+        _alsa_quiet = False
+        return
+    try:
+        lib = ctypes.CDLL(name)
+        handler_t = ctypes.CFUNCTYPE(
+            None, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p
+        )
+        _alsa_quiet = handler_t(lambda *args: None)  # kept alive: libasound holds the pointer
+        lib.snd_lib_error_set_handler(_alsa_quiet)
+    except (OSError, AttributeError):
+        _alsa_quiet = False
 
 
 class SpeakerOutput:
@@ -72,6 +99,7 @@ class SpeakerOutput:
             self.available = False
             _warn_once("no local sound: simpleaudio is not installed (pip install simpleaudio)")
             return None
+        _silence_alsa_errors()
         pcm = (np.clip(np.asarray(sound.waveform, np.float32), -1, 1) * 32767).astype("<i2")
         result: dict[str, Any] = {}
 

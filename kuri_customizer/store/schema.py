@@ -158,6 +158,14 @@ def migrate(conn: sqlite3.Connection, *, path: Path) -> int:
     Raises:
         KuriError: when the database was written by a newer version of the store.
     """
+    before = current_version(conn)  # a read: an up-to-date database takes no write lock
+    if before > SCHEMA_VERSION:
+        raise KuriError(
+            f"database {path}: store schema version {before} is newer than this program's "
+            f"{SCHEMA_VERSION}; upgrade kuri-customizer to open it"
+        )
+    if before == SCHEMA_VERSION:
+        return before
     conn.execute("BEGIN IMMEDIATE")
     try:
         conn.execute(
@@ -168,12 +176,6 @@ def migrate(conn: sqlite3.Connection, *, path: Path) -> int:
     except BaseException:
         conn.execute("ROLLBACK")
         raise
-    before = current_version(conn)
-    if before > SCHEMA_VERSION:
-        raise KuriError(
-            f"database {path}: store schema version {before} is newer than this program's "
-            f"{SCHEMA_VERSION}; upgrade kuri-customizer to open it"
-        )
     for step in MIGRATIONS:
         conn.execute("BEGIN IMMEDIATE")
         try:

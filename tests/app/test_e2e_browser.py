@@ -53,11 +53,10 @@ class Shots:
 
     def save(self, name: str, *, doc: bool = False) -> Path:
         # The software-WebGL warning of viser is about this headless browser, not the app.
-        close = self.page.locator(".mantine-Notification-root").filter(
-            has_text="Software WebGL"
-        )
+        close = self.page.locator(".mantine-Notification-root").filter(has_text="Software WebGL")
         if close.count():
             close.locator("button").first.click()
+            close.wait_for(state="detached", timeout=5_000)
         path = ARTIFACTS / f"app_{name}.png"
         self.page.screenshot(path=str(path))
         if doc and self.docs:
@@ -113,14 +112,18 @@ def screen_box(app_page, canvas_box: dict) -> tuple[int, int, int, int]:
     centre = np.asarray(pose["position"], float)
     rot = tf.SO3(np.asarray(pose["wxyz"], float)).as_matrix()
     half = 0.5 * float(pose["size"])
-    corners = [centre + rot @ np.array([sx * half, sy * half, 0.0]) for sx in (-1, 1) for sy in (-1, 1)]
+    corners = [
+        centre + rot @ np.array([sx * half, sy * half, 0.0]) for sx in (-1, 1) for sy in (-1, 1)
+    ]
     r_wc = tf.SO3(np.asarray(cam.wxyz)).as_matrix()
     w, h = canvas_box["width"], canvas_box["height"]
     f = 0.5 * h / np.tan(0.5 * cam.fov)
     pts = []
     for c in corners:
         p = r_wc.T @ (c - np.asarray(cam.position))
-        pts.append((canvas_box["x"] + w / 2 + f * p[0] / p[2], canvas_box["y"] + h / 2 + f * p[1] / p[2]))
+        pts.append(
+            (canvas_box["x"] + w / 2 + f * p[0] / p[2], canvas_box["y"] + h / 2 + f * p[1] / p[2])
+        )
     xs, ys = [p[0] for p in pts], [p[1] for p in pts]
     return int(min(xs)) + 2, int(min(ys)) + 2, int(max(xs)) - 2, int(max(ys)) - 2
 
@@ -255,9 +258,7 @@ def run_e2e(home: Path) -> None:
                 ),
             )
             page.locator(f'button:visible:has(img[data-ref="{moving}"])').click()
-            wait_until(
-                lambda: server_page.output.max_joint_change > 0.1, what="the head to move"
-            )
+            wait_until(lambda: server_page.output.max_joint_change > 0.1, what="the head to move")
             wait_until(lambda: "pan" in page.content(), what="joint readout")
             shots.save("kinetic_try", doc=True)
 
@@ -299,8 +300,10 @@ def run_e2e(home: Path) -> None:
             button(page, "No auditory").click()
             button(page, "^Keep kinetic: ").click()
             finals = wait_until(
-                lambda: len(store.final_signals(user).get(Signal.HAS_ITEM, {})) == 3
-                and store.final_signals(user)[Signal.HAS_ITEM],
+                lambda: (
+                    len(store.final_signals(user).get(Signal.HAS_ITEM, {})) == 3
+                    and store.final_signals(user)[Signal.HAS_ITEM]
+                ),
                 what="finalizations",
             )
             assert str(finals[Modality.VISUAL]) == visual_ref
@@ -309,13 +312,11 @@ def run_e2e(home: Path) -> None:
             button(page, "Play whole signal").click()
             time.sleep(0.5)
             shots.save("finalize", doc=True)
-            browser.close()
+            page.close()
 
-        # Restart the server: the same user finds the signal, modality and choices again.
-        app.stop()
-        app = start_app(home)
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+            # Restart the server: the same user finds the signal, modality and choices again.
+            app.stop()
+            app = start_app(home)
             page = open_page(browser, app)
             field(page, "New profile name").fill(user)
             button(page, "Open profile").click()

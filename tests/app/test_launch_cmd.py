@@ -35,7 +35,11 @@ def test_launch_prints_the_url_and_serves(fresh_home: Path) -> None:
     cmd = [sys.executable, "-m", "kuri_customizer", "launch", "--no-open-browser"]
     cmd += ["--port", "0", "--data-dir", str(fresh_home), "--user", "zoe"]
     proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
         start_new_session=True,
     )
     try:

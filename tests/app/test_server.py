@@ -150,6 +150,11 @@ def test_the_page_lists_exactly_the_presented_set(app):
     c, page = connect_page(app)
     try:
         page.open_user("carol")
+        # One page view of the list = one presented set (setting widgets logs nothing more).
+        assert len(app.services.store.presented_sets(user="carol")) == 1
+        page.explore.show_modality(Modality.AUDITORY, search=True)
+        assert len(app.services.store.presented_sets(user="carol")) == 2
+        page.explore.show_modality(Modality.VISUAL, search=True)
         page.explore.query.value = "beep"
         page.explore._search()
         shown = page.session.results[Modality.VISUAL].refs
@@ -243,3 +248,26 @@ def test_loopback_and_bad_options():
         AppServer(".", backend="bullet")
     with pytest.raises(KuriError, match="--port"):
         AppServer(".", port=70000)
+
+
+def test_library_progress_is_shown_until_the_panels_can_be_built(fake_services):
+    from kuri_customizer.app.services import LibraryStatus
+
+    fake_services.status = LibraryStatus(ready=False, message="Building: visual 10/100")
+    server = AppServer(fake_services.data_dir, port=0, services=fake_services)
+    server.start(open_library=False)
+    try:
+        before = set(server.pages)
+        c = Client(f"ws://127.0.0.1:{server.port}")
+        page = server.pages[next(iter(wait_for(lambda: set(server.pages) - before)))]
+        assert not page.built and "visual 10/100" in page.lib_md.content
+        server._progress(
+            LibraryStatus(ready=False, message="Building: visual 50/100", fraction=0.5)
+        )
+        assert page.lib_bar.value == 50.0 and not page.built
+        fake_services.status = LibraryStatus(ready=True, message="Library ready", fraction=1.0)
+        server._progress(fake_services.status)
+        assert page.built and not page.lib_folder.visible
+        c.close()
+    finally:
+        server.stop()

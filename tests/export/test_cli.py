@@ -153,6 +153,11 @@ def test_user_list_and_delete(tmp_path: Path, capsys) -> None:
     model.write_bytes(b"m")
     other = d / "models" / "features" / "user-bob.visual.all.clea.d8.pt"
     other.write_bytes(b"m")
+    (d / "cache" / "learning").mkdir(parents=True)
+    emb = d / "cache" / "learning" / "emb-user-ann.visual.all.clea.d8-abc.npz"
+    emb.write_bytes(b"e")
+    emb_other = d / "cache" / "learning" / "emb-user-annabel.visual.all.clea.d8-abc.npz"
+    emb_other.write_bytes(b"e")
     (d / "exports").mkdir()
     export = d / "exports" / "kuri-signals-ann-20260101-000000.zip"
     export.write_bytes(b"z")
@@ -163,8 +168,9 @@ def test_user_list_and_delete(tmp_path: Path, capsys) -> None:
     code, _, err = run(capsys, "user", "delete", "ghost", "--yes", "--data-dir", str(d))
     assert code == 2 and "ghost" in err
     code, out, _ = run(capsys, "user", "delete", "ann", "--yes", "--data-dir", str(d))
-    assert code == 0 and "2 files" in out
-    assert not model.exists() and not export.exists() and other.exists()
+    assert code == 0 and "3 files" in out
+    assert not model.exists() and not export.exists() and not emb.exists()
+    assert other.exists() and emb_other.exists()
     code, out, _ = run(capsys, "user", "list", "--data-dir", str(d))
     assert "ann" not in out and "bob" in out
 

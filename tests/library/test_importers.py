@@ -260,3 +260,16 @@ def test_decoder_timeout_and_restart(tmp_path) -> None:
             dec.decode(fifo, Modality.AUDITORY, tmp_path / "out1.npz")
         out = dec.decode(good, Modality.AUDITORY, tmp_path / "out2.npz")
         assert out.duration_s == pytest.approx(0.1)
+
+
+def test_reimport_same_folder_is_idempotent(fresh_home, kinetic_dir) -> None:
+    lib = open_library(fresh_home, build=False)
+    import_collection(lib, kinetic_dir, modality="kinetic", collection="moves", in_process=True)
+    first = [lib.get(r) for r in lib.refs("kinetic", collection="moves")]
+    version = lib.version
+    rep = import_collection(lib, kinetic_dir, modality="kinetic", collection="moves", in_process=True)
+    assert [lib.get(r) for r in lib.refs("kinetic", collection="moves")] == first
+    assert lib.version == version and rep.removed == []
+    other = import_collection(lib, kinetic_dir, modality="kinetic", collection="other", in_process=True)
+    assert [r.id for r in other.imported] == [r.ref.id for r in first]  # same ids, another collection
+    assert lib.count(collection="moves") == len(first)

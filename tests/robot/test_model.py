@@ -115,6 +115,7 @@ def test_screen_pose_and_link(mj) -> None:
     outward = -rot[:, 2]
     assert np.degrees(np.arctan2(outward[2], outward[0])) == pytest.approx(13.0, abs=0.1)
     assert np.allclose(rot[:, 0], [0, 1, 0])  # image right = robot's left
+    assert rot[2, 1] < -0.97 and rot[0, 1] > 0.2  # image down: down the panel, toward the front
     sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "screen")
     gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "screen_panel")
     assert sid > 0 and gid >= 0

@@ -7,6 +7,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.builtin.base import BuiltinEntry
@@ -14,6 +16,7 @@ from kuri_customizer.library.builtin.visual import (
     N_BEHAVIORS,
     TEMPOS,
     VisualSource,
+    _allocate,
     frame_count,
     poster_index,
     render_frames,
@@ -253,3 +256,22 @@ def test_smaller_library_option() -> None:
     assert small.version != VisualSource.version
     with pytest.raises(KuriError, match="n_behaviors"):
         VisualSource(n_behaviors=0)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    weights=st.lists(st.floats(0.5, 10.0), min_size=1, max_size=60),
+    extra=st.integers(0, 500),
+)
+def test_allocation_sums_and_gives_everyone_one(weights: list[float], extra: int) -> None:
+    total = len(weights) + extra
+    counts = _allocate(weights, total)
+    assert sum(counts) == total
+    assert min(counts) >= 1
+    # Heavier items never get fewer behaviors than lighter ones (up to one for rounding).
+    order = np.argsort(weights, kind="stable")
+    assert all(
+        counts[order[i]] <= counts[order[j]] + 1
+        for i in range(len(order))
+        for j in range(i, len(order))
+    )
