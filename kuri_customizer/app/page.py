@@ -219,7 +219,7 @@ class Page:
             self.built = True
             self._set_enabled(False)
         if self.default_user:
-            self.guard(lambda: self.open_user(self.default_user or ""))()
+            self.guard(lambda: self.open_user(self.default_user or "", unfinished=True))()
 
     def _set_enabled(self, on: bool) -> None:
         """Show the signal, robot and activity panels only once a profile is open."""
@@ -237,9 +237,10 @@ class Page:
         )
         self.open_user(name)
 
-    def open_user(self, name: str) -> None:
-        """Bind this page to ``name`` and show where that user was."""
-        self.session.select_user(name)
+    def open_user(self, name: str, *, unfinished: bool = False) -> None:
+        """Bind this page to ``name`` and show where that user was (with ``unfinished``, the
+        first unfinished signal when the remembered one is done)."""
+        self.session.select_user(name, unfinished=unfinished)
         user = self.session.user or name
         options = [NEW_PROFILE, *self.services.users()]
         self.who_dd.options = options

@@ -87,8 +87,14 @@ class ClientSession:
         self._lock = threading.RLock()
 
     # ------------------------------------------------------------ who / which
-    def select_user(self, name: str) -> None:
-        """Open (creating it if needed) the profile ``name`` and resume where it was."""
+    def select_user(self, name: str, *, unfinished: bool = False) -> None:
+        """Open (creating it if needed) the profile ``name`` and resume where it was.
+
+        Args:
+            name: The profile.
+            unfinished: Go to the first unfinished signal when the remembered one is done
+                (``launch --user``).
+        """
         name = " ".join(str(name).split())
         if not name:
             raise ValidationError("user: enter a name for the profile")
@@ -100,7 +106,8 @@ class ClientSession:
             self.user = user
             state = self.services.ui_state(self.user)
             self._restore(state)
-            if "signal" not in state:
+            done = self.services.final_signals(self.user).get(self.signal, {})
+            if "signal" not in state or (unfinished and len(done) == len(MODALITIES)):
                 self.signal = self.services.first_unfinished_signal(self.user)
             self._reset_views()
             self._save()

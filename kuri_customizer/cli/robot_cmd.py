@@ -215,7 +215,11 @@ def play(
     if output == "ros":
         from kuri_customizer.export.ros_output import RosOutput
 
-        outputs.append(RosOutput(dry_run=dry_run))
+        ros = RosOutput(dry_run=dry_run)
+        # The player hands outputs only ticks; give the ROS output the whole movement so it
+        # sends one timed FollowJointTrajectory goal per controller instead of a goal per tick.
+        ros.set_signal(visual=visual, auditory=auditory, kinetic=kinetic)
+        outputs.append(ros)
     player = SignalPlayer(backend, outputs, realtime=realtime)
     with warnings.catch_warnings():
         # A missing sound device and the like: one plain line, not a Python warning dump.

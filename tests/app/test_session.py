@@ -156,3 +156,17 @@ def test_user_name_is_required(fake_services):
         s.select_user("  ")
     with pytest.raises(KuriError, match="Who"):
         s.search(Modality.VISUAL, "")
+
+
+def test_launch_user_skips_a_finished_remembered_signal(fake_services):
+    s = make_session(fake_services, "gil")
+    s.select_signal("searching")
+    for m in Modality:
+        s.finalize(m, None)
+    s.close()
+    resumed = ClientSession(fake_services)
+    resumed.select_user("gil")
+    assert resumed.signal == Signal.SEARCHING  # where the user was
+    launched = ClientSession(fake_services)
+    launched.select_user("gil", unfinished=True)
+    assert launched.signal == Signal.IDLE  # --user: the first unfinished signal
