@@ -139,11 +139,12 @@ def section_worker(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
     by_user: dict[str, list] = {}
     for s in sets:
         by_user.setdefault(s.user, []).append(s)
-    trainer = BackgroundTrainer(root, lib, every=10_000, epochs=20 if quick else 60)
-    before, after, swaps = [], [], 0
+    trainer = BackgroundTrainer(root, lib, every=10_000, epochs=10 if quick else 30)
+    before, after, swaps, n_later = [], [], 0, []
+    run = int(time.time())
     with Store.open(root) as store:
         for user, us in by_user.items():
-            name = user.replace(":", "-")
+            name = f"{user.replace(':', '-')}-{run}"  # fresh people on every run
             tries, k = 0, 0
             while k < len(us) and tries < 30:  # the sets holding the user's first 30 explorations
                 s = us[k]
@@ -155,6 +156,7 @@ def section_worker(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
                 tries += len(s.explored)
                 k += 1
             later = index_sets(us[k:], table).sets
+            n_later.append(len(later))
             vtrip = validation_triplets(later, per_set=50, seed=5)
             ev = trainer.retrain(name, modality)
             before.append(triplet_accuracy(base.embed(table.x), vtrip))
@@ -163,8 +165,8 @@ def section_worker(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
     trainer.close()
     print("| user | later sets | before | after fine-tuning |")
     print("|---|---|---|---|")
-    for (user, us), b, a in zip(by_user.items(), before, after, strict=True):
-        print(f"| {user} | {len(us)} | {b:.3f} | {a:.3f} |")
+    for user, n, b, a in zip(by_user, n_later, before, after, strict=True):
+        print(f"| {user} | {n} | {b:.3f} | {a:.3f} |")
     print(f"\nmean held-out triplet accuracy on later sets: before {np.mean(before):.3f}, after "
           f"{np.mean(after):.3f}; improved for {sum(a > b for a, b in zip(after, before, strict=True))}/{len(before)} "
           f"users; swapped {swaps}/{len(before)}")  # fmt: skip

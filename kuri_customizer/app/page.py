@@ -293,6 +293,7 @@ class Page:
         self.signal_md.content = (
             f"*{s.description}*\n\n| signal | decided | modalities |\n|---|---|---|\n"
             + "\n".join(rows)
+            + "\n\n✓ chosen · ✗ left out · · not decided yet"
         )
 
     # ---------------------------------------------------------------- robot

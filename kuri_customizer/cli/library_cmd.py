@@ -276,3 +276,24 @@ def tags_cmd(
         line += item
     if line:
         typer.echo(line.rstrip())
+
+
+@lib_app.command("remove")
+def remove_cmd(
+    collection: Annotated[str, typer.Argument(help="An imported collection's name.")],
+    modality: ModalityOpt = None,
+    data_dir: DataDirOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Delete an imported collection (or one modality of it) and its cached data."""
+    from kuri_customizer.errors import NotFoundError
+    from kuri_customizer.library.importers import remove_collection
+
+    with _open(data_dir, progress=not json_out) as lib:
+        n = remove_collection(lib, collection, modality=modality)
+    if n == 0:
+        raise NotFoundError(f"collection {collection!r}: nothing to remove")
+    if json_out:
+        print_json({"collection": collection, "removed": n})
+    else:
+        typer.echo(f"{collection}: removed {n} behaviors")

@@ -70,6 +70,8 @@ class BackgroundTrainer:
         every: new explorations of (user, modality) that trigger a job.
         method: training method of the personal model (a triplet method).
         epochs: maximum epochs per job.
+        triplets_per_set: triplets drawn from each set per epoch (one user has few sets, each
+            holding many possible triplets).
         val_fraction: share of the user's newest sets held out for validation.
         min_sets: fewest usable sets (train + validation) before a job trains.
         seed: seeds every job (job k uses ``seed + k``).
@@ -84,7 +86,8 @@ class BackgroundTrainer:
         *,
         every: int = 10,
         method: str = "clea",
-        epochs: int = 60,
+        epochs: int = 30,
+        triplets_per_set: int = 16,
         val_fraction: float = 0.3,
         min_sets: int = 4,
         seed: int = 0,
@@ -98,6 +101,7 @@ class BackgroundTrainer:
         self.every = every
         self.method = method
         self.epochs = epochs
+        self.triplets_per_set = triplets_per_set
         self.val_fraction = val_fraction
         self.min_sets = min_sets
         self.seed = seed
@@ -211,6 +215,7 @@ class BackgroundTrainer:
         config = TrainConfig(
             modality=modality, method=self.method, dim=current.dim, epochs=self.epochs, seed=seed,
             patience=max(5, self.epochs // 4), batch_size=64,
+            triplets_per_set=self.triplets_per_set,
         )  # fmt: skip
         # the trainer scores the starting weights (epoch 0) and every epoch on the same fixed
         # held-out triplets, so old and new accuracies compare like with like

@@ -95,6 +95,8 @@ def build_builtin(
         lib.set_source(source)
         m = source.modality
         version, complete, thumbs_complete = _state(lib, m)
+        if version and not thumbnails.builtin_folder(lib.data_dir, m, version).is_dir():
+            thumbs_complete = False  # thumbnail style changed or the cache was cleared
         t0 = time.perf_counter()
         did: dict[str, Any] = {"version": source.version}
         if force or not complete or version != source.version:
@@ -244,7 +246,12 @@ def build_thumbnails(
 
 
 def _remove_stale(folder: Any) -> None:
-    """Delete thumbnail folders of older versions of the same modality."""
+    """Delete thumbnail folders of older versions of the same modality.
+
+    A shared (symlinked) thumbnail folder, as the tests' ``fresh_home`` uses, is left alone.
+    """
+    if folder.parent.is_symlink():
+        return
     prefix = folder.name.split("-")[0] + "-"
     for other in folder.parent.iterdir():
         if other.is_dir() and other.name.startswith(prefix) and other != folder:

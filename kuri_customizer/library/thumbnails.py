@@ -25,6 +25,8 @@ from kuri_customizer.library.records import (
 from kuri_customizer.names import BUILTIN, Modality
 
 WIDTH, HEIGHT = 128, 96
+STYLE = "1"
+"""Bump when the drawing changes: builtin thumbnails are then rendered again."""
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 # (pan, tilt, eyelids) line colours and the y range of the joint plot (radians).
@@ -42,13 +44,9 @@ _LUT = np.stack(
 
 
 def builtin_folder(data_dir: Path, modality: Modality, version: str) -> Path:
-    """``cache/thumbnails/builtin/<modality>-<version>/``."""
-    return (
-        paths.cache_dir(data_dir)
-        / "thumbnails"
-        / BUILTIN
-        / f"{modality.value}-{_SAFE.sub('_', version)}"
-    )
+    """``cache/thumbnails/builtin/<modality>-<version>-t<STYLE>/``."""
+    name = f"{modality.value}-{_SAFE.sub('_', version)}-t{STYLE}"
+    return paths.cache_dir(data_dir) / "thumbnails" / BUILTIN / name
 
 
 def thumbnail_path(data_dir: Path, b: Behavior, version: str) -> Path:

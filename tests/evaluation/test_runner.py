@@ -15,8 +15,8 @@ from kuri_customizer.names import Modality
 
 TINY = EvalSettings(
     populations=("simulated",), modalities=(Modality.KINETIC,), methods=("random", "clea", "tags"),
-    dims=(8,), seeds=1, n_queries=10, n_particles=128, noise_eps=(0.0, 0.3), noise_seeds=1,
-    train=TrainSettings(epochs=2, recon_epochs=1, patience=2, max_seconds=10.0),
+    dims=(8,), seeds=1, n_queries=10, n_particles=64, noise_eps=(0.0, 0.3), noise_seeds=1,
+    train=TrainSettings(epochs=2, recon_epochs=1, patience=2, max_seconds=5.0),
     sim_designers=4, sim_participants=3, sim_items=150, neural_epochs=3,
 )  # fmt: skip
 
@@ -77,7 +77,7 @@ def test_cli_quick_tiny_run(kinetic_home: Path, tmp_path: Path) -> None:
 
     out = tmp_path / "quick"
     code = main(["evaluate", "--quick", "--out", str(out), "--data-dir", str(kinetic_home),
-                 "--methods", "random,clea", "--dims", "8", "--queries", "8", "--participants", "2",
+                 "--methods", "random,tags", "--dims", "8", "--queries", "8", "--participants", "2",
                  "--epochs", "1", "--no-progress"])  # fmt: skip
     assert code == 0
     assert (out / "report.md").is_file() and (

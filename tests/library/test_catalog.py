@@ -147,8 +147,8 @@ def test_version_change_rebuilds_only_that_modality(tmp_path) -> None:
     assert len(lib.search("nod", modality="kinetic")) == 3  # FTS index follows the rebuild
     # old thumbnail folder removed, new complete
     folders = list((tmp_path / "cache" / "thumbnails" / "builtin").iterdir())
-    assert sorted(f.name for f in folders) == ["auditory-tone-1", "kinetic-fake-2"]
-    assert len(list((tmp_path / "cache/thumbnails/builtin/kinetic-fake-2").glob("*.png"))) == 12
+    assert sorted(f.name for f in folders) == ["auditory-tone-1-t1", "kinetic-fake-2-t1"]
+    assert len(list((tmp_path / "cache/thumbnails/builtin/kinetic-fake-2-t1").glob("*.png"))) == 12
 
 
 def test_build_killed_mid_transaction_keeps_previous_state(tmp_path, monkeypatch) -> None:
@@ -171,7 +171,7 @@ def test_build_killed_mid_transaction_keeps_previous_state(tmp_path, monkeypatch
 
 def test_interrupted_thumbnails_resume(tmp_path) -> None:
     lib = _lib(tmp_path, FakeKinetic())
-    folder = tmp_path / "cache/thumbnails/builtin/kinetic-fake-1"
+    folder = tmp_path / "cache/thumbnails/builtin/kinetic-fake-1-t1"
     for i in (3, 4, 17):
         (folder / f"{i}.png").unlink()
     with lib.transaction() as conn:
@@ -254,3 +254,12 @@ def test_session_uses_a_temporary_home() -> None:
     home = os.environ["KURI_CUSTOMIZER_HOME"]
     assert home.startswith(tempfile.gettempdir())
     assert paths.data_dir() == paths.data_dir(home)
+
+
+def test_cleared_thumbnail_cache_is_rebuilt(tmp_path) -> None:
+    import shutil
+
+    lib = _lib(tmp_path, FakeKinetic())
+    shutil.rmtree(tmp_path / "cache" / "thumbnails")
+    report = build_builtin(lib, progress=False, workers=1, sources=[FakeKinetic()])
+    assert report["kinetic"]["thumbnails"] == 30

@@ -168,3 +168,19 @@ def test_build_command_up_to_date(capsys, fresh_home) -> None:
     assert code == 0
     built = json.loads(out)["built"]
     assert "records" not in built["kinetic"]
+
+
+def test_remove_collection(capsys, fresh_home, tmp_path) -> None:
+    d = tmp_path / "m"
+    d.mkdir()
+    (d / "a.csv").write_text("pan,tilt,eyelids\n0,0,0.1\n0.1,0,0.1\n")
+    home = ["--data-dir", str(fresh_home)]
+    assert run(capsys, "library", "import", str(d), "-m", "kinetic", "-c", "gone", *home)[0] == 0
+    assert (fresh_home / "cache/imported/gone/kinetic").is_dir()
+    code, out, _ = run(capsys, "library", "remove", "gone", "--json", *home)
+    assert code == 0 and json.loads(out)["removed"] == 1
+    assert not (fresh_home / "cache/imported/gone/kinetic").exists()
+    code, _, err = run(capsys, "library", "remove", "gone", *home)
+    assert code == 2 and err.startswith("error: collection")
+    code, out, _ = run(capsys, "library", "stats", "--json", *home)
+    assert "gone" not in json.loads(out)["sources"]

@@ -267,9 +267,15 @@ def test_reimport_same_folder_is_idempotent(fresh_home, kinetic_dir) -> None:
     import_collection(lib, kinetic_dir, modality="kinetic", collection="moves", in_process=True)
     first = [lib.get(r) for r in lib.refs("kinetic", collection="moves")]
     version = lib.version
-    rep = import_collection(lib, kinetic_dir, modality="kinetic", collection="moves", in_process=True)
+    rep = import_collection(
+        lib, kinetic_dir, modality="kinetic", collection="moves", in_process=True
+    )
     assert [lib.get(r) for r in lib.refs("kinetic", collection="moves")] == first
     assert lib.version == version and rep.removed == []
-    other = import_collection(lib, kinetic_dir, modality="kinetic", collection="other", in_process=True)
-    assert [r.id for r in other.imported] == [r.ref.id for r in first]  # same ids, another collection
+    other = import_collection(
+        lib, kinetic_dir, modality="kinetic", collection="other", in_process=True
+    )
+    assert [r.id for r in other.imported] == [
+        r.ref.id for r in first
+    ]  # same ids, another collection
     assert lib.count(collection="moves") == len(first)
