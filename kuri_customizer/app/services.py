@@ -351,7 +351,9 @@ class Services:
 
         with self._lock:
             if self._pool is None:
-                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="kuri-learn")
+                self._pool = ThreadPoolExecutor(
+                    max_workers=1, thread_name_prefix="kuri-learn", initializer=_one_torch_thread
+                )
             return self._pool
 
     def _warm_up(self, suggester: Any, key: tuple[str, Signal, Modality]) -> None:
@@ -412,14 +414,26 @@ class Services:
             evidence = suggester.n_evidence(signal, modality)
         out = []
         for item in raw:
-            expl = getattr(item, "explanation", None)
-            why = expl.text if expl is not None else ""
+            why = self._why(getattr(item, "explanation", None))
             if evidence == 0 and not why:
                 why = "no preferences from you yet: try options, answer a quick choice or rank"
             out.append(Suggestion(BehaviorRef.parse(item.ref), float(item.score), why))
         if not out:
             return "No suggestions yet: try a few options or answer a quick choice first."
         return out
+
+    def _why(self, expl: Any) -> str:
+        """'resembles “NAME” that you chose' from the learning layer's explanation."""
+        if expl is None:
+            return ""
+        try:
+            name = f"“{self.behavior(BehaviorRef.parse(expl.ref)).name}”"
+        except KuriError:
+            name = str(expl.ref)
+        source = str(getattr(expl, "source", ""))
+        if source.startswith("you "):
+            return f"resembles {name} that {source}"
+        return f"resembles {name}, {source}" if source else f"resembles {name}"
 
     def quick_query(
         self, user: str, signal: Signal, modality: Modality, pool: list[Behavior], *, seed: int
@@ -511,3 +525,12 @@ class Services:
         text = json.dumps(doc, indent=2) + "\n"
         paths.atomic_write_text(path, text)
         return path.name, text.encode("utf-8"), path
+
+
+def _one_torch_thread() -> None:
+    """Learning in the background uses one CPU thread, so the page stays responsive."""
+    try:
+        import torch
+    except ImportError:
+        return
+    torch.set_num_threads(1)

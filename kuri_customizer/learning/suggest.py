@@ -110,6 +110,17 @@ class SignalSuggestion:
     """Other users' finalized signals (user, choices, mean standardized score), best first."""
 
 
+def _same_features(st: _State, refs: Sequence[BehaviorRef], raw: np.ndarray) -> bool:
+    """True when a provider returned equal features in a new array (no rebuild needed)."""
+    arr = np.asarray(raw)
+    return (
+        arr.shape == st.raw.shape
+        and len(refs) == len(st.refs)
+        and bool(np.array_equal(arr, st.raw))
+        and all(BehaviorRef.parse(a) == b for a, b in zip(refs, st.refs, strict=True))
+    )
+
+
 @dataclass
 class _State:
     refs: list[BehaviorRef]
@@ -176,7 +187,8 @@ class Suggester:
     def _state(self, signal: Signal, modality: Modality) -> _State:
         refs_raw, raw = self.features(modality, signal)
         st = self._states.get((signal, modality))
-        if st is not None and st.raw is raw:
+        if st is not None and (st.raw is raw or _same_features(st, refs_raw, raw)):
+            st.raw = raw
             return st
         refs = [BehaviorRef.parse(r) for r in refs_raw]
         feats = np.asarray(raw, dtype=np.float64)

@@ -11,7 +11,8 @@ from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 @dataclass
 class _Expl:
-    text: str
+    ref: BehaviorRef
+    source: str
 
 
 @dataclass
@@ -43,7 +44,13 @@ class FakeSuggester:
 
     def suggest(self, signal, modality, *, top=5):
         return [
-            _Sug(BehaviorRef.builtin(modality, 140 - i), 1.0 - 0.1 * i, _Expl("resembles x"))
+            _Sug(
+                BehaviorRef.builtin(modality, 140 - i),
+                1.0 - 0.1 * i,
+                _Expl(
+                    BehaviorRef.builtin(modality, 3), "you chose" if i == 0 else "finalized by bo"
+                ),
+            )
             for i in range(top)
         ]
 
@@ -79,7 +86,8 @@ def test_order_queries_and_suggestions_once_the_model_is_warm(fake_services):
     sugg = s.suggestions(Modality.KINETIC)
     assert not isinstance(sugg, str)
     assert [x.ref.id for x in sugg] == [140, 139, 138, 137, 136]
-    assert sugg[0].why == "resembles x"
+    assert sugg[0].why == "resembles “chirp 3” that you chose"
+    assert sugg[1].why == "resembles “chirp 3”, finalized by bo"
     assert s.suggested is not None and s.suggested.presented_id is not None
     s.try_option(sugg[1].ref, context="suggestions")
     rows = [p for p in fake_services.store.presented_sets(user="ann") if p.context == "suggestions"]

@@ -177,3 +177,16 @@ def test_works_with_the_real_store(tmp_path, library) -> None:  # type: ignore[n
         assert weak.n_evidence("has_info", "auditory") == 7
     finally:
         store.close()
+
+
+def test_equal_features_in_a_new_array_keep_the_posterior(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+    refs, feats, _ = library
+    fake_store.users += ["hal"]
+    sug = Suggester(fake_store, lambda m, s: (refs, feats.copy()), user="hal", n_particles=64)
+    fake_store.log_query_answer("hal", "idle", "auditory", refs[:3], refs[0])
+    model = sug.model("idle", "auditory")
+    assert sug.sync("idle", "auditory") == 0
+    assert sug.model("idle", "auditory") is model
+    fake_store.log_query_answer("hal", "idle", "auditory", refs[3:6], None)
+    assert sug.sync("idle", "auditory") == 1
+    assert sug.model("idle", "auditory") is model and model.n_factors == 2
