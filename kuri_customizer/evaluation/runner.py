@@ -207,6 +207,7 @@ def evaluate_dataset(ds: Dataset, s: EvalSettings, bar: _Bar | None = None) -> M
                     "auc_mean",
                     "final_alignment",
                     "explainability",
+                    "explainability_centered",
                     "tpa_test",
                     "tpa_train",
                 ):

@@ -30,7 +30,14 @@ def test_tiny_simulated_run_writes_every_output(kinetic_home: Path, tmp_path: Pa
     methods = {r["method"] for r in part.rows}
     assert methods == {"random", "clea", "tags", "oracle"}
     metrics = {r["metric"] for r in part.rows}
-    assert {"auc", "auc_mean", "tpa_test", "tpa_train", "explainability"} <= metrics
+    assert {
+        "auc",
+        "auc_mean",
+        "tpa_test",
+        "tpa_train",
+        "explainability",
+        "explainability_centered",
+    } <= metrics
     assert all(0.0 <= r["value"] <= 1.0 for r in part.rows if r["metric"].startswith("tpa"))
     assert part.weighting and part.noise
     files = write_report(res, tmp_path / "out", command="kuri-customizer evaluate --tiny")
