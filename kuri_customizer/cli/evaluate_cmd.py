@@ -82,6 +82,12 @@ def evaluate(
     quick: Annotated[
         bool, typer.Option("--quick", help="A small run (≤ 5 min): simulated kinetic.")
     ] = False,
+    sim_items: Annotated[
+        int | None,
+        typer.Option(
+            "--sim-items", help="Simulated runs: a seeded subset of this many builtin items."
+        ),
+    ] = None,
     noise_seeds: Annotated[
         int | None, typer.Option("--noise-seeds", help="Noise draws per participant and ε.")
     ] = None,
@@ -134,17 +140,16 @@ def evaluate(
         if any(not 1 <= d <= 1024 for d in ds):
             raise ValidationError("--dims: each must be 1-1024")
         changes["dims"] = ds
-    for name, value, lo in (
-        ("seeds", seeds, 1),
-        ("n_queries", queries, 1),
-        ("max_participants", participants, 1),
-        ("noise_seeds", noise_seeds, 1),
+    for name, flag, value, lo in (
+        ("seeds", "--seeds", seeds, 1),
+        ("n_queries", "--queries", queries, 1),
+        ("max_participants", "--participants", participants, 1),
+        ("noise_seeds", "--noise-seeds", noise_seeds, 1),
+        ("sim_items", "--sim-items", sim_items, 10),
     ):
         if value is not None:
             if value < lo:
-                raise ValidationError(
-                    f"--{name.replace('n_', '').replace('max_', '')}: must be ≥ {lo}"
-                )
+                raise ValidationError(f"{flag}: must be ≥ {lo}, got {value}")
             changes[name] = value
     train = base.train
     tchanges = {

@@ -79,11 +79,9 @@ class Explanation:
     @property
     def text(self) -> str:
         """One line for the panel."""
-        return (
-            f"resembles {self.ref} that {self.source.removeprefix('you ')}"
-            if self.source.startswith("you ")
-            else f"resembles {self.ref}, {self.source}"
-        )
+        if self.source.startswith("you "):
+            return f"resembles {self.ref} that {self.source}"
+        return f"resembles {self.ref}, {self.source}"
 
 
 @dataclass(frozen=True)
