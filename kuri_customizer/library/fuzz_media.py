@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from kuri_customizer.errors import ValidationError
 from kuri_customizer.library.decode import EXTENSIONS
 from kuri_customizer.names import Modality
 
@@ -71,7 +72,7 @@ def modality_of(kind: str) -> Modality:
     for m, exts in EXTENSIONS.items():
         if f".{kind}" in exts:
             return m
-    raise ValueError(f"unknown kind {kind!r}; expected one of {', '.join(KINDS)}")
+    raise ValidationError(f"kind: unknown {kind!r}; expected one of {', '.join(KINDS)}")
 
 
 # ---- valid files ----------------------------------------------------------------------------
@@ -93,7 +94,7 @@ def _video(frames: np.ndarray, ext: str, scratch: Path) -> bytes:
     fourcc = {"mp4": "mp4v", "webm": "VP80"}[ext]
     tmp = scratch / f".tmp-video.{ext}"
     h, w = frames.shape[1:3]
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*fourcc), 10.0, (w, h))
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter.fourcc(*fourcc), 10.0, (w, h))
     try:
         if not writer.isOpened():
             raise RuntimeError(f"OpenCV cannot write {ext} video here")
@@ -210,7 +211,7 @@ def valid_bytes(kind: str, rng: np.random.Generator, scratch: Path) -> bytes:
         return _csv_text(traj, header=bool(rng.random() < 0.5)).encode()
     if kind == "npy":
         return _npy(traj)
-    raise ValueError(f"unknown kind {kind!r}; expected one of {', '.join(KINDS)}")
+    raise ValidationError(f"kind: unknown {kind!r}; expected one of {', '.join(KINDS)}")
 
 
 # ---- damage ---------------------------------------------------------------------------------
@@ -315,7 +316,7 @@ def _traj_mutation(kind: str, mutation: str, rng: np.random.Generator) -> bytes:
 
 
 def _mutations(kind: str) -> tuple[str, ...]:
-    extra = TRAJ_MUTATIONS if kind in TRAJ_KINDS else ()
+    extra: tuple[str, ...] = TRAJ_MUTATIONS if kind in TRAJ_KINDS else ()
     extra += CSV_MUTATIONS if kind == "csv" else ()
     return ("valid",) * 3 + BYTE_MUTATIONS + extra
 
@@ -351,7 +352,7 @@ def generate_cases(out_dir: Path | str, n: int, *, seed: int) -> list[FuzzCase]:
         One :class:`FuzzCase` per file, in generation order.
     """
     if n < 0:
-        raise ValueError(f"n must be >= 0, got {n}")
+        raise ValidationError(f"n: expected a count >= 0, got {n}")
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)

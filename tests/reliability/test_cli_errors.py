@@ -34,7 +34,7 @@ CASES: list[tuple[str, str]] = [
     (f"play kinetic:1 --fast --data-dir {BAD}", "datadir"),
     ("play kinetic:1 --cycles abc", "option"),
     # render
-    (f"render kinetic:99999999 -o {{tmp}}/r.png", "id"),
+    ("render kinetic:99999999 -o {tmp}/r.png", "id"),
     (f"render kinetic:1 -o {OUT}.png", "file"),
     (f"render kinetic:1 -o {{tmp}}/r.png --data-dir {BAD}", "datadir"),
     ("render --pose a,b,c", "option"),
@@ -59,7 +59,7 @@ CASES: list[tuple[str, str]] = [
     ("launch --bogus", "option"),
     (f"launch --no-open-browser --data-dir {BAD}", "datadir"),
     # export
-    (f"export --user nosuch -o {{tmp}}/bundle", "id"),
+    ("export --user nosuch -o {tmp}/bundle", "id"),
     (f"export --user a --data-dir {BAD}", "datadir"),
     ("export --bogus", "option"),
     (f"validate {MISSING}/signals.json", "file"),
@@ -94,6 +94,10 @@ CASES: list[tuple[str, str]] = [
     ("library import {tmp} -m kinetic -c 'bad name'", "option"),
     ("library import {tmp} -m kinetic -c x --timeout abc", "option"),
     (f"library import {{tmp}} -m kinetic -c x --data-dir {BAD}", "datadir"),
+    ("library remove nosuch", "id"),
+    ("library remove x -m purple", "option"),
+    ("library remove 'bad name'", "option"),
+    (f"library remove x --data-dir {BAD}", "datadir"),
     ("library tags -m purple", "option"),
     ("library tags -m kinetic --collection nosuch", "id"),
     (f"library tags -m kinetic --data-dir {BAD}", "datadir"),
@@ -208,7 +212,9 @@ def _commands(*sub: str) -> list[str]:
 def test_cases_cover_every_command() -> None:
     top = _commands()
     assert {"library", "play", "launch", "validate"} <= set(top)
-    covered = {" ".join(shlex.split(c)[:2]) for c, _ in CASES} | {shlex.split(c)[0] for c, _ in CASES}
+    covered = {" ".join(shlex.split(c)[:2]) for c, _ in CASES} | {
+        shlex.split(c)[0] for c, _ in CASES
+    }
     missing = []
     for name in top:
         subs = _commands(name)

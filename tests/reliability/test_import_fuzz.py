@@ -120,7 +120,9 @@ def test_fuzzed_import_reports_every_bad_file_and_keeps_the_library(
         for m in Modality:
             for ref in lib.refs(m, collection="fuzz")[:5]:
                 data = lib.load(ref)
-                arr = getattr(data, {"visual": "frames", "auditory": "waveform"}.get(m.value, "trajectory"))
+                arr = getattr(
+                    data, {"visual": "frames", "auditory": "waveform"}.get(m.value, "trajectory")
+                )
                 assert arr.size > 0 and np.all(np.isfinite(arr.astype(np.float64)))
     cache = (fresh_home / "cache").resolve()
     for f in (fresh_home / "cache" / "imported").rglob("*.npz"):
@@ -165,3 +167,40 @@ def test_decoder_timeout_stops_a_hanging_file_and_recovers(tmp_path: Path) -> No
             dec.decode(fifo, Modality.AUDITORY, tmp_path / "x.npz")
         out = dec.decode(good, Modality.AUDITORY, tmp_path / "y.npz")  # a fresh worker
         assert Path(out.cache_file).is_file() and out.duration_s == pytest.approx(0.25)
+
+
+def test_generator_rejects_bad_arguments(tmp_path: Path) -> None:
+    from kuri_customizer.errors import KuriError
+    from kuri_customizer.library.fuzz_media import modality_of
+
+    with pytest.raises(KuriError, match="n: expected a count"):
+        generate_cases(tmp_path, -1, seed=0)
+    with pytest.raises(KuriError, match="kind: unknown 'exe'"):
+        modality_of("exe")
+    assert generate_cases(tmp_path, 0, seed=0) == []
+    assert {modality_of(k) for k in KINDS} == set(Modality)
+
+
+def test_decoder_crash_costs_only_that_file(tmp_path: Path) -> None:
+    """A decoder dying mid-file (as a native segfault would) is reported; the next file works."""
+    import signal
+    import threading
+
+    from kuri_customizer.library.decode import DecodeError, Decoder
+
+    fifo = tmp_path / "blocks.wav"
+    os.mkfifo(fifo)
+    good = tmp_path / "good.wav"
+    good.write_bytes(valid_bytes("wav", np.random.default_rng(1), tmp_path))
+    with Decoder(timeout_s=30.0) as dec:
+        dec.decode(good, Modality.AUDITORY, tmp_path / "warm.npz")  # the worker is up
+        pid = dec._proc.pid  # noqa: SLF001 - the test plays the crashing native decoder
+        timer = threading.Timer(0.5, os.kill, (pid, signal.SIGKILL))
+        timer.start()
+        try:
+            with pytest.raises(DecodeError, match="decoder crashed"):
+                dec.decode(fifo, Modality.AUDITORY, tmp_path / "x.npz")
+        finally:
+            timer.cancel()
+        out = dec.decode(good, Modality.AUDITORY, tmp_path / "y.npz")
+        assert Path(out.cache_file).is_file()
