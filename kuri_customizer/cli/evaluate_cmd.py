@@ -108,6 +108,10 @@ def evaluate(
     from kuri_customizer.evaluation.runner import EvalSettings, quick_settings, run_evaluation
 
     torch.set_num_threads(threads)
+    try:  # fail on a bad --out now, not after the whole evaluation has run
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise KuriError(f"--out {out}: cannot create the folder ({exc.strerror})") from exc
     if merge:
         merged = merge_results(list(merge))
         files = write_report(merged, out, command=_command())

@@ -87,6 +87,10 @@ def train_cmd(
         raise ValidationError(f"--source: unknown {source!r}; expected study, local or both")
     if source in ("study", "both") and study is None:
         raise KuriError("--study DIR: needed with --source study/both (the study data folder)")
+    if study is not None and not (study / "exploration" / "plays_and_options.csv").is_file():
+        raise KuriError(
+            f"--study {study}: not a study folder (expected exploration/plays_and_options.csv in it)"
+        )
     root = resolve_data_dir(data_dir)
     lib = open_library(root, build=True, progress=not json_out)
     results: list[dict[str, Any]] = []

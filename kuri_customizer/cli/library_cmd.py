@@ -18,7 +18,7 @@ from typing import Annotated, Any
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
-from kuri_customizer.errors import KuriError
+from kuri_customizer.errors import KuriError, NotFoundError
 from kuri_customizer.names import BehaviorRef, parse_modality
 
 lib_app = typer.Typer(help="Build, search and extend the behavior library.", no_args_is_help=True)
@@ -95,6 +95,17 @@ def stats_cmd(data_dir: DataDirOpt = None, json_out: JsonOpt = False) -> None:
     typer.echo(f"version {stats['version']}")
 
 
+def _check_collection(lib: Any, collection: str | None) -> None:
+    """An unknown ``--collection`` is an error, not an empty result."""
+    if collection is None:
+        return
+    known = sorted({c["collection"] for c in lib.collections()})
+    if collection not in known:
+        raise NotFoundError(
+            f"--collection {collection!r}: no such collection; known: {', '.join(known)}"
+        )
+
+
 @lib_app.command("search")
 def search_cmd(
     query: Annotated[str, typer.Argument(help="Words to search for ('' lists).")] = "",
@@ -111,6 +122,7 @@ def search_cmd(
 ) -> None:
     """Ranked full-text search over names, tags and descriptions."""
     with _open(data_dir, progress=not json_out) as lib:
+        _check_collection(lib, collection)
         hits = lib.search(
             query,
             modality=parse_modality(modality) if modality else None,
@@ -262,6 +274,7 @@ def tags_cmd(
 ) -> None:
     """Tags of a modality with their counts, most frequent first."""
     with _open(data_dir, progress=not json_out) as lib:
+        _check_collection(lib, collection)
         tags = lib.all_tags(parse_modality(modality), collection=collection)
     if json_out:
         print_json([{"tag": t, "count": n} for t, n in tags])

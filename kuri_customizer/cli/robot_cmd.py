@@ -18,7 +18,7 @@ from typing import Annotated, Any
 
 import typer
 
-from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json
+from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
 from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.names import Modality
 
@@ -79,6 +79,8 @@ def check(
     only_files = bool(files) and collection is None
     total = len(items)
     if not only_files:
+        if data_dir is not None:
+            data_dir = resolve_data_dir(data_dir)  # a bad --data-dir fails here, in one line
         n = kinetic_count(collection=collection, data_dir=data_dir)
         total += min(n, limit) if limit else n
     sim = make_backend(backend)
@@ -289,6 +291,8 @@ def _run_player(
 def _resolve_play(
     ids: list[str], config: Path | None, signal: str | None, data_dir: Path | None
 ) -> tuple[Any, Any, Any, list[str]]:
+    if data_dir is not None:
+        data_dir = resolve_data_dir(data_dir)  # a bad --data-dir fails here, in one line
     if config is not None:
         if ids:
             raise ValidationError("play: give behavior IDs or --config, not both")

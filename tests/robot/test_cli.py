@@ -118,6 +118,9 @@ def test_play_a_bundle_signal_with_ros_output(capsys, monkeypatch, tmp_path: Pat
         def __init__(self, dry_run: bool) -> None:
             seen["dry_run"] = dry_run
 
+        def set_signal(self, *, visual=None, auditory=None, kinetic=None) -> None:
+            seen["kinetic"] = kinetic
+
         def on_start(self, info: dict) -> None:
             seen["started"] = True
 
@@ -137,7 +140,8 @@ def test_play_a_bundle_signal_with_ros_output(capsys, monkeypatch, tmp_path: Pat
         "--fast",
     )
     assert code == 0, err
-    assert seen == {"args": (cfg, "idle"), "dry_run": True, "started": True}
+    # The ROS output gets the whole movement up front (one timed goal per controller).
+    assert seen == {"args": (cfg, "idle"), "dry_run": True, "kinetic": kin, "started": True}
     assert "31 joint ticks" in out or "joint ticks" in out
 
 
