@@ -66,6 +66,10 @@ def evaluate(
     epochs: Annotated[
         int | None, typer.Option("--epochs", help="Max epochs of the triplet methods.")
     ] = None,
+    patience: Annotated[
+        int | None,
+        typer.Option("--patience", help="Early-stopping patience (epochs) of the triplet methods."),
+    ] = None,
     recon_epochs: Annotated[
         int | None, typer.Option("--recon-epochs", help="Epochs of ae / vae.")
     ] = None,
@@ -161,6 +165,7 @@ def evaluate(
         for k, v in (
             ("epochs", epochs),
             ("recon_epochs", recon_epochs),
+            ("patience", patience),
             ("max_seconds", max_train_seconds),
         )
         if v is not None

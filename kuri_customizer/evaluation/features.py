@@ -30,11 +30,13 @@ ALL_METHODS = LEARNED + BASELINES
 class TrainSettings:
     """How the learned methods are trained (recorded with the results)."""
 
-    epochs: int = 40
-    """Max epochs of the triplet methods (one pass over the training sets each)."""
+    epochs: int = 300
+    """Max epochs of the triplet methods (one pass over the training sets each; with ~110
+    kinetic study sets and batch 128 that is one optimizer step, so a few hundred are needed —
+    the 300-epoch reference of benchmarks/bench_clea.py)."""
     recon_epochs: int = 8
     """Epochs of ``ae`` / ``vae`` (one pass over the library's items each)."""
-    patience: int = 10
+    patience: int = 50
     """Early stopping of triplet methods on held-out designers' triplet accuracy."""
     max_seconds: float | None = 60.0
     """Wall-clock cap per model."""
