@@ -63,13 +63,12 @@ def library_home(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-@pytest.fixture
-def fresh_home(library_home: Path, tmp_path: Path) -> Path:
-    """A new writable data dir holding the built library (db copied, thumbnails shared)."""
+def copy_home(library_home: Path, root: Path) -> Path:
+    """Make ``root`` a writable data dir holding the built library (db copied, thumbnails
+    shared through a symlink) and return it."""
     from kuri_customizer import paths
 
-    root = tmp_path / "home"
-    root.mkdir()
+    root.mkdir(parents=True, exist_ok=True)
     src = sqlite3.connect(str(paths.database_path(library_home)))
     dst = sqlite3.connect(str(paths.database_path(root)))
     try:
@@ -83,3 +82,15 @@ def fresh_home(library_home: Path, tmp_path: Path) -> Path:
     if shared.is_dir():
         (thumbs / "builtin").symlink_to(shared, target_is_directory=True)
     return root
+
+
+@pytest.fixture(scope="session")
+def home_copier(library_home: Path):
+    """``copy(root) -> Path``: a writable copy of ``library_home`` at ``root`` (any scope)."""
+    return lambda root: copy_home(library_home, Path(root))
+
+
+@pytest.fixture
+def fresh_home(library_home: Path, tmp_path: Path) -> Path:
+    """A new writable data dir holding the built library (db copied, thumbnails shared)."""
+    return copy_home(library_home, tmp_path / "home")

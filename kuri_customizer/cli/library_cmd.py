@@ -26,6 +26,9 @@ lib_app = typer.Typer(help="Build, search and extend the behavior library.", no_
 ModalityOpt = Annotated[
     str | None, typer.Option("--modality", "-m", help="visual, auditory or kinetic.")
 ]
+CollectionFilterOpt = Annotated[
+    str | None, typer.Option("--collection", help="Only this collection.")
+]
 
 
 def register(app: typer.Typer) -> None:
@@ -114,9 +117,7 @@ def search_cmd(
         list[str] | None, typer.Option("--tag", "-t", help="Required tag (repeatable).")
     ] = None,
     limit: Annotated[int, typer.Option("--limit", "-n", help="At most this many (1-100).")] = 20,
-    collection: Annotated[
-        str | None, typer.Option("--collection", help="Only this collection.")
-    ] = None,
+    collection: CollectionFilterOpt = None,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -266,9 +267,7 @@ def import_cmd(
 @lib_app.command("tags")
 def tags_cmd(
     modality: Annotated[str, typer.Option("--modality", "-m", help="visual, auditory or kinetic.")],
-    collection: Annotated[
-        str | None, typer.Option("--collection", help="Only this collection.")
-    ] = None,
+    collection: CollectionFilterOpt = None,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
 ) -> None:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import re
 import shlex
-import sqlite3
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -142,30 +141,10 @@ class Result:
     stderr: str
 
 
-def _copy_home(library_home: Path, root: Path) -> Path:
-    from kuri_customizer import paths
-
-    home = root / "home"
-    home.mkdir()
-    src = sqlite3.connect(str(paths.database_path(library_home)))
-    dst = sqlite3.connect(str(paths.database_path(home)))
-    try:
-        src.backup(dst)
-    finally:
-        src.close()
-        dst.close()
-    shared = paths.cache_dir(library_home) / "thumbnails" / "builtin"
-    thumbs = paths.cache_dir(home) / "thumbnails"
-    thumbs.mkdir(parents=True, exist_ok=True)
-    if shared.is_dir():
-        (thumbs / "builtin").symlink_to(shared, target_is_directory=True)
-    return home
-
-
 @pytest.fixture(scope="module")
-def results(library_home: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Result]:
+def results(home_copier, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Result]:
     root = tmp_path_factory.mktemp("cli_errors")
-    home = _copy_home(library_home, root)
+    home = home_copier(root / "home")
     work = root / "work"
     work.mkdir()
     (work / "file.txt").write_text("not a bundle, a study or a trajectory\n")
