@@ -204,11 +204,39 @@ class RankPanel(_Panel):
         )
         self.start = self.gui.add_button("Rank five options", icon="list-numbers")
         self.start.on_click(self.page.guard(self._start))
+        self.trial_md = self.gui.add_markdown("")
+        self._show_trial()
+
+    def _show_trial(self) -> None:
+        """In protocol mode: which trial comes next, or that the session is complete."""
+        session = self.page.session
+        protocol = session.protocol
+        if protocol is None or session.user is None:
+            return
+        trial = session.protocol_trial()
+        if trial is None:
+            self.trial_md.content = (
+                f"**The session is complete** ({protocol.n_trials} of {protocol.n_trials} "
+                "trials). Thank you!"
+            )
+            self.start.disabled = True
+        else:
+            self.trial_md.content = f"Next: **trial {trial + 1} of {protocol.n_trials}**"
+            self.start.label = f"Start trial {trial + 1} of {protocol.n_trials}"
+            self.start.disabled = False
+
+    def clear(self) -> None:
+        """Forget the shown options (and show the next protocol trial)."""
+        super().clear()
+        self._show_trial()
 
     def _start(self) -> None:
         state = self.page.session.new_ranking()
         self.new_box()
         with self.page.client.atomic(), self.box:
+            if state.trial is not None and self.page.session.protocol is not None:
+                n = self.page.session.protocol.n_trials
+                self.gui.add_markdown(f"**Trial {state.trial + 1} of {n}**", order=-1)
             for i, b in enumerate(state.options.behaviors):
                 letter = LETTERS[i]
                 card(self.page, b, title=f"{letter} · {b.name}", order=3 * i)
@@ -251,6 +279,7 @@ class RankPanel(_Panel):
             self.gui.add_markdown(
                 "Saved ranking (worst → best): " + " → ".join(html.escape(n) for n in names)
             )
+        self._show_trial()
         self.page.final.refresh()
         self.page.changed()
 

@@ -48,6 +48,8 @@ class AppServer:
         speaker: Also play sounds on this machine's speaker.
         token: Access token; generated when ``host`` is not loopback and none is given.
         services: Ready-made services (tests).
+        protocol: A :class:`~kuri_customizer.app.protocol.RankingProtocol` every page's Rank
+            panel runs (``launch --protocol ranking``); None = free ranking.
     """
 
     def __init__(
@@ -61,6 +63,7 @@ class AppServer:
         speaker: bool = False,
         token: str | None = None,
         services: Services | None = None,
+        protocol: Any = None,
     ) -> None:
         if not 0 <= int(port) <= 65535:
             raise KuriError(f"--port: {port} is not a port number; expected 0-65535")
@@ -69,6 +72,7 @@ class AppServer:
         self.host = host
         self.requested_port = int(port)
         self.user = user
+        self.protocol = protocol
         self.services = services or Services(Path(data_dir), backend=backend, speaker=speaker)
         if token is None and not is_loopback(host):
             token = secrets.token_urlsafe(16)
@@ -162,6 +166,7 @@ class AppServer:
             self._hang_up(client)
             return
         page = Page(client, self.services, default_user=self.user, on_change=self._changed)
+        page.session.protocol = self.protocol
         with self._lock:
             self.pages[client.client_id] = page
         if self.services.status.ready:

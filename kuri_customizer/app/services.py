@@ -254,10 +254,20 @@ class Services:
             )
         )
 
-    def log_ranking(self, user, signal, modality, worst_to_best, *, session=None) -> int:
-        """Commit a ranking, worst first."""
+    def log_ranking(
+        self, user, signal, modality, worst_to_best, *, session=None, trial=None, conditions=None
+    ) -> int:
+        """Commit a ranking, worst first (``trial``/``conditions`` in protocol mode)."""
         return int(
-            self.store.log_ranking(user, signal, modality, list(worst_to_best), session=session)
+            self.store.log_ranking(
+                user,
+                signal,
+                modality,
+                list(worst_to_best),
+                session=session,
+                trial=trial,
+                conditions=conditions,
+            )
         )
 
     def finalize(self, user: str, signal: Signal, modality: Modality, ref, *, session=None) -> int:

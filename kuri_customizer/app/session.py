@@ -55,6 +55,10 @@ class RankState:
     """The five options."""
     order: list[BehaviorRef] = field(default_factory=list)
     """Clicked so far, worst first."""
+    trial: int | None = None
+    """Protocol trial (0-based), None outside ``launch --protocol ranking``."""
+    conditions: dict[BehaviorRef, str | None] = field(default_factory=dict)
+    """Protocol condition (method) per option."""
 
 
 class ClientSession:
@@ -83,6 +87,8 @@ class ClientSession:
         self.suggested: OptionSet | None = None
         self.candidates: dict[Signal, dict[Modality, BehaviorRef]] = {s: {} for s in SIGNALS}
         self.now_playing: list[BehaviorRef] = []
+        self.protocol: Any = None
+        """A :class:`~kuri_customizer.app.protocol.RankingProtocol` in protocol mode."""
         self._asked = 0
         self._lock = threading.RLock()
 
@@ -109,6 +115,8 @@ class ClientSession:
             done = self.services.final_signals(self.user).get(self.signal, {})
             if "signal" not in state or (unfinished and len(done) == len(MODALITIES)):
                 self.signal = self.services.first_unfinished_signal(self.user)
+            if self.protocol is not None:
+                self.signal, self.modality = self.protocol.signal, self.protocol.modality
             self._reset_views()
             self._save()
 
@@ -358,9 +366,12 @@ class ClientSession:
 
     # ------------------------------------------------------------------ rank
     def new_ranking(self, modality: Modality | str | None = None) -> RankState:
-        """Five options of ``modality`` to order: tried ones first, then the top results."""
+        """Five options of ``modality`` to order: tried ones first, then the top results
+        (in protocol mode: the next planned trial)."""
         with self._lock:
             user = self._need_user()
+            if self.protocol is not None:
+                return self._protocol_ranking(user)
             m = parse_modality(modality or self.modality)
             pool = self.results[m].behaviors or self.services.search(m, "", ())
             picked: list[Behavior] = []
@@ -381,6 +392,23 @@ class ClientSession:
             )
             self.rank = RankState(opts)
             return self.rank
+
+    def protocol_trial(self) -> int | None:
+        """The next protocol trial (0-based), None when complete or not in protocol mode."""
+        if self.protocol is None or self.user is None:
+            return None
+        return self.protocol.next_trial(self.services.store, self.user)
+
+    def _protocol_ranking(self, user: str) -> RankState:
+        p = self.protocol
+        self.signal, self.modality = p.signal, p.modality
+        trial, items = p.items(self.services.store, user)
+        opts = OptionSet("ranking", [self.services.behavior(r) for r, _ in items])
+        opts.presented_id = self.services.log_presented(
+            user, p.signal, p.modality, opts.refs, context="ranking", session=self.session_id
+        )
+        self.rank = RankState(opts, trial=trial, conditions=dict(items))
+        return self.rank
 
     def rank_pick(self, ref: BehaviorRef | str) -> list[BehaviorRef]:
         """Add ``ref`` as the next worst-to-best position; returns the order so far."""
@@ -407,8 +435,12 @@ class ClientSession:
             if self.rank is None or len(self.rank.order) != RANK_SIZE:
                 raise ValidationError(f"rank: order all {RANK_SIZE} options before saving")
             order = list(self.rank.order)
+            extra: dict[str, Any] = {}
+            if self.rank.trial is not None:
+                conds = [self.rank.conditions.get(r) for r in order]
+                extra = {"trial": self.rank.trial, "conditions": conds}
             self.services.log_ranking(
-                user, self.signal, order[0].modality, order, session=self.session_id
+                user, self.signal, order[0].modality, order, session=self.session_id, **extra
             )
             self.candidates[self.signal][order[-1].modality] = order[-1]
             self._save()
