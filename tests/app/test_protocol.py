@@ -109,3 +109,43 @@ def test_from_study_visual_without_study_collection_is_clear(fake_services, stud
     )
     with pytest.raises(KuriError, match="collection 'study'"):
         proto.plan("anyone")
+
+
+def test_rank_panel_runs_the_protocol_to_completion(fake_services):
+    import importlib.util
+    from pathlib import Path
+
+    from kuri_customizer.app.server import AppServer
+
+    # The raw websocket client of test_server.py (tests are not a package).
+    spec = importlib.util.spec_from_file_location(
+        "_app_test_server", Path(__file__).with_name("test_server.py")
+    )
+    assert spec is not None and spec.loader is not None
+    helpers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(helpers)
+    connect_page = helpers.connect_page
+
+    server = AppServer(
+        fake_services.data_dir, port=0, services=fake_services, protocol=_protocol(fake_services)
+    ).start()
+    try:
+        c, page = connect_page(server)
+        page.open_user("pat")
+        assert page.session.signal == _signal()
+        assert "trial 1 of 10" in page.rank.trial_md.content
+        for t in range(10):
+            page.rank._start()
+            refs = page.session.rank.options.refs
+            for ref in refs:
+                page.rank._pick(ref)
+            assert not page.rank.save.disabled
+            page.rank._save()
+            if t < 9:
+                assert f"trial {t + 2} of 10" in page.rank.trial_md.content
+        assert "session is complete" in page.rank.trial_md.content
+        assert page.rank.start.disabled
+        assert [r.trial for r in fake_services.store.rankings(user="pat")] == list(range(10))
+        c.close()
+    finally:
+        server.stop()
