@@ -30,60 +30,9 @@ from pathlib import Path
 BUDGET_S = 5.0
 
 
-def _client(url: str):
-    import msgspec
-    import viser
-    from websockets.sync.client import connect
-
-    ws = connect(url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None)
-    ws.send(
-        msgspec.msgpack.encode(
-            {
-                "type": "ViewerCameraMessage",
-                "wxyz": (1.0, 0.0, 0.0, 0.0),
-                "position": (1.0, 0.0, 0.5),
-                "fov": 1.0,
-                "near": 0.01,
-                "far": 100.0,
-                "image_height": 720,
-                "image_width": 1280,
-                "look_at": (0.0, 0.0, 0.3),
-                "up_direction": (0.0, 0.0, 1.0),
-            }
-        )
-    )
-    return ws
-
-
-def _drain(ws, seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        try:
-            ws.recv(timeout=0.05)
-        except TimeoutError:
-            continue
-
-
-def _copy_home(src: Path) -> Path:
-    """A writable copy of a data dir (database copied, thumbnail cache linked)."""
-    import sqlite3
-
-    from kuri_customizer import paths
-
-    dst = Path(tempfile.mkdtemp(prefix="kuri-bench-app-"))
-    a, b = sqlite3.connect(paths.database_path(src)), sqlite3.connect(paths.database_path(dst))
-    a.backup(b)
-    a.close()
-    b.close()
-    shared = paths.cache_dir(src) / "thumbnails" / "builtin"
-    if shared.is_dir():
-        (paths.cache_dir(dst) / "thumbnails").mkdir(parents=True, exist_ok=True)
-        (paths.cache_dir(dst) / "thumbnails" / "builtin").symlink_to(shared)
-    return dst
-
-
 def server_run(home: Path, user: str) -> tuple[float, float]:
     """(start → page ready, open user → 100 options) in seconds."""
+    from kuri_customizer.app.headless import HeadlessClient
     from kuri_customizer.app.server import AppServer
     from kuri_customizer.app.services import Services
     from kuri_customizer.names import Modality
@@ -92,9 +41,9 @@ def server_run(home: Path, user: str) -> tuple[float, float]:
     app = AppServer(home, port=0, services=Services(home, learning=False)).start()
     try:
         app.wait_library(600)
-        ws = _client(f"ws://127.0.0.1:{app.port}")
+        client = HeadlessClient(f"ws://127.0.0.1:{app.port}")
         while not app.pages or not next(iter(app.pages.values())).built:
-            _drain(ws, 0.01)
+            time.sleep(0.01)
         t_ready = time.perf_counter() - t0
         page = next(iter(app.pages.values()))
         t1 = time.perf_counter()
@@ -103,7 +52,7 @@ def server_run(home: Path, user: str) -> tuple[float, float]:
         assert page.session.modality == Modality.VISUAL
         app.server.flush()
         t_open = time.perf_counter() - t1
-        ws.close()
+        client.close()
         return t_ready, t_open
     finally:
         app.stop()
@@ -149,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     if args.data_dir is None:
         parser.error("--data-dir DIR (a data directory with the library built) is required")
-    from kuri_customizer.library import open_library
+    from kuri_customizer.library import clone_data_dir, open_library
 
     open_library(args.data_dir, build=True, progress=True).close()
     repeats = 3 if args.quick else 7
@@ -160,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.browser:
         rows["browser: start → 100 thumbnails"] = []
     for i in range(repeats):
-        home = _copy_home(Path(args.data_dir))
+        home = clone_data_dir(Path(args.data_dir), Path(tempfile.mkdtemp(prefix="kuri-bench-app-")))
         try:
             ready, opened = server_run(home, f"bench{i}")
             rows["server: start → page ready"].append(ready)

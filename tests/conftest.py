@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import sqlite3
 import tempfile
 from pathlib import Path
 
@@ -64,24 +63,10 @@ def library_home(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def copy_home(library_home: Path, root: Path) -> Path:
-    """Make ``root`` a writable data dir holding the built library (db copied, thumbnails
-    shared through a symlink) and return it."""
-    from kuri_customizer import paths
+    """Make ``root`` a writable data dir holding the built library and return it."""
+    from kuri_customizer.library import clone_data_dir
 
-    root.mkdir(parents=True, exist_ok=True)
-    src = sqlite3.connect(str(paths.database_path(library_home)))
-    dst = sqlite3.connect(str(paths.database_path(root)))
-    try:
-        src.backup(dst)
-    finally:
-        src.close()
-        dst.close()
-    shared = paths.cache_dir(library_home) / "thumbnails" / "builtin"
-    thumbs = paths.cache_dir(root) / "thumbnails"
-    thumbs.mkdir(parents=True, exist_ok=True)
-    if shared.is_dir():
-        (thumbs / "builtin").symlink_to(shared, target_is_directory=True)
-    return root
+    return clone_data_dir(library_home, root)
 
 
 @pytest.fixture(scope="session")

@@ -16,6 +16,7 @@ import sys
 import time
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
 from typing import Any
 
 from kuri_customizer.library import thumbnails
@@ -281,3 +282,33 @@ def render_entries(source: Any, folder: Any, items: Iterable[tuple[int, dict]]) 
         thumbnails.write_thumbnail(path, source.modality, data)
         n += 1
     return n
+
+
+def clone_data_dir(src: Path, dst: Path) -> Path:
+    """Make ``dst`` a writable data dir holding ``src``'s built library, cheaply.
+
+    The database is copied (SQLite online backup, so ``src`` may be open elsewhere) and the
+    builtin thumbnail cache is shared through a symlink. Used by tests and benchmarks that need
+    many fresh data directories without rebuilding the library.
+
+    Returns:
+        ``dst``.
+    """
+    import sqlite3
+
+    from kuri_customizer import paths
+
+    dst.mkdir(parents=True, exist_ok=True)
+    a = sqlite3.connect(str(paths.database_path(src)))
+    b = sqlite3.connect(str(paths.database_path(dst)))
+    try:
+        a.backup(b)
+    finally:
+        a.close()
+        b.close()
+    shared = paths.cache_dir(src) / "thumbnails" / "builtin"
+    if shared.is_dir():
+        thumbs = paths.cache_dir(dst) / "thumbnails"
+        thumbs.mkdir(parents=True, exist_ok=True)
+        (thumbs / "builtin").symlink_to(shared, target_is_directory=True)
+    return dst

@@ -99,6 +99,17 @@ def wait_until(predicate, timeout: float = 60.0, what: str = "condition"):
     raise AssertionError(f"timed out waiting for {what}")
 
 
+def latest_search(store, user: str, modality) -> list[str]:
+    """Waits for the user's newest search list of ``modality``; its refs in display order."""
+    sets = wait_until(
+        lambda: [
+            p for p in store.presented_sets(user=user, modality=modality) if p.context == "search"
+        ],
+        what=f"{modality.value} list",
+    )
+    return [str(r) for r in sets[-1].shown]
+
+
 def screen_box(app_page, canvas_box: dict) -> tuple[int, int, int, int]:
     """Pixel box (x0, y0, x1, y1) of the chest screen in a page screenshot.
 
@@ -216,15 +227,7 @@ def run_e2e(home: Path) -> None:
             # Auditory: an <audio> with a sound of the behavior's duration.
             button(page, "auditory").click()
             wait_until(lambda: server_page.session.modality == Modality.AUDITORY, what="auditory")
-            aud_set = wait_until(
-                lambda: [
-                    p
-                    for p in store.presented_sets(user=user, modality=Modality.AUDITORY)
-                    if p.context == "search"
-                ],
-                what="auditory list",
-            )[-1]
-            aud_expected = [str(r) for r in aud_set.shown]
+            aud_expected = latest_search(store, user, Modality.AUDITORY)
             wait_until(lambda: shown_refs(page) == aud_expected, what="auditory options")
             sound_ref = aud_expected[0]
             page.locator(f'button:visible:has(img[data-ref="{sound_ref}"])').click()
@@ -241,15 +244,7 @@ def run_e2e(home: Path) -> None:
             # Kinetic: the robot's joints move (executed by the physics backend).
             button(page, "kinetic").click()
             wait_until(lambda: server_page.session.modality == Modality.KINETIC, what="kinetic")
-            kin_set = wait_until(
-                lambda: [
-                    p
-                    for p in store.presented_sets(user=user, modality=Modality.KINETIC)
-                    if p.context == "search"
-                ],
-                what="kinetic list",
-            )[-1]
-            kin_expected = [str(r) for r in kin_set.shown]
+            kin_expected = latest_search(store, user, Modality.KINETIC)
             wait_until(lambda: shown_refs(page) == kin_expected, what="kinetic options")
             moving = max(
                 kin_expected[:20],

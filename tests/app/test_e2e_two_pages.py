@@ -115,15 +115,7 @@ def test_two_tabs_and_two_users_stay_consistent(fresh_home: Path) -> None:
             # Bob moves his head; alice's robots do not move.
             e2e.button(bob, "kinetic").click()
             e2e.wait_until(lambda: server_bob.session.modality == Modality.KINETIC, what="kinetic")
-            k_set = e2e.wait_until(
-                lambda: [
-                    p
-                    for p in store.presented_sets(user="bob", modality=Modality.KINETIC)
-                    if p.context == "search"
-                ],
-                what="bob's kinetic list",
-            )[-1]
-            k_refs = [str(r) for r in k_set.shown]
+            k_refs = e2e.latest_search(store, "bob", Modality.KINETIC)
             e2e.wait_until(lambda: e2e.shown_refs(bob) == k_refs, what="bob's kinetic options")
             moving = max(
                 k_refs[:20],

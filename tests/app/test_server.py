@@ -2,81 +2,18 @@
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
 import pytest
 
+from kuri_customizer.app.headless import HeadlessClient
 from kuri_customizer.app.server import AppServer, is_loopback
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import JOINT_NEUTRAL
 from kuri_customizer.names import Modality, Signal
 
-
-class Client:
-    """A websocket client that keeps reading (so the server never blocks on it)."""
-
-    def __init__(self, url: str) -> None:
-        import msgspec
-        import viser
-        from websockets.sync.client import connect
-
-        self.ws = connect(url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None)
-        # viser counts a client as connected after its first camera message.
-        self.ws.send(
-            msgspec.msgpack.encode(
-                {
-                    "type": "ViewerCameraMessage",
-                    "wxyz": (1.0, 0.0, 0.0, 0.0),
-                    "position": (1.0, 0.0, 0.5),
-                    "fov": 1.0,
-                    "near": 0.01,
-                    "far": 100.0,
-                    "image_height": 480,
-                    "image_width": 640,
-                    "look_at": (0.0, 0.0, 0.3),
-                    "up_direction": (0.0, 0.0, 1.0),
-                }
-            )
-        )
-        self.received = 0
-        self.bytes = 0
-        self.types: list[str] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._read, daemon=True)
-        self._thread.start()
-
-    def _read(self) -> None:
-        while not self._stop.is_set():
-            try:
-                raw = self.ws.recv(timeout=0.2)
-                self.received += 1
-                self.bytes += len(raw)
-                self.types.extend(self._types(raw))
-            except TimeoutError:
-                continue
-            except Exception:
-                return
-
-    @staticmethod
-    def _types(raw) -> list[str]:
-        """Message types in one viser frame (8+8 byte sizes, zstd msgpack, buffers)."""
-        import msgspec
-        import zstandard
-
-        if not isinstance(raw, bytes) or len(raw) < 16:
-            return []
-        size = int.from_bytes(raw[:8], "little")
-        csize = int.from_bytes(raw[8:16], "little")
-        inner = zstandard.ZstdDecompressor().decompress(raw[16 : 16 + csize], max_output_size=size)
-        payload = msgspec.msgpack.decode(inner)
-        return [str(m.get("type", "?")) for m in payload.get("messages", ())]
-
-    def close(self) -> None:
-        self._stop.set()
-        self.ws.close()
-        self._thread.join(timeout=2)
+Client = HeadlessClient
 
 
 def bare_viser_messages() -> set[str]:
