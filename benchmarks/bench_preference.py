@@ -6,9 +6,10 @@
 Sections (medians over seeds; times are wall-clock per call, one BLAS thread):
 1. Alignment (mean cosine of posterior samples with the true w, Sadigh 2017 / Bıyık 2019)
    after 100 simulated 3-option + "none of these" queries, noiseless and Boltzmann (β = the
-   model's β) users, unit-norm Gaussian features, d = 8, 32, 128: ours (SMC + Gaussian-
-   coordinate MALA) vs the CLEA reference's 10,000 fixed prior samples, and at d = 128 vs a
-   gold standard (2,000 long MALA chains, ≥ 100k effective samples in the full run).
+   model's β) users, unit-norm Gaussian features, d = 8, 32, 128: ours (waste-free SMC +
+   Gaussian-coordinate MALA) vs classic resample-move (the baseline, same run), vs the CLEA
+   reference's 10,000 fixed prior samples, and at d = 128 vs a gold standard (2,000 long
+   MALA chains, ≥ 100k effective samples in the full run); update time per answer.
 2. Exploratory actions as weak evidence (tries from a 20-item list), weights 0 / .1 / .3 / 1.
 3. Query selection time on a 6,000-item library, and its IG vs random triples.
 4. Suggestion refresh (log an answer in a real SQLite store → sync → top-5) p50 / p95.
@@ -69,11 +70,19 @@ def fixed_sample_alignment(
     return float(wt @ cos)
 
 
-def run_alignment(d: int, seed: int, noisy: bool, *, n_queries: int = 100):  # type: ignore[no-untyped-def]
+CLASSIC = {"n_particles": 512, "chain_length": 1, "n_moves": 6}
+"""The baseline: classic resample-move (every particle moved 6 times after each resampling)."""
+
+
+def run_alignment(  # type: ignore[no-untyped-def]
+    d: int, seed: int, noisy: bool, *, n_queries: int = 100, model_kw: dict | None = None
+):
     rng = np.random.default_rng(seed)
     feats = unit_rows(rng, 2000, d)
     w_true = unit_rows(rng, 1, d)[0]
-    model = LinearBayesReward(d, rng=np.random.default_rng(seed + 1000), beta=BETA)
+    model = LinearBayesReward(
+        d, rng=np.random.default_rng(seed + 1000), beta=BETA, **(model_kw or {})
+    )
     table = FactorTable(d)
     times, cpu, curve = [], [], []
     for _ in range(n_queries):
@@ -93,16 +102,20 @@ def run_alignment(d: int, seed: int, noisy: bool, *, n_queries: int = 100):  # t
 
 def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
     print("\n## 1. Alignment after 100 queries (3 options + none), β = 20, unit-norm features")
+    print("##    ours: waste-free SMC (N = 1,024, chains of 8); classic: resample-move (N = 512,")
+    print("##    6 moves per particle, the previous default); times: ms per update, wall clock")
     print(
-        f"{'d':>4} {'user':>9} {'ours':>6} {'10k fixed':>9} {'gold':>6} {'ours/gold':>9} "
-        f"{'upd med ms':>10} {'upd mean':>8} {'upd p95':>8} {'cpu mean':>8} {'cpu p95':>8} "
-        f"{'align@10':>8} {'finite':>6}"
+        f"{'d':>4} {'user':>9} {'ours':>6} {'classic':>7} {'10k fixed':>9} {'gold':>6} "
+        f"{'ours/gold':>9} {'cls/gold':>8} {'upd med':>7} {'mean':>6} {'p95':>6} {'max':>6} "
+        f"{'cpu mean':>8} {'cls mean':>8} {'cls p95':>7} {'speed-up':>8} {'align@10':>8} "
+        f"{'finite':>6}"
     )
     for d in (8, 32, 128):
         for noisy in (False, True):
             rows = []
             for seed in seeds:
                 model, table, w_true, times, cpu, curve, ref, finite = run_alignment(d, seed, noisy)
+                cls = run_alignment(d, seed, noisy, model_kw=CLASSIC)
                 gold = float("nan")
                 gold_info = ""
                 if d == 128:
@@ -111,22 +124,40 @@ def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
                     )
                     gold = g.alignment
                     gold_info = f"(gold ESS {g.effective_samples:,.0f}, tau {g.tau:.1f}, acc {g.accept_rate:.2f})"
-                rows.append((curve[-1], ref, gold, times, curve[9], finite, gold_info, cpu))
-            ours = np.median([r[0] for r in rows])
-            ref = np.median([r[1] for r in rows])
-            gold = np.median([r[2] for r in rows]) if d == 128 else float("nan")
-            ratio = np.median([r[0] / r[2] for r in rows]) if d == 128 else float("nan")
-            t = np.concatenate([r[3] for r in rows]) * 1e3
-            c = np.concatenate([r[7] for r in rows]) * 1e3
+                rows.append(
+                    {
+                        "ours": curve[-1],
+                        "classic": cls[5][-1],
+                        "ref": ref,
+                        "gold": gold,
+                        "t": times,
+                        "cpu": cpu,
+                        "cls_t": cls[3],
+                        "at10": curve[9],
+                        "finite": finite and cls[7],
+                        "info": gold_info,
+                    }
+                )
+
+            def med(key: str, rows: list[dict] = rows) -> float:
+                return float(np.median([r[key] for r in rows]))
+
+            ratio = np.median([r["ours"] / r["gold"] for r in rows]) if d == 128 else np.nan
+            cls_ratio = np.median([r["classic"] / r["gold"] for r in rows]) if d == 128 else np.nan
+            t = np.concatenate([r["t"] for r in rows]) * 1e3
+            c = np.concatenate([r["cpu"] for r in rows]) * 1e3
+            ct = np.concatenate([r["cls_t"] for r in rows]) * 1e3
             print(
-                f"{d:>4} {'noisy' if noisy else 'noiseless':>9} {ours:6.3f} {ref:9.3f} {gold:6.3f} {ratio:9.3f} "
-                f"{np.median(t):10.2f} {np.mean(t):8.2f} {np.percentile(t, 95):8.2f} "
-                f"{np.mean(c):8.2f} {np.percentile(c, 95):8.2f} "
-                f"{np.median([r[4] for r in rows]):8.3f} {str(all(r[5] for r in rows)):>6}"
+                f"{d:>4} {'noisy' if noisy else 'noiseless':>9} {med('ours'):6.3f} "
+                f"{med('classic'):7.3f} {med('ref'):9.3f} {med('gold'):6.3f} {ratio:9.3f} "
+                f"{cls_ratio:8.3f} {np.median(t):7.2f} {np.mean(t):6.2f} "
+                f"{np.percentile(t, 95):6.2f} {t.max():6.1f} {np.mean(c):8.2f} "
+                f"{np.mean(ct):8.2f} {np.percentile(ct, 95):7.2f} {np.mean(ct) / np.mean(t):7.1f}x "
+                f"{med('at10'):8.3f} {str(all(r['finite'] for r in rows)):>6}"
             )
             for r in rows:
-                if r[6]:
-                    print(f"       {r[6]}")
+                if r["info"]:
+                    print(f"       {r['info']}")
 
 
 def section_exploration(seeds: list[int]) -> None:

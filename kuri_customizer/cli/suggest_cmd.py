@@ -33,6 +33,7 @@ def _item(s: Any) -> dict[str, Any]:
         "ref": str(s.ref),
         "score": round(s.score, 6),
         "uncertainty": round(s.uncertainty, 6),
+        "basis": s.basis,
         "explanation": None
         if ex is None
         else {
@@ -106,7 +107,12 @@ def suggest_cmd(
         return
     typer.echo(f"suggestions for {user}, signal {sig.value}")
     for m, block in result["modalities"].items():
-        typer.echo(f"\n{m} (evidence: {block['evidence']})")
+        basis = block["suggestions"][0]["basis"] if block["suggestions"] else "posterior"
+        note = {
+            "population": ", ranked by similarity to other users' finalized behaviors",
+            "prior": ", no evidence and no other users yet: unranked",
+        }.get(basis, "")
+        typer.echo(f"\n{m} (evidence: {block['evidence']}{note})")
         for i, s in enumerate(block["suggestions"], 1):
             why = f"  — {s['explanation']['text']}" if s["explanation"] else ""
             typer.echo(

@@ -91,11 +91,16 @@ class Suggestion:
     ref: BehaviorRef
     """The behavior."""
     score: float
-    """Posterior expected reward (features normalized to mean norm 1)."""
+    """What the suggestions are ranked by (see :attr:`basis`): the posterior expected reward
+    (features normalized to mean norm 1), or before any evidence the mean cosine similarity to
+    other users' finalized behaviors."""
     uncertainty: float
     """Posterior standard deviation of the reward."""
     explanation: Explanation | None
     """The nearest behavior this user chose/tried or others finalized, if any."""
+    basis: str = "posterior"
+    """``posterior`` (this user's evidence), ``population`` (no evidence yet: similarity to
+    others' finalized behaviors) or ``prior`` (neither: every score is 0)."""
 
 
 @dataclass(frozen=True)
@@ -145,8 +150,8 @@ class Suggester:
         seed: seeds every posterior.
         beta: rationality of the user model.
         n_particles: SMC particles per posterior.
-        n_moves: MALA moves per particle after each resampling (fewer than the model's default
-            keeps the refresh after an event fast).
+        chain_length: MALA chain length of the waste-free SMC moves (see
+            :class:`LinearBayesReward`).
         population_ttl_s: how long other users' finalized signals are cached.
         exploration_weight: weight of a try as evidence (0 = tries are ignored; default).
         ranking_mode: ``plackett_luce`` (default) or ``pairs``.
@@ -160,8 +165,8 @@ class Suggester:
         user: str,
         seed: int = 0,
         beta: float = 20.0,
-        n_particles: int = 512,
-        n_moves: int = 4,
+        n_particles: int = 1024,
+        chain_length: int = 8,
         population_ttl_s: float = 10.0,
         exploration_weight: float = 0.0,
         ranking_mode: RankingMode = DEFAULT_RANKING_MODE,
@@ -172,7 +177,7 @@ class Suggester:
         self.seed = int(seed)
         self.beta = float(beta)
         self.n_particles = int(n_particles)
-        self.n_moves = int(n_moves)
+        self.chain_length = int(chain_length)
         self.population_ttl_s = float(population_ttl_s)
         self._population_cache: dict[
             tuple[Signal, Modality], tuple[float, list[tuple[BehaviorRef, str]]]
@@ -205,7 +210,7 @@ class Suggester:
             n_particles=self.n_particles,
             rng=np.random.default_rng([self.seed, key]),
             beta=self.beta,
-            n_moves=self.n_moves,
+            chain_length=self.chain_length,
         )
         st = _State(refs, {r: i for i, r in enumerate(refs)}, raw, feats, model)
         self._states[(signal, modality)] = st
@@ -378,9 +383,11 @@ class Suggester:
         exemplars = self._exemplars(st, sig, mod)
         unit = st.feats / np.maximum(np.linalg.norm(st.feats, axis=1, keepdims=True), 1e-12)
         scores = st.scores.copy()
+        basis = "posterior"
         if st.n_evidence == 0:
             pop = [st.index[r] for r, src in exemplars if src.startswith("finalized by")]
             scores = (unit @ unit[pop].T).mean(axis=1) if pop else np.zeros(n)
+            basis = "population" if pop else "prior"
         allowed = np.ones(n, dtype=bool)
         for r in st.rejected:
             if r in st.index:
@@ -412,9 +419,10 @@ class Suggester:
             out.append(
                 Suggestion(
                     st.refs[i],
-                    float(st.scores[i]),
+                    float(scores[i]),
                     float(sigma[j_pick]),
                     self._explain(unit, i, ex_idx, exemplars, st),
+                    basis,
                 )
             )
         return out

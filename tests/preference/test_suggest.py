@@ -133,6 +133,15 @@ def test_population_exemplars_and_whole_signal(fake_store, library) -> None:  # 
         s.explanation is not None and s.explanation.source.startswith("finalized by") for s in top
     )
     assert "resembles" in top[0].explanation.text  # type: ignore[union-attr]
+    # before any evidence the shown score is the one the list is ranked by
+    assert {s.basis for s in top} == {"population"}
+    centered = feats - feats.mean(axis=0)
+    unit = centered / np.linalg.norm(centered, axis=1, keepdims=True)
+    for s in top:
+        want = float((unit[refs.index(s.ref)] @ unit[[7, 8]].T).mean())
+        assert s.score == pytest.approx(want, abs=1e-6)
+    nobody = Suggester(fake_store, _provider(refs, feats), user="dan", seed=0, n_particles=64)
+    assert {s.basis for s in nobody.suggest(Signal.HAS_INFO, Modality.AUDITORY, top=3)} == {"prior"}
     whole = sug.suggest_signal("idle")
     assert set(whole.best) == set(Modality)
     assert all(v is not None for v in whole.best.values())

@@ -243,10 +243,10 @@ class FactorTable:
         self.weights = np.zeros(0)
         """Shape (F,): factor weights, in the order added."""
         self._blocks: dict[int, np.ndarray] = {}
-        self._rows: dict[int, np.ndarray] = {}
-        self._rows32: dict[int, np.ndarray] = {}
-        self.max_abs = 0.0
-        """Largest absolute feature value of any option (decides if float32 is safe)."""
+        self._diff: dict[int, np.ndarray] = {}
+        self._diff32: dict[int, np.ndarray] = {}
+        self.max_diff_norm = 0.0
+        """Largest ‖φ_i − φ_chosen‖ of any factor (bounds every utility difference)."""
         self._ids: dict[int, np.ndarray] = {}
 
     @property
@@ -279,16 +279,18 @@ class FactorTable:
         for k, items in by_k.items():
             block = np.stack([o for _, o in items], axis=1)  # (k, F_k, d), option-major
             ids = np.array([i for i, _ in items], dtype=np.int64)
+            diff = block[1:] - block[:1]  # (k − 1, F_k, d): φ_i − φ_chosen
+            self.max_diff_norm = max(
+                self.max_diff_norm, float(np.max(np.linalg.norm(diff, axis=2)))
+            )
             if k in self._blocks:
                 block = np.concatenate([self._blocks[k], block], axis=1)
                 ids = np.concatenate([self._ids[k], ids])
+                diff = np.concatenate([self._diff[k].reshape(k - 1, -1, self.dim), diff], axis=1)
             self._blocks[k] = block
             self._ids[k] = ids
-            self._rows[k] = block.reshape(-1, self.dim)
-            self._rows32[k] = self._rows[k].astype(np.float32)
-        self.max_abs = max(
-            [self.max_abs] + [float(np.max(np.abs(o))) for _, o in sum(by_k.values(), [])]
-        )
+            self._diff[k] = diff.reshape(-1, self.dim)
+            self._diff32[k] = self._diff[k].astype(np.float32)
         self.factors.extend(factors)
         self.weights = np.concatenate([self.weights, [float(f.weight) for f in factors]])
 
@@ -303,7 +305,11 @@ class FactorTable:
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Per-factor log P(chosen) and the gradient of the weighted log-likelihood.
 
-        For a linear reward u_i = β w·φ_i the gradient of log P(c) is β(φ_c − Σ_i p_i φ_i).
+        With utility differences a_i = β w·(φ_i − φ_c) over the non-chosen options i,
+        log P(c) = −log(1 + Σ_i exp a_i) and its gradient is −β Σ_i p_i (φ_i − φ_c), p_i the
+        softmax probability of option i. Scoring differences needs one row fewer per factor
+        than scoring options, and when every |a_i| is small enough for exp (always, for
+        unit-scale features and w in the unit ball) no max has to be subtracted.
 
         Args:
             samples: shape (S, d), reward weights w.
@@ -311,36 +317,49 @@ class FactorTable:
                 factors' own weights).
             beta: rationality β.
             gradient: also return the gradient.
-            fast: compute in float32 (about twice as fast) when every utility is small
-                enough (|β·φ|·√d < 1e4) for float32 to be accurate; otherwise float64.
+            fast: compute in float32 (about twice as fast) when every utility difference is
+                small enough (β·‖φ_i − φ_c‖·√d < 1e4) for float32 to be accurate.
 
         Returns:
             (log_probs (S, F), each ≤ 0; gradient (S, d) with respect to w, or None).
         """
-        use32 = fast and beta * self.max_abs * np.sqrt(self.dim) < 1e4
+        use32 = fast and beta * self.max_diff_norm * np.sqrt(self.dim) < 1e4
         dt = np.float32 if use32 else np.float64
         w = np.asarray(samples, dtype=dt)
         s = w.shape[0]
         eff = self.weights if effective_weights is None else effective_weights
-        lp = np.zeros((s, self.n_factors))
+        single = len(self._diff) == 1
+        lp = np.zeros((s, self.n_factors)) if not single else None
         grad = np.zeros((s, self.dim)) if gradient else None
-        for k, rows in (self._rows32 if use32 else self._rows).items():
+        for k, rows in (self._diff32 if use32 else self._diff).items():
             ids = self._ids[k]
-            eff_k = eff[ids].astype(dt)
-            u = (w @ rows.T).reshape(s, k, ids.shape[0])
-            u *= dt(beta)
-            m = u[:, 0].copy()
-            for j in range(1, k):
-                np.maximum(m, u[:, j], out=m)
-            e = np.exp(u - m[:, None, :])
-            z = e[:, 0].copy()
-            for j in range(1, k):
-                z += e[:, j]
-            lp[:, ids] = np.minimum((u[:, 0] - m) - np.log(z), 0.0)
+            a = w @ rows.T  # (S, (k − 1)·F_k), option-major
+            a *= dt(beta)
+            a3 = a.reshape(s, k - 1, ids.shape[0])
+            if float(np.max(a)) < 60.0:  # exp cannot overflow: no shift needed
+                e = np.exp(a3)
+                tot = e[:, 0].copy()
+                for j in range(1, k - 1):
+                    tot += e[:, j]
+                lp_k = -np.log1p(tot)
+                denom = tot + 1.0
+            else:  # stable: shift by m = max(0, max_i a_i)
+                m = np.maximum(np.max(a3, axis=1), 0.0)
+                e = np.exp(a3 - m[:, None, :])
+                base = np.exp(-m)
+                tot = e.sum(axis=1)
+                denom = base + tot
+                lp_k = -(m + np.log(denom))
+            lp_k = np.minimum(lp_k, 0.0).astype(np.float64, copy=False)
+            if lp is None:
+                lp = lp_k
+            else:
+                lp[:, ids] = lp_k
             if grad is not None:
-                e *= (-eff_k / z)[:, None, :]
-                e[:, 0] += eff_k
-                grad += beta * (e.reshape(s, -1) @ rows)
+                e *= (eff[ids].astype(dt) / denom)[:, None, :]
+                grad -= beta * (e.reshape(s, -1) @ rows)
+        if lp is None:
+            lp = np.zeros((s, 0))
         return lp, grad
 
     def factor_log_probs(self, samples: np.ndarray, *, beta: float) -> np.ndarray:

@@ -1,21 +1,29 @@
 """Linear Bayesian reward R(ξ) = w·Φ(ξ) with a sequential Monte-Carlo posterior.
 
 Prior: w uniform on the unit ball of R^d. Likelihood: the softmax (Boltzmann) user of
-:mod:`.evidence` with rationality β. The posterior is a cloud of weighted particles updated
-by sequential Monte Carlo with resample-move steps (Chopin 2002; Del Moral et al. 2006):
+:mod:`.evidence` with rationality β. The posterior is a cloud of N weighted particles updated
+by sequential Monte Carlo (Chopin 2002; Del Moral et al. 2006):
 
 1. each new answer reweights the particles by its likelihood — tempered when one update
    carries a lot of evidence, so the effective sample size never falls below a threshold;
-2. when the effective sample size falls below ``ess_threshold·N`` the particles are
-   resampled (systematic) and rejuvenated by Metropolis-adjusted Langevin moves that target
-   the *exact* posterior given every answer so far. The moves run in Gaussian coordinates
-   v ~ N(0, I) that map exactly onto the uniform ball (:func:`.mcmc.ball_from_gaussian`), so
-   they never bump into the ball's boundary; the preconditioner is the particles' covariance.
-   (In v the chains decorrelate about 7× faster than MALA on w itself at d = 128.)
+2. when the effective sample size falls below ``ess_threshold·N`` the cloud is rejuvenated
+   by *waste-free* resample-move (Dau & Chopin 2022, "Waste-free sequential Monte Carlo",
+   JRSS-B 84(1)): M = N/P ancestors are resampled (systematic) and each runs a Markov chain
+   of P − 1 Metropolis-adjusted Langevin moves that target the *exact* posterior given every
+   answer so far; all N = M·P states of the chains, starts included, become the new
+   particles. For the same accuracy this costs about (P − 1)/P of one move of the whole
+   cloud, where classic resample-move (``chain_length=1``) moves every particle
+   ``n_moves`` times: at d = 128 the update is ~10× cheaper for an equal or better match to
+   a long-run MCMC posterior (``benchmarks/bench_preference.py``).
+
+The moves run in Gaussian coordinates v ~ N(0, I) that map exactly onto the uniform ball
+(:func:`.mcmc.ball_from_gaussian`), so they never bump into the ball's boundary; the
+preconditioner is the particles' covariance. (In v the chains decorrelate about 7× faster
+than MALA on w itself at d = 128.)
 
 Unlike a fixed set of prior samples (the CLEA study's 10,000), the particles follow the
 posterior as it shrinks, so the estimate stays accurate at d = 128. Every likelihood is
-computed in log space with log-sum-exp.
+computed in log space.
 """
 
 from __future__ import annotations
@@ -46,8 +54,7 @@ FORMAT = "kuri-linear-bayes-reward/1"
 _MAX_TEMPER_ROUNDS = 64
 
 
-def _systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    n = weights.shape[0]
+def _systematic_resample(weights: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
     positions = (rng.random() + np.arange(n)) / n
     cum = np.cumsum(weights)
     cum[-1] = 1.0
@@ -63,18 +70,22 @@ class LinearBayesReward:
         rng: randomness (resampling, moves, prior draws).
         beta: rationality of the softmax user model.
         ess_threshold: resample when the effective sample size drops below this·N.
-        n_moves: Metropolis moves per particle after each resampling.
+        n_moves: Metropolis moves per particle in classic resample-move
+            (``chain_length=1``) and the default of :meth:`rejuvenate`.
+        chain_length: P, the length of each waste-free chain (N/P chains, rounded up;
+            1 = classic resample-move).
     """
 
     def __init__(
         self,
         dim: int,
         *,
-        n_particles: int = 512,
+        n_particles: int = 1024,
         rng: np.random.Generator,
         beta: float = 20.0,
         ess_threshold: float = 0.5,
         n_moves: int = 6,
+        chain_length: int = 8,
     ) -> None:
         if dim < 1:
             raise ValidationError(f"dim: expected ≥ 1, got {dim}")
@@ -84,11 +95,17 @@ class LinearBayesReward:
             raise ValidationError(f"beta: expected a positive number, got {beta}")
         if not 0.0 < ess_threshold <= 1.0:
             raise ValidationError(f"ess_threshold: expected (0, 1], got {ess_threshold}")
+        if not 1 <= chain_length <= n_particles:
+            raise ValidationError(
+                f"chain_length: expected 1 ≤ chain_length ≤ n_particles ({n_particles}), "
+                f"got {chain_length}"
+            )
         self.dim = int(dim)
         self.n_particles = int(n_particles)
         self.beta = float(beta)
         self.ess_threshold = float(ess_threshold)
         self.n_moves = int(n_moves)
+        self.chain_length = int(chain_length)
         self._rng = rng
         # particles live in Gaussian coordinates v (prior N(0, I)); w = ball_from_gaussian(v)
         self._v = rng.standard_normal((self.n_particles, self.dim))
@@ -228,7 +245,7 @@ class LinearBayesReward:
         if ess_at(1.0) >= target:
             return 1.0
         lo, hi = current, 1.0
-        for _ in range(30):
+        for _ in range(16):  # the interval shrinks to 1.5e-5 of its width: plenty
             mid = 0.5 * (lo + hi)
             if ess_at(mid) >= target:
                 lo = mid
@@ -236,20 +253,29 @@ class LinearBayesReward:
                 hi = mid
         return max(lo, current + 1e-6 * (1.0 - current)) if lo > current else hi
 
-    def _resample_move(self, effective_weights: np.ndarray) -> None:
+    def _resample_move(self, effective_weights: np.ndarray, *, waste_free: bool = True) -> None:
         chol = proposal_factor(self._v, self.weights)
-        idx = _systematic_resample(self.weights, self._rng)
-        self._v = self._v[idx]
+        p = self.chain_length if waste_free else 1
+        n_chains = -(-self.n_particles // p)
+        idx = _systematic_resample(self.weights, self._rng, n_chains)
         self._logw = np.zeros(self.n_particles)
-        self._v, self._w, self._lp, stats = gaussian_mala_moves(
-            self._v,
+        v, w, lp, stats = gaussian_mala_moves(
+            self._v[idx],
             self._table,
             effective_weights,
             beta=self.beta,
             chol=chol,
             step=self._scale,
-            n_moves=self.n_moves,
+            n_moves=p - 1 if p > 1 else self.n_moves,
             rng=self._rng,
+            keep_path=p > 1,
+        )
+        # waste-free: the chains' states, start included, are the new particles (the last
+        # states of a few chains are dropped when N is not a multiple of the chain length)
+        self._v, self._w, self._lp = (
+            v[: self.n_particles],
+            w[: self.n_particles],
+            lp[: self.n_particles],
         )
         self.last_accept_rate = stats.accept_rate
         self._scale = float(
@@ -263,7 +289,7 @@ class LinearBayesReward:
         self.n_moves = int(n_moves)
         try:
             with single_blas_thread():
-                self._resample_move(self._table.weights.copy())
+                self._resample_move(self._table.weights.copy(), waste_free=False)
         finally:
             self.n_moves = saved
 
@@ -283,6 +309,7 @@ class LinearBayesReward:
             "beta": self.beta,
             "ess_threshold": self.ess_threshold,
             "n_moves": self.n_moves,
+            "chain_length": self.chain_length,
             "scale": self._scale,
             "n_resamples": self.n_resamples,
             "particles": self._w.tolist(),
@@ -310,6 +337,7 @@ class LinearBayesReward:
                 beta=float(data["beta"]),
                 ess_threshold=float(data["ess_threshold"]),
                 n_moves=int(data["n_moves"]),
+                chain_length=int(data.get("chain_length", 1)),
             )
             w = np.asarray(data["particles"], dtype=np.float64)
             logw = np.asarray(data["log_weights"], dtype=np.float64)

@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
+from scipy.special import gammainc, gammaincinv, gammaln
 
 from kuri_customizer.learning.rewards.evidence import FactorTable
 
@@ -34,8 +36,8 @@ def proposal_factor(samples: np.ndarray, weights: np.ndarray | None = None) -> n
     if weights is None:
         weights = np.full(samples.shape[0], 1.0 / samples.shape[0])
     mu = weights @ samples
-    centered = samples - mu
-    cov = (centered * weights[:, None]).T @ centered
+    centered = (samples - mu).astype(np.float32)  # a preconditioner: float32 is plenty
+    cov = ((centered * weights[:, None].astype(np.float32)).T @ centered).astype(np.float64)
     jitter = 1e-6 * max(float(np.trace(cov)) / d, 1e-12)
     cov += np.eye(d) * jitter
     try:
@@ -155,8 +157,6 @@ def gold_standard_alignment(
 
 def ball_from_gaussian(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Map v (S, d) to the ball; returns (w (S, d), r (S,), s = |v| (S,))."""
-    from scipy.special import gammainc
-
     d = v.shape[1]
     s = np.maximum(np.linalg.norm(v, axis=1), 1e-300)
     p = gammainc(d / 2.0, 0.5 * s * s)
@@ -167,8 +167,6 @@ def ball_from_gaussian(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 def gaussian_from_ball(w: np.ndarray) -> np.ndarray:
     """Inverse of :func:`ball_from_gaussian` for points strictly inside the ball."""
-    from scipy.special import gammaincinv
-
     d = w.shape[1]
     r = np.clip(np.linalg.norm(w, axis=1), 1e-300, 1.0 - 1e-15)
     s = np.sqrt(2.0 * gammaincinv(d / 2.0, np.power(r, d)))
@@ -177,8 +175,6 @@ def gaussian_from_ball(w: np.ndarray) -> np.ndarray:
 
 def _radius_derivative(r: np.ndarray, s: np.ndarray, d: int) -> np.ndarray:
     """dr/ds of r(s) = P(d/2, s²/2)^{1/d}, computed in log space."""
-    from scipy.special import gammaln
-
     log_pdf = (d - 1) * np.log(s) - 0.5 * s * s - (d / 2.0 - 1.0) * np.log(2.0) - gammaln(d / 2.0)
     log_p = d * np.log(np.maximum(r, 1e-300))
     return (r / d) * np.exp(np.minimum(log_pdf - log_p, 700.0))
@@ -191,10 +187,11 @@ def _target_v(
     w, r, s = ball_from_gaussian(v)
     lp, g = table.log_probs_and_gradient(w, eff, beta=beta, fast=fast)
     assert g is not None
-    u = v / s[:, None]
-    gu = np.einsum("ij,ij->i", g, u)
-    dr = _radius_derivative(r, s, v.shape[1])
-    grad = (r / s)[:, None] * (g - gu[:, None] * u) + (dr * gu)[:, None] * u - v
+    # chain rule through w = (r(s)/s)·v, s = |v|: ∇_v = a·g + b·v with a = r/s and
+    # b = (r'(s) − a)(g·v)/s² − 1 (the −1 is the N(0, I) prior's gradient)
+    a = r / s
+    b = (_radius_derivative(r, s, v.shape[1]) - a) * (np.einsum("ij,ij->i", g, v) / (s * s)) - 1.0
+    grad = a[:, None] * g + b[:, None] * v
     logt = lp @ eff - 0.5 * np.einsum("ij,ij->i", v, v)
     return w, lp, logt, grad
 
@@ -209,6 +206,7 @@ def gaussian_mala_moves(
     step: float,
     n_moves: int,
     rng: np.random.Generator,
+    keep_path: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, MoveStats]:
     """Preconditioned MALA in the Gaussian coordinates v of the ball (see above).
 
@@ -221,32 +219,43 @@ def gaussian_mala_moves(
         step: step size h.
         n_moves: moves per sample.
         rng: randomness.
+        keep_path: return every state of every chain, start included (for waste-free SMC),
+            instead of only the last: arrays of (n_moves + 1)·S rows, state-major.
 
     Returns:
-        (v, w = ball_from_gaussian(v), per-factor log-probs (S, F), stats).
+        (v, w = ball_from_gaussian(v), per-factor log-probs (S, F), stats), with
+        (n_moves + 1)·S rows when ``keep_path``.
     """
-    import scipy.linalg
-
     eff = effective_weights
-    l32 = chol.astype(np.float32)
-    v = v.copy()
+    n, d = v.shape
+    # float32 pays for its casts only on big batches (e.g. the gold standard's 2,000 chains)
+    lt = chol.astype(np.float32) if n >= 512 else chol
     # whitened coordinates x = L⁻¹ v: the preconditioned proposal is isotropic in x
     x = scipy.linalg.solve_triangular(chol, v.T, lower=True).T
-    w, lp, logt, grad = _target_v(v, table, eff, beta)
-    gx = (grad.astype(np.float32) @ l32).astype(np.float64)  # ∇_x = Lᵀ ∇_v (rows)
+    w, lp, logt, grad = _target_v(v.copy(), table, eff, beta)
+    v = v.copy()
+    gx = (grad.astype(lt.dtype, copy=False) @ lt).astype(np.float64, copy=False)  # ∇_x = Lᵀ∇_v
     sq, half = np.sqrt(step), 0.5 * step
     accepted = 0
-    for _ in range(n_moves):
-        z = rng.standard_normal(x.shape, dtype=np.float32)
+    n_states = n_moves + 1 if keep_path else 1
+    path_v = np.empty((n_states, n, d))
+    path_w = np.empty((n_states, n, d))
+    path_lp = np.empty((n_states, n, lp.shape[1]))
+    for t in range(n_moves):
+        if keep_path:
+            path_v[t], path_w[t], path_lp[t] = v, w, lp
+        z = rng.standard_normal(x.shape)
         x_p = x + half * gx + sq * z
-        v_p = (x_p.astype(np.float32) @ l32.T).astype(np.float64)
+        v_p = (x_p.astype(lt.dtype, copy=False) @ lt.T).astype(np.float64, copy=False)
         w_p, lp_p, logt_p, grad_p = _target_v(v_p, table, eff, beta)
-        gx_p = (grad_p.astype(np.float32) @ l32).astype(np.float64)
-        back = x - x_p - half * gx_p
-        log_q_fwd = -0.5 * np.einsum("ij,ij->i", z, z, dtype=np.float64)
-        log_q_bwd = -np.einsum("ij,ij->i", back, back) / (2.0 * step)
-        log_alpha = logt_p - logt + log_q_bwd - log_q_fwd
-        ok = np.log(rng.random(x.shape[0])) < log_alpha
+        gx_p = (grad_p.astype(lt.dtype, copy=False) @ lt).astype(np.float64, copy=False)
+        back = x - x_p
+        back -= half * gx_p
+        log_alpha = logt_p - logt
+        log_alpha += 0.5 * np.einsum("ij,ij->i", z, z) - np.einsum("ij,ij->i", back, back) / (
+            2.0 * step
+        )
+        ok = np.log(rng.random(n)) < log_alpha
         x[ok], v[ok], w[ok], lp[ok], logt[ok], gx[ok] = (
             x_p[ok],
             v_p[ok],
@@ -256,4 +265,13 @@ def gaussian_mala_moves(
             gx_p[ok],
         )
         accepted += int(ok.sum())
-    return v, w, lp, MoveStats(accepted / max(1, n_moves * v.shape[0]), n_moves)
+    stats = MoveStats(accepted / max(1, n_moves * n), n_moves)
+    if keep_path:
+        path_v[-1], path_w[-1], path_lp[-1] = v, w, lp
+        return (
+            path_v.reshape(-1, d),
+            path_w.reshape(-1, d),
+            path_lp.reshape(n_states * n, -1),
+            stats,
+        )
+    return v, w, lp, stats
