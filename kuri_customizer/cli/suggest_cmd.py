@@ -109,6 +109,7 @@ def suggest_cmd(
     for m, block in result["modalities"].items():
         basis = block["suggestions"][0]["basis"] if block["suggestions"] else "posterior"
         note = {
+            "tries": ", no answers yet: ranked by similarity to what you tried",
             "population": ", ranked by similarity to other users' finalized behaviors",
             "prior": ", no evidence and no other users yet: unranked",
         }.get(basis, "")

@@ -92,15 +92,15 @@ class Suggestion:
     """The behavior."""
     score: float
     """What the suggestions are ranked by (see :attr:`basis`): the posterior expected reward
-    (features normalized to mean norm 1), or before any evidence the mean cosine similarity to
-    other users' finalized behaviors."""
+    (features normalized to mean norm 1), or before any evidence a cosine similarity."""
     uncertainty: float
     """Posterior standard deviation of the reward."""
     explanation: Explanation | None
     """The nearest behavior this user chose/tried or others finalized, if any."""
     basis: str = "posterior"
-    """``posterior`` (this user's evidence), ``population`` (no evidence yet: similarity to
-    others' finalized behaviors) or ``prior`` (neither: every score is 0)."""
+    """``posterior`` (this user's answers and rankings), ``tries`` (none yet: similarity to what
+    the user tried), ``population`` (nothing tried either: similarity to others' finalized
+    behaviors) or ``prior`` (none of these: every score is 0)."""
 
 
 @dataclass(frozen=True)
@@ -367,8 +367,12 @@ class Suggester:
         ``n_candidates`` best items: each pick maximizes (1 − diversity)·z(score) −
         diversity·(max cosine similarity to the picks so far)·3, and an item more similar
         than ``max_similarity`` to a pick is skipped (no near-duplicates). Rejected items
-        never appear. Before any evidence the score is the mean similarity to the
-        behaviors other users finalized for this signal (0 when there are none).
+        never appear. Before any answer or ranking the score is the highest similarity to a
+        behavior the user tried for this signal (the tried ones themselves left out: on the
+        study's designers this puts their final choice at the 71st percentile of the library,
+        where tries as softmax evidence do not beat chance — ``benchmarks/bench_tries_real.py``);
+        without tries, the mean similarity to the behaviors other users finalized for this
+        signal (0 when there are none).
         """
         if top < 1:
             raise ValidationError(f"top: expected ≥ 1, got {top}")
@@ -384,11 +388,20 @@ class Suggester:
         unit = st.feats / np.maximum(np.linalg.norm(st.feats, axis=1, keepdims=True), 1e-12)
         scores = st.scores.copy()
         basis = "posterior"
-        if st.n_evidence == 0:
-            pop = [st.index[r] for r, src in exemplars if src.startswith("finalized by")]
-            scores = (unit @ unit[pop].T).mean(axis=1) if pop else np.zeros(n)
-            basis = "population" if pop else "prior"
         allowed = np.ones(n, dtype=bool)
+        if st.n_evidence == 0:
+            tried = sorted({st.index[r] for rs in st.tried.values() for r in rs if r in st.index})
+            pop = [st.index[r] for r, src in exemplars if src.startswith("finalized by")]
+            if tried:  # what resembles the user's tries (study 1: the best no-answer guess)
+                scores = (unit @ unit[tried].T).max(axis=1)
+                allowed[tried] = False  # they know those already
+                basis = "tries"
+            elif pop:
+                scores = (unit @ unit[pop].T).mean(axis=1)
+                basis = "population"
+            else:
+                scores = np.zeros(n)
+                basis = "prior"
         for r in st.rejected:
             if r in st.index:
                 allowed[st.index[r]] = False

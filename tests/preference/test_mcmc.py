@@ -55,10 +55,15 @@ def test_gradient_in_gaussian_coordinates_matches_finite_differences() -> None:
     np.testing.assert_allclose(g, num, atol=1e-5)
 
 
-def test_smc_posterior_matches_exact_importance_sampling_in_low_dimension(unit_features) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("chain_length", [1, 8, 7])  # classic; waste-free; 7 ∤ 1000 (truncated)
+def test_smc_posterior_matches_exact_importance_sampling_in_low_dimension(  # type: ignore[no-untyped-def]
+    unit_features, chain_length: int
+) -> None:
     feats, w_true = unit_features(300, 3, seed=2)
     evs = simulate_choices(feats, w_true, 25, np.random.default_rng(3), beta=20.0)
-    model = LinearBayesReward(3, n_particles=1000, rng=np.random.default_rng(4))
+    model = LinearBayesReward(
+        3, n_particles=1000, rng=np.random.default_rng(4), chain_length=chain_length
+    )
     for ev in evs:
         model.update(ev)
     # in 3-d, 200k prior samples weighted by the likelihood are an accurate reference
@@ -71,6 +76,10 @@ def test_smc_posterior_matches_exact_importance_sampling_in_low_dimension(unit_f
     np.testing.assert_allclose(model.mean_w, exact_mean, atol=0.04)
     exact_cos = float(wt @ ((w @ w_true) / np.linalg.norm(w, axis=1)))
     assert model.alignment(w_true) == pytest.approx(exact_cos, abs=0.03)
+    # the spread too: neither collapsed nor over-dispersed
+    exact_var = float(wt @ np.sum((w - exact_mean) ** 2, axis=1))
+    assert np.trace(model.cov_w) == pytest.approx(exact_var, rel=0.12)
+    assert model.n_resamples > 0 and model.samples.shape == (1000, 3)
 
 
 def test_gold_standard_reports_effective_samples(unit_features) -> None:  # type: ignore[no-untyped-def]

@@ -199,3 +199,40 @@ def test_equal_features_in_a_new_array_keep_the_posterior(fake_store, library) -
     fake_store.log_query_answer("hal", "idle", "auditory", refs[3:6], None)
     assert sug.sync("idle", "auditory") == 1
     assert sug.model("idle", "auditory") is model and model.n_factors == 2
+
+
+def test_before_any_answer_suggestions_resemble_what_the_user_tried(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+    from kuri_customizer.store.records import PresentedSet
+
+    refs, feats, bell = library
+    fake_store.users += ["hal", "ivy"]
+    fake_store.finalize("ivy", "searching", "auditory", refs[40])  # another user's final
+    sug = Suggester(fake_store, _provider(refs, feats), user="hal", seed=0, n_particles=64)
+    assert {s.basis for s in sug.suggest("searching", "auditory", top=3)} == {"population"}
+    tried = [refs[5], refs[9]]
+    fake_store.sets.append(
+        PresentedSet(
+            1,
+            "hal",
+            Signal.SEARCHING,
+            Modality.AUDITORY,
+            "search",
+            0.0,
+            tuple(refs[:20]),
+            tuple(tried),
+            tuple(r for r in refs[:20] if r not in tried),
+        )  # fmt: skip
+    )
+    top = sug.suggest("searching", "auditory", top=5, diversity=0.0)
+    assert {s.basis for s in top} == {"tries"}
+    assert not {s.ref for s in top} & set(tried)  # the user knows those already
+    centered = feats - feats.mean(axis=0)
+    unit = centered / np.linalg.norm(centered, axis=1, keepdims=True)
+    near = (unit @ unit[[5, 9]].T).max(axis=1)
+    near[[5, 9]] = -np.inf
+    assert top[0].ref == refs[int(np.argmax(near))]
+    assert top[0].score == pytest.approx(float(near.max()), abs=1e-6)
+    assert all(s.score > np.percentile(near[np.isfinite(near)], 99) for s in top)
+    # the first answer switches to the posterior
+    fake_store.log_query_answer("hal", "searching", "auditory", refs[100:103], refs[101])
+    assert {s.basis for s in sug.suggest("searching", "auditory", top=3)} == {"posterior"}
