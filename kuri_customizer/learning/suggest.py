@@ -53,14 +53,34 @@ FeaturesProvider = Callable[[Modality, Signal], tuple[Sequence[BehaviorRef], np.
 
 
 def library_features_provider(
-    data_dir: Path, lib: Any, *, user: str | None = None
+    data_dir: Path, lib: Any, *, user: str | None = None, tags: bool = True
 ) -> FeaturesProvider:
-    """The app's features: :func:`kuri_customizer.learning.embeddings.library_embeddings`."""
+    """The app's features: the current encoder's, next to the tags' (by default).
+
+    Content features are :func:`kuri_customizer.learning.embeddings.library_embeddings` (the
+    user's CLEA model once trained, else the population's, else the self-supervised
+    default). With ``tags`` they are joined by a 32-d latent-semantic embedding of the tags
+    (:func:`kuri_customizer.learning.tagfeatures.hybrid_features`), so a preference for an
+    attribute the content features do not separate (a "bell" sound) is still learnable.
+    The same array is returned while neither part changes (the Suggester keys on identity).
+    """
+    memo: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # modality → (content, hybrid)
 
     def provide(modality: Modality, signal: Signal) -> tuple[Sequence[BehaviorRef], np.ndarray]:
         from kuri_customizer.learning.embeddings import library_embeddings
 
-        return library_embeddings(data_dir, lib, modality, user=user, signal=signal)
+        refs, content = library_embeddings(data_dir, lib, modality, user=user, signal=signal)
+        if not tags:
+            return refs, content
+        from kuri_customizer.learning.tagfeatures import hybrid_features
+
+        key = f"{modality.value}:{lib.version}"
+        hit = memo.get(key)
+        if hit is None or hit[0] is not content:
+            both = hybrid_features(refs, content, lib, modality)
+            both.setflags(write=False)
+            hit = memo[key] = (content, both)
+        return refs, hit[1]
 
     return provide
 

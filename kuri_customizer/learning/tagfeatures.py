@@ -1,0 +1,136 @@
+"""Tag features: what a behavior is *called*, next to what it looks, sounds or moves like.
+
+    refs, f = tag_embeddings(lib, "auditory")          # (N, 16), library order
+    refs, f = hybrid_features(refs, content, lib, "auditory")
+
+The encoders (CLEA, the self-supervised default) see a behavior's content; a user may prefer an
+attribute the content features do not separate linearly (study 1's sounds tagged "bell" lie
+near the centre of the autoencoder's feature cloud, where no linear reward can rank them
+first). The tags say it outright. :func:`tag_embeddings` is a latent-semantic embedding of the
+tags (Deerwester et al. 1990): a TF-IDF bag of tags reduced to ``dim`` dimensions by a seeded
+randomized SVD (Halko, Martinsson & Tropp 2011), so tags that occur together share directions
+and a preference for one of them is a direction a linear reward can learn.
+:func:`hybrid_features` puts both blocks side by side, each centered and scaled to mean row
+norm 1 so neither drowns the other. Rare tags (on fewer than ``min_count`` behaviors, or beyond
+the ``dim`` strongest directions) are left to the search box.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import Counter
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from kuri_customizer.errors import ValidationError
+from kuri_customizer.names import BehaviorRef, Modality, parse_modality
+
+TAG_DIM = 32
+"""Dimensions of the tag block of the app's features."""
+
+_CACHE: dict[tuple[str, str, int, int], tuple[list[BehaviorRef], np.ndarray]] = {}
+_LOCK = threading.Lock()
+
+
+def tfidf_bag(tag_lists: Sequence[Sequence[str]], *, min_count: int = 2) -> tuple[Any, list[str]]:
+    """TF-IDF bag of tags, rows L2-normalized: ``(F (N, t) sparse CSR, vocabulary)``.
+
+    A tag's weight is log(N / df) (df: how many behaviors carry it); tags on fewer than
+    ``min_count`` behaviors or on all of them carry nothing and are dropped.
+    """
+    import scipy.sparse
+
+    n = len(tag_lists)
+    df = Counter(t for tags in tag_lists for t in set(tags))
+    vocab = sorted(t for t, c in df.items() if min_count <= c < n)
+    index = {t: j for j, t in enumerate(vocab)}
+    idf = np.array([math.log(n / df[t]) for t in vocab])
+    rows, cols, vals = [], [], []
+    for i, tags in enumerate(tag_lists):
+        js = sorted({index[t] for t in tags if t in index})
+        if js:
+            w = idf[js]
+            rows.extend([i] * len(js))
+            cols.extend(js)
+            vals.extend(w / np.linalg.norm(w))
+    bag = scipy.sparse.csr_matrix((vals, (rows, cols)), shape=(n, len(vocab)))
+    return bag, vocab
+
+
+def randomized_svd_rows(
+    x: Any, dim: int, *, rng: np.random.Generator, n_iter: int = 4
+) -> np.ndarray:
+    """The rows of ``x`` (N, t; dense or sparse) in its top-``dim`` singular directions: U·S.
+
+    Randomized range finder with ``n_iter`` power iterations (Halko et al. 2011, alg. 4.4);
+    signs fixed so each column's largest-magnitude entry is positive (deterministic output).
+    Returns shape (N, dim); columns beyond the rank of ``x`` are (numerically) zero.
+    """
+    n, t = x.shape
+    k = min(dim, n, t)
+    out = np.zeros((n, dim))
+    if k == 0:
+        return out
+    q = np.linalg.qr(x @ rng.standard_normal((t, min(k + 8, t))))[0]
+    for _ in range(n_iter):
+        q = np.linalg.qr(x.T @ q)[0]
+        q = np.linalg.qr(x @ q)[0]
+    u_small, s, _ = np.linalg.svd(np.asarray((x.T @ q).T), full_matrices=False)
+    us = (q @ u_small[:, :k]) * s[:k]
+    big = np.argmax(np.abs(us), axis=0)
+    us *= np.where(us[big, np.arange(k)] < 0, -1.0, 1.0)
+    out[:, :k] = us
+    return out
+
+
+def tag_embeddings(
+    lib: Any, modality: Modality | str, *, dim: int = TAG_DIM, seed: int = 0
+) -> tuple[list[BehaviorRef], np.ndarray]:
+    """Every behavior of ``modality`` (library order) and its tag embedding, (N, dim) float32.
+
+    Cached in memory per (library, version, modality, dim, seed); do not modify the array.
+    """
+    m = parse_modality(modality)
+    key = (f"{id(lib)}:{lib.version}", m.value, int(dim), int(seed))
+    with _LOCK:
+        hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    refs = lib.refs(m)
+    tags = [b.tags for b in lib.get_many(refs)]
+    bag, _ = tfidf_bag(tags)
+    emb = randomized_svd_rows(bag, dim, rng=np.random.default_rng(seed)).astype(np.float32)
+    emb.setflags(write=False)
+    result = (refs, emb)
+    with _LOCK:
+        _CACHE[key] = result
+    return result
+
+
+def balanced(feats: np.ndarray) -> np.ndarray:
+    """Centered and scaled to mean row norm 1 (an all-constant block stays zero)."""
+    f = np.asarray(feats, dtype=np.float64)
+    f = f - f.mean(axis=0, keepdims=True)
+    scale = float(np.mean(np.linalg.norm(f, axis=1))) if f.shape[0] else 0.0
+    return f / scale if scale > 0 else f
+
+
+def hybrid_features(
+    refs: Sequence[BehaviorRef],
+    content: np.ndarray,
+    lib: Any,
+    modality: Modality | str,
+    *,
+    dim: int = TAG_DIM,
+) -> np.ndarray:
+    """[content | tags] for ``refs``, each block balanced: shape (N, d + dim), float32."""
+    tag_refs, tag = tag_embeddings(lib, modality, dim=dim)
+    row = {r: i for i, r in enumerate(tag_refs)}
+    missing = [r for r in refs if r not in row]
+    if missing:
+        raise ValidationError(f"tag features: {missing[0]} is not in the library")
+    tag_rows = tag[[row[r] for r in refs]]
+    return np.hstack([balanced(content), balanced(tag_rows)]).astype(np.float32)
