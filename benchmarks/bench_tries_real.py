@@ -20,8 +20,10 @@ Conditions (rows):
 - ``nearest tried``: no model; an item's score is its highest cosine to a tried item;
 - ``none``: no evidence (every score 0, percentile .5).
 
-Features: the app's default kinetic features for a new user (the self-supervised
-autoencoder unless population models were trained in the data directory) and a bag of tags.
+Features: the content features the app uses for a new user (the self-supervised autoencoder
+unless population models were trained in the data directory), a bag of tags (16-d random
+projection, the evaluation's baseline), and the app's suggestion features: content joined by
+the 32-d latent-semantic tag embedding (:mod:`kuri_customizer.learning.tagfeatures`).
 """
 
 from __future__ import annotations
@@ -87,6 +89,7 @@ def main() -> None:
         load_final_signals,
         load_queries,
     )
+    from kuri_customizer.learning.tagfeatures import hybrid_features
     from kuri_customizer.library import open_library
 
     home = paths.data_dir(args.data_dir)
@@ -102,7 +105,11 @@ def main() -> None:
     queries = [q for q in load_queries(args.study) if q.modality is Modality.KINETIC]
     finals = [f for f in load_final_signals(args.study) if f.kinetic is not None]
 
-    features = {"default (" + key.split("@")[0] + ")": normalize(ae), "tags": normalize(tags)}
+    features = {
+        "content: " + key.split("@")[0]: normalize(ae),
+        "tags": normalize(tags),
+        "the app's [content | tags]": normalize(hybrid_features(refs, ae, lib, Modality.KINETIC)),
+    }
     conditions = ["none", "queries", *[f"queries + tries {w:g}" for w in WEIGHTS]]
     conditions += ["tries .3 only", "nearest tried"]
     results: dict[str, dict[str, list[float]]] = {

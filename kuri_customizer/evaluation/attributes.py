@@ -117,7 +117,10 @@ def tag_features(
         ``(F, vocabulary)``: F of shape (N, t) float32 with unit (or zero) rows.
     """
     counts = Counter(t for tags in tag_lists for t in set(tags))
-    vocab = [t for t, c in counts.most_common(max_tags) if c >= min_count]
+    # ties broken by name: most_common alone would follow set order, which string hashing
+    # randomizes per process (a different vocabulary, and projection, in every run)
+    ranked = sorted(counts.items(), key=lambda tc: (-tc[1], tc[0]))[:max_tags]
+    vocab = [t for t, c in ranked if c >= min_count]
     index = {t: i for i, t in enumerate(vocab)}
     feats = np.zeros((len(tag_lists), len(vocab)), dtype=np.float32)
     for row, tags in enumerate(tag_lists):

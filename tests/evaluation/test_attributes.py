@@ -34,3 +34,27 @@ def test_tag_features_unit_rows() -> None:
     assert vocab[0] == "a"
     np.testing.assert_allclose(np.linalg.norm(F[:3], axis=1), 1.0)
     assert F[3].sum() == 0
+
+
+def test_tag_vocabulary_does_not_depend_on_string_hashing() -> None:
+    """Ties in tag counts are broken by name, not by set order (PYTHONHASHSEED varies)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from kuri_customizer.evaluation.attributes import tag_features\n"
+        "tags = [tuple(f't{j}' for j in range(i % 9, i % 9 + 6)) for i in range(90)]\n"
+        "print(tag_features(tags, max_tags=5)[1])\n"
+    )
+    outs = {
+        subprocess.run(
+            [sys.executable, "-c", code],
+            env={**os.environ, "PYTHONHASHSEED": seed},
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        for seed in ("1", "2", "3", "4")
+    }
+    assert len(outs) == 1, outs
