@@ -44,8 +44,8 @@ def test_tag_vocabulary_does_not_depend_on_string_hashing() -> None:
 
     code = (
         "from kuri_customizer.evaluation.attributes import tag_features\n"
-        "tags = [tuple(f't{j}' for j in range(i % 9, i % 9 + 6)) for i in range(90)]\n"
-        "print(tag_features(tags, max_tags=5)[1])\n"
+        "tags = [tuple('abcdefgh')] * 10 + [('z',)] * 3\n"  # eight tied tags, room for three
+        "print(tag_features(tags, max_tags=3)[1])\n"
     )
     outs = {
         subprocess.run(
