@@ -5,6 +5,9 @@
   (read-only: do not import into it or log events in it).
 - ``fresh_home``: a new writable data directory per test that already holds the built library
   (a copy of the database; the builtin thumbnail cache is shared through a symlink).
+- ``pretrained_copier``: ``copy(root) -> Path``, a writable copy of ``library_home`` that also
+  holds the default (self-supervised, :mod:`kuri_customizer.learning.pretrained`) auditory
+  features, produced once per session: the model, the encoder inputs and the embeddings.
 
 The whole session runs with ``KURI_CUSTOMIZER_HOME`` pointing at a temporary directory, so no
 test touches the real user data directory.
@@ -79,3 +82,46 @@ def home_copier(library_home: Path):
 def fresh_home(library_home: Path, tmp_path: Path) -> Path:
     """A new writable data dir holding the built library (db copied, thumbnails shared)."""
     return copy_home(library_home, tmp_path / "home")
+
+
+@pytest.fixture(scope="session")
+def pretrained_home(library_home: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``library_home`` plus the default auditory features, produced once; read-only."""
+    from kuri_customizer.learning.embeddings import library_embeddings
+    from kuri_customizer.library import open_library
+    from kuri_customizer.names import Modality
+
+    root = copy_home(library_home, tmp_path_factory.mktemp("pretrained_home") / "home")
+    lib = open_library(root, build=False)
+    try:
+        library_embeddings(root, lib, Modality.AUDITORY)  # inputs + autoencoder + embeddings
+    finally:
+        lib.close()
+    return root
+
+
+def _link_tree(src: Path, dst: Path) -> None:
+    """Hard-link (or copy) every file of ``src`` under ``dst``: the files are only ever replaced
+    by an atomic rename, never written in place, so the copies cannot alter the originals."""
+
+    def link(a: str, b: str) -> None:
+        try:
+            os.link(a, b)
+        except OSError:
+            shutil.copy2(a, b)
+
+    shutil.copytree(src, dst, copy_function=link, dirs_exist_ok=True)
+
+
+@pytest.fixture(scope="session")
+def pretrained_copier(pretrained_home: Path):
+    """``copy(root) -> Path``: a writable copy of ``pretrained_home`` at ``root``."""
+
+    def copy(root: Path | str) -> Path:
+        dst = copy_home(pretrained_home, Path(root))
+        for sub in ("models", "cache/learning"):
+            if (pretrained_home / sub).is_dir():
+                _link_tree(pretrained_home / sub, dst / sub)
+        return dst
+
+    return copy

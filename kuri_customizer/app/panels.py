@@ -159,9 +159,12 @@ class QuickChoicePanel(_Panel):
         )
         self.ask = self.gui.add_button("Show me three options", icon="arrows-shuffle")
         self.ask.on_click(self.page.guard(self._ask))
+        self.asked: Modality = self.page.session.modality
+        """The modality of the last three options asked."""
 
     def _ask(self) -> None:
         q = self.page.session.new_quick_choice()
+        self.asked = q.behaviors[0].modality
         self.new_box()
         with self.page.client.atomic(), self.box:
             for i, b in enumerate(q.behaviors):
@@ -188,6 +191,7 @@ class QuickChoicePanel(_Panel):
                 name = self.page.services.behavior(choice).name
                 self.gui.add_markdown(f"Saved: you chose **{html.escape(name)}**.")
         self.page.final.refresh()
+        self.page.suggest.refresh(self.asked)
         self.page.changed()
 
 
@@ -281,11 +285,17 @@ class RankPanel(_Panel):
             )
         self._show_trial()
         self.page.final.refresh()
+        self.page.suggest.refresh(order[0].modality)
         self.page.changed()
 
 
 class SuggestionsPanel(_Panel):
-    """The learned top candidates with scores and why."""
+    """The learned top candidates with scores and why.
+
+    Once shown, the list follows the user's answers: after each quick-choice answer and each
+    saved ranking the panel is computed and shown again (:meth:`refresh`), for the modality
+    it was showing.
+    """
 
     title = "Suggestions"
     icon = "bulb"
@@ -297,9 +307,24 @@ class SuggestionsPanel(_Panel):
         )
         self.show = self.gui.add_button("Show suggestions", icon="bulb")
         self.show.on_click(self.page.guard(self._show))
+        self.showing: Modality | None = None
+        """The modality of the suggestions on display (None: nothing shown)."""
 
-    def _show(self) -> None:
-        result = self.page.session.suggestions()
+    def clear(self) -> None:
+        """Forget the shown suggestions (a new user or signal)."""
+        super().clear()
+        self.showing = None
+
+    def refresh(self, modality: Modality) -> None:
+        """Show the suggestions again after an event of ``modality``, if the panel is showing
+        that modality's suggestions."""
+        if self.showing is not None and self.showing == modality:
+            self._show(self.showing)
+
+    def _show(self, modality: Modality | None = None) -> None:
+        m = modality or self.page.session.modality
+        result = self.page.session.suggestions(m)
+        self.showing = m
         self.new_box()
         with self.page.client.atomic(), self.box:
             if isinstance(result, str):

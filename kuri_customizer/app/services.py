@@ -419,9 +419,18 @@ class Services:
                 "Preparing suggestions: the features of the library are being computed "
                 "(the first time takes a while). Press the button again in a moment."
             )
-        with self._learn_lock:
+        # The background thread may hold the lock for minutes (the first features of another
+        # modality): then say so rather than block the click.
+        if not self._learn_lock.acquire(timeout=2.0):
+            return (
+                "Suggestions are being updated: the learning layer is busy preparing features. "
+                "Press the button again in a moment."
+            )
+        try:
             raw = suggester.suggest(signal, modality, top=k)
             evidence = suggester.n_evidence(signal, modality)
+        finally:
+            self._learn_lock.release()
         out = []
         for item in raw:
             why = self._why(getattr(item, "explanation", None))
