@@ -426,7 +426,8 @@ class Suggester:
             if r in st.index:
                 allowed[st.index[r]] = False
         ids = np.flatnonzero(allowed)
-        cand = ids[np.argsort(-scores[ids], kind="stable")[: max(n_candidates, top)]]
+        ranked = ids[np.argsort(-scores[ids], kind="stable")]
+        cand = ranked[: max(n_candidates, top)]
         z = scores[cand]
         z = (z - z.mean()) / (z.std() + 1e-12)
         picked: list[int] = []
@@ -441,24 +442,45 @@ class Suggester:
             sim = unit[cand] @ unit[cand[j]]
             max_sim = np.maximum(max_sim, sim)
             live &= sim < max_similarity
+        chosen_ids = [int(i) for i in cand[picked]]
+        if len(chosen_ids) < top:  # the best candidates were near-duplicates of each other
+            self._fill(chosen_ids, ranked[cand.size :], unit, top, max_similarity)
+            self._fill(chosen_ids, ranked, unit, top, None)  # still short: allow near-duplicates
         ex_idx = np.array([st.index[r] for r, _ in exemplars], dtype=np.int64)
-        chosen_ids = cand[picked]
         sigma = (
             st.model.uncertainty(st.feats[chosen_ids]) if st.sigma is None else st.sigma[chosen_ids]
         )
-        out = []
-        for j_pick, j in enumerate(picked):
-            i = int(cand[j])
-            out.append(
-                Suggestion(
-                    st.refs[i],
-                    float(scores[i]),
-                    float(sigma[j_pick]),
-                    self._explain(unit, i, ex_idx, exemplars, st),
-                    basis,
-                )
+        return [
+            Suggestion(
+                st.refs[i],
+                float(scores[i]),
+                float(sigma[k]),
+                self._explain(unit, i, ex_idx, exemplars, st),
+                basis,
             )
-        return out
+            for k, i in enumerate(chosen_ids)
+        ]
+
+    @staticmethod
+    def _fill(
+        chosen: list[int],
+        ranked: np.ndarray,
+        unit: np.ndarray,
+        top: int,
+        max_similarity: float | None,
+    ) -> None:
+        """Append items of ``ranked`` (best first) to ``chosen`` until it holds ``top``,
+        skipping those more similar than ``max_similarity`` to one already chosen."""
+        for i in ranked:
+            if len(chosen) >= top:
+                return
+            i = int(i)
+            if i in chosen:
+                continue
+            sim = float(np.max(unit[chosen] @ unit[i])) if chosen else -1.0
+            if max_similarity is not None and sim >= max_similarity:
+                continue
+            chosen.append(i)
 
     @staticmethod
     def _explain(

@@ -236,3 +236,31 @@ def test_before_any_answer_suggestions_resemble_what_the_user_tried(fake_store, 
     # the first answer switches to the posterior
     fake_store.log_query_answer("hal", "searching", "auditory", refs[100:103], refs[101])
     assert {s.basis for s in sug.suggest("searching", "auditory", top=3)} == {"posterior"}
+
+
+def test_a_full_top_k_even_when_the_best_candidates_are_near_duplicates(fake_store) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(0)
+    n = 1000
+    feats = rng.standard_normal((n, 8))
+    far = 4.0 * feats[0] / np.linalg.norm(feats[0]) * np.sqrt(8)  # an extreme item...
+    feats[:300] = far + 1e-3 * rng.standard_normal((300, 8))  # ... and 299 copies of it
+    refs = [BehaviorRef.builtin("visual", i) for i in range(n)]
+    fake_store.users.append("joy")
+    sug = Suggester(fake_store, _provider(refs, feats), user="joy", seed=0, n_particles=64)
+    # a user who loves that item: the 200 best candidates are all its near-duplicates
+    for _ in range(6):
+        opts = [refs[0], refs[500], refs[501]]
+        fake_store.log_query_answer("joy", "idle", "visual", opts, refs[0])
+    top = sug.suggest("idle", "visual", top=5)
+    assert len(top) == 5 and len({s.ref for s in top}) == 5
+    assert sum(s.ref.id < 300 for s in top) == 1  # one of the copies, then distinct items
+    centered = feats - feats.mean(axis=0)
+    unit = centered / np.linalg.norm(centered, axis=1, keepdims=True)
+    ids = [s.ref.id for s in top]
+    sims = unit[ids] @ unit[ids].T
+    assert np.all(sims[np.triu_indices(5, 1)] < 0.95)
+    # a library of nothing but copies still fills the list
+    same = Suggester(
+        fake_store, _provider(refs[:300], feats[:300]), user="joy", seed=0, n_particles=64
+    )
+    assert len(same.suggest("idle", "visual", top=5)) == 5
