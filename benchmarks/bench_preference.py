@@ -102,7 +102,7 @@ def run_alignment(  # type: ignore[no-untyped-def]
 
 def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
     print("\n## 1. Alignment after 100 queries (3 options + none), β = 20, unit-norm features")
-    print("##    ours: waste-free SMC (N = 1,024, chains of 8); classic: resample-move (N = 512,")
+    print("##    ours: waste-free SMC (N = 768, 128 chains of 6); classic: resample-move (N = 512,")
     print("##    6 moves per particle, the previous default); times: ms per update, wall clock")
     print(
         f"{'d':>4} {'user':>9} {'ours':>6} {'classic':>7} {'10k fixed':>9} {'gold':>6} "

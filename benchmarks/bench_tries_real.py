@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_tries_real.py [--data-dir D] [--study ../shared/clea-study]
 
 For every designer and signal with a final kinetic behavior, the posterior (the app's linear
-reward, N = 1,024 particles) is given that designer's evidence for the signal and scores the
+reward, N = 768 particles) is given that designer's evidence for the signal and scores the
 whole library (2,125 movements, the study's kinetic ids). Reported: where the behavior the
 designer finally chose lands, as a percentile of the library (1 = the top; .5 = chance).
 

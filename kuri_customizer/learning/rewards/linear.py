@@ -11,10 +11,11 @@ by sequential Monte Carlo (Chopin 2002; Del Moral et al. 2006):
    JRSS-B 84(1)): M = N/P ancestors are resampled (systematic) and each runs a Markov chain
    of P − 1 Metropolis-adjusted Langevin moves that target the *exact* posterior given every
    answer so far; all N = M·P states of the chains, starts included, become the new
-   particles. For the same accuracy this costs about (P − 1)/P of one move of the whole
-   cloud, where classic resample-move (``chain_length=1``) moves every particle
-   ``n_moves`` times: at d = 128 the update is ~10× cheaper for an equal or better match to
-   a long-run MCMC posterior (``benchmarks/bench_preference.py``).
+   particles. That costs about (P − 1)/P of one move of the whole cloud, where classic
+   resample-move (``chain_length=1``) moves every particle ``n_moves`` times: at d = 128
+   the default (768 particles as 128 chains of 6) matches a long-run MCMC posterior as well
+   as classic resample-move with 512 particles × 6 moves, at about a third of the cost per
+   update (``benchmarks/bench_preference.py``).
 
 The moves run in Gaussian coordinates v ~ N(0, I) that map exactly onto the uniform ball
 (:func:`.mcmc.ball_from_gaussian`), so they never bump into the ball's boundary; the
@@ -80,12 +81,12 @@ class LinearBayesReward:
         self,
         dim: int,
         *,
-        n_particles: int = 1024,
+        n_particles: int = 768,
         rng: np.random.Generator,
         beta: float = 20.0,
         ess_threshold: float = 0.5,
         n_moves: int = 6,
-        chain_length: int = 8,
+        chain_length: int = 6,
     ) -> None:
         if dim < 1:
             raise ValidationError(f"dim: expected ≥ 1, got {dim}")
