@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer.errors import NotFoundError, ValidationError
+from kuri_customizer.learning.diversity import diverse_top
 from kuri_customizer.learning.queries import select_query
 from kuri_customizer.learning.rewards._threads import single_blas_thread
 from kuri_customizer.learning.rewards.evidence import (
@@ -383,11 +384,10 @@ class Suggester:
     ) -> list[Suggestion]:
         """The top behaviors for this user, diverse and explained.
 
-        Greedy maximal marginal relevance (Carbonell & Goldstein 1998) over the
-        ``n_candidates`` best items: each pick maximizes (1 − diversity)·z(score) −
-        diversity·(max cosine similarity to the picks so far)·3, and an item more similar
-        than ``max_similarity`` to a pick is skipped (no near-duplicates). Rejected items
-        never appear. Before any answer or ranking the score is the highest similarity to a
+        Greedy maximal marginal relevance over the ``n_candidates`` best items
+        (:func:`kuri_customizer.learning.diversity.diverse_top`): no two picks more similar
+        than ``max_similarity``, and a full ``top`` even when the best are near-duplicates.
+        Rejected items never appear. Before any answer or ranking the score is the highest similarity to a
         behavior the user tried for this signal (the tried ones themselves left out: on the
         study's designers this puts their final choice at the 71st percentile of the library,
         where tries as softmax evidence do not beat chance — ``benchmarks/bench_tries_real.py``);
@@ -425,27 +425,15 @@ class Suggester:
         for r in st.rejected:
             if r in st.index:
                 allowed[st.index[r]] = False
-        ids = np.flatnonzero(allowed)
-        ranked = ids[np.argsort(-scores[ids], kind="stable")]
-        cand = ranked[: max(n_candidates, top)]
-        z = scores[cand]
-        z = (z - z.mean()) / (z.std() + 1e-12)
-        picked: list[int] = []
-        max_sim = np.full(cand.size, -1.0)
-        live = np.ones(cand.size, dtype=bool)
-        while len(picked) < top and live.any():
-            value = (1.0 - diversity) * z - diversity * 3.0 * np.maximum(max_sim, 0.0)
-            value[~live] = -np.inf
-            j = int(np.argmax(value))
-            picked.append(j)
-            live[j] = False
-            sim = unit[cand] @ unit[cand[j]]
-            max_sim = np.maximum(max_sim, sim)
-            live &= sim < max_similarity
-        chosen_ids = [int(i) for i in cand[picked]]
-        if len(chosen_ids) < top:  # the best candidates were near-duplicates of each other
-            self._fill(chosen_ids, ranked[cand.size :], unit, top, max_similarity)
-            self._fill(chosen_ids, ranked, unit, top, None)  # still short: allow near-duplicates
+        chosen_ids = diverse_top(
+            scores,
+            unit,
+            allowed,
+            top=top,
+            diversity=diversity,
+            n_candidates=n_candidates,
+            max_similarity=max_similarity,
+        )
         ex_idx = np.array([st.index[r] for r, _ in exemplars], dtype=np.int64)
         sigma = (
             st.model.uncertainty(st.feats[chosen_ids]) if st.sigma is None else st.sigma[chosen_ids]
@@ -460,27 +448,6 @@ class Suggester:
             )
             for k, i in enumerate(chosen_ids)
         ]
-
-    @staticmethod
-    def _fill(
-        chosen: list[int],
-        ranked: np.ndarray,
-        unit: np.ndarray,
-        top: int,
-        max_similarity: float | None,
-    ) -> None:
-        """Append items of ``ranked`` (best first) to ``chosen`` until it holds ``top``,
-        skipping those more similar than ``max_similarity`` to one already chosen."""
-        for i in ranked:
-            if len(chosen) >= top:
-                return
-            i = int(i)
-            if i in chosen:
-                continue
-            sim = float(np.max(unit[chosen] @ unit[i])) if chosen else -1.0
-            if max_similarity is not None and sim >= max_similarity:
-                continue
-            chosen.append(i)
 
     @staticmethod
     def _explain(
