@@ -88,7 +88,7 @@ def alignment_curves(
     *,
     rng: np.random.Generator,
     n_queries: int = 100,
-    n_particles: int = 512,
+    n_particles: int = 768,
     beta: float = 20.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Alignment after 0..n_queries queries cycled from ``pairs``.
@@ -127,7 +127,7 @@ def score_participant(
     seeds: Sequence[int],
     fit: RewardFitter | None,
     n_queries: int = 100,
-    n_particles: int = 512,
+    n_particles: int = 768,
 ) -> ParticipantScore:
     """Score one participant: completeness (if ``fit``), alignment AUCs, explainability."""
     F = scale_features(features)
@@ -183,7 +183,7 @@ def noise_final_alignment(
     *,
     seeds: Sequence[int],
     n_queries: int = 100,
-    n_particles: int = 512,
+    n_particles: int = 768,
 ) -> float:
     """Mean final alignment (paper's definition) when the learner sees Φ + ε·N(0, 1).
 

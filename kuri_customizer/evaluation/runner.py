@@ -50,8 +50,8 @@ class EvalSettings:
     seeds: int = 3
     """Seeded 70/30 splits (and query orders) per participant."""
     n_queries: int = 100
-    n_particles: int = 512
-    """Particles of the linear reward's posterior (SMC with resample-move)."""
+    n_particles: int = 768
+    """Particles of the linear reward's posterior (waste-free SMC: 128 chains of 6)."""
     noise_eps: tuple[float, ...] = NOISE_EPS
     noise_dim: int = 8
     noise_seeds: int = 2
