@@ -368,6 +368,9 @@ class Services:
 
     def _warm_up(self, suggester: Any, key: tuple[str, Signal, Modality]) -> None:
         try:
+            # the slow part — the library's first features of this modality (up to a minute)
+            # — runs outside the lock, so answers and suggestions of ready modalities go on
+            suggester.prepare(key[1], key[2])
             with self._learn_lock:
                 suggester.sync(key[1], key[2])
             with self._lock:

@@ -238,6 +238,11 @@ class Suggester:
         self._sync(st, signal, modality)
         return st
 
+    def prepare(self, signal: Signal | str, modality: Modality | str) -> None:
+        """Compute or load the features of (signal, modality) — slow the first time — without
+        touching any posterior (callers may run it outside the lock they hold for the rest)."""
+        self.features(parse_modality(modality), parse_signal(signal))
+
     def model(self, signal: Signal | str, modality: Modality | str) -> LinearBayesReward:
         """The current posterior for (signal, modality), synced with the store."""
         return self._synced(signal, modality).model

@@ -28,6 +28,10 @@ class FakeSuggester:
     def __init__(self, user: str) -> None:
         self.user = user
         self.synced: list[tuple[Signal, Modality]] = []
+        self.prepared: list[tuple[Signal, Modality]] = []
+
+    def prepare(self, signal, modality):
+        self.prepared.append((signal, modality))
 
     def sync(self, signal, modality):
         time.sleep(0.05)
@@ -92,3 +96,36 @@ def test_order_queries_and_suggestions_once_the_model_is_warm(fake_services):
     s.try_option(sugg[1].ref, context="suggestions")
     rows = [p for p in fake_services.store.presented_sets(user="ann") if p.context == "suggestions"]
     assert [r.id for r in rows[-1].explored] == [139]
+
+
+def test_first_features_are_computed_outside_the_learning_lock(fake_services):
+    """A minute of feature preparation for one modality must not hold up the others."""
+    import threading
+
+    import numpy as np
+
+    from kuri_customizer.learning.suggest import Suggester
+
+    started, release = threading.Event(), threading.Event()
+    refs = [BehaviorRef.builtin(Modality.AUDITORY, i) for i in range(100)]
+    feats = np.random.default_rng(0).standard_normal((100, 4))
+
+    def slow_features(modality, signal):
+        started.set()
+        assert release.wait(10)  # "training the autoencoder"
+        return refs, feats
+
+    fake_services.learning = True
+    fake_services._suggester_factory = lambda user: Suggester(
+        fake_services.store, slow_features, user=user, seed=0, n_particles=64
+    )
+    s = ClientSession(fake_services)
+    s.select_user("ann")
+    assert isinstance(s.suggestions(Modality.AUDITORY), str)  # schedules the warm-up
+    assert started.wait(10)
+    # while the features are being prepared the lock is free for everything else
+    assert fake_services._learn_lock.acquire(timeout=1.0)
+    fake_services._learn_lock.release()
+    release.set()
+    wait_ready(fake_services, "ann", Signal.IDLE, Modality.AUDITORY)
+    assert not isinstance(s.suggestions(Modality.AUDITORY), str)
