@@ -229,8 +229,9 @@ def choice_probs(rewards: np.ndarray, *, beta: float = 1.0) -> np.ndarray:
 class FactorTable:
     """Factors stacked for vectorized scoring, grouped by their number of options.
 
-    Within a group of k-option factors the rows are stored chosen-option-first, so scoring
-    is a reshape to (S, F_k, k) and a log-sum-exp along the last axis (no gathers).
+    Within a group of k-option factors each factor is stored as its k − 1 difference rows
+    φ_i − φ_chosen (option-major), so scoring is one matrix product, a reshape to
+    (S, k − 1, F_k) and a log(1 + Σ exp) along the middle axis (no gathers).
 
     Args:
         dim: feature dimension d.
@@ -242,7 +243,6 @@ class FactorTable:
         """Every factor, in the order added."""
         self.weights = np.zeros(0)
         """Shape (F,): factor weights, in the order added."""
-        self._blocks: dict[int, np.ndarray] = {}
         self._diff: dict[int, np.ndarray] = {}
         self._diff32: dict[int, np.ndarray] = {}
         self.max_diff_norm = 0.0
@@ -283,11 +283,9 @@ class FactorTable:
             self.max_diff_norm = max(
                 self.max_diff_norm, float(np.max(np.linalg.norm(diff, axis=2)))
             )
-            if k in self._blocks:
-                block = np.concatenate([self._blocks[k], block], axis=1)
+            if k in self._diff:
                 ids = np.concatenate([self._ids[k], ids])
                 diff = np.concatenate([self._diff[k].reshape(k - 1, -1, self.dim), diff], axis=1)
-            self._blocks[k] = block
             self._ids[k] = ids
             self._diff[k] = diff.reshape(-1, self.dim)
             self._diff32[k] = self._diff[k].astype(np.float32)
