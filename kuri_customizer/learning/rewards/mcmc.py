@@ -232,8 +232,8 @@ def gaussian_mala_moves(
     lt = chol.astype(np.float32) if n >= 512 else chol
     # whitened coordinates x = L⁻¹ v: the preconditioned proposal is isotropic in x
     x = scipy.linalg.solve_triangular(chol, v.T, lower=True).T
-    w, lp, logt, grad = _target_v(v.copy(), table, eff, beta)
     v = v.copy()
+    w, lp, logt, grad = _target_v(v, table, eff, beta)
     gx = (grad.astype(lt.dtype, copy=False) @ lt).astype(np.float64, copy=False)  # ∇_x = Lᵀ∇_v
     sq, half = np.sqrt(step), 0.5 * step
     accepted = 0
