@@ -8,6 +8,8 @@ can be tested without building the real library.
 from __future__ import annotations
 
 import threading
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -153,3 +155,21 @@ def fake_services(tmp_path: Path):
     )
     yield services
     store.close()
+
+
+def wait_for(
+    predicate: Callable[[], Any],
+    timeout: float = 20.0,
+    *,
+    interval: float = 0.05,
+    what: str = "condition",
+) -> Any:
+    """Poll ``predicate`` until it returns something truthy (returned), or fail after
+    ``timeout`` seconds (generous: CI machines are busy)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise AssertionError(f"timed out waiting for {what}")

@@ -14,8 +14,6 @@ and ``app_bell_after.png`` (and ``docs/images/`` with ``KURI_DOCS_SCREENSHOTS=1`
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,16 +22,10 @@ import pytest
 
 from kuri_customizer.names import Modality, Signal
 
+from . import test_e2e_browser as e2e
+
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-_spec = importlib.util.spec_from_file_location(
-    "kuri_e2e_helpers", Path(__file__).with_name("test_e2e_browser.py")
-)
-assert _spec is not None and _spec.loader is not None
-e2e = sys.modules.get("kuri_e2e_helpers") or importlib.util.module_from_spec(_spec)
-if "kuri_e2e_helpers" not in sys.modules:
-    sys.modules["kuri_e2e_helpers"] = e2e
-    _spec.loader.exec_module(e2e)
 
 USER = "bell-lover"
 TAG = "bell"

@@ -18,6 +18,8 @@ import pytest
 
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
+from .conftest import wait_for
+
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 REPO = Path(__file__).resolve().parents[2]
@@ -89,14 +91,9 @@ def shown_refs(page) -> list[str]:
     )
 
 
-def wait_until(predicate, timeout: float = 60.0, what: str = "condition"):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
+def wait_until(predicate, timeout: float = 60.0, what: str = "condition"):  # type: ignore[no-untyped-def]
+    """:func:`conftest.wait_for` with the browser's longer timeout."""
+    return wait_for(predicate, timeout, interval=0.1, what=what)
 
 
 def latest_search(store, user: str, modality) -> list[str]:

@@ -7,9 +7,7 @@ own user, and passes SQLite's integrity check afterwards.
 
 from __future__ import annotations
 
-import importlib.util
 import sqlite3
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,15 +16,9 @@ import pytest
 from kuri_customizer import paths
 from kuri_customizer.names import BehaviorRef, Modality
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow]
+from . import test_e2e_browser as e2e
 
-_spec = importlib.util.spec_from_file_location(
-    "kuri_e2e_helpers", Path(__file__).with_name("test_e2e_browser.py")
-)
-assert _spec is not None and _spec.loader is not None
-e2e = importlib.util.module_from_spec(_spec)
-sys.modules.setdefault("kuri_e2e_helpers", e2e)
-_spec.loader.exec_module(e2e)
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 
 def _open_profile(browser, app, user: str):

@@ -112,19 +112,9 @@ def test_from_study_visual_without_study_collection_is_clear(fake_services, stud
 
 
 def test_rank_panel_runs_the_protocol_to_completion(fake_services):
-    import importlib.util
-    from pathlib import Path
-
     from kuri_customizer.app.server import AppServer
 
-    # The raw websocket client of test_server.py (tests are not a package).
-    spec = importlib.util.spec_from_file_location(
-        "_app_test_server", Path(__file__).with_name("test_server.py")
-    )
-    assert spec is not None and spec.loader is not None
-    helpers = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(helpers)
-    connect_page = helpers.connect_page
+    from .test_server import connect_page  # the headless client connected to a page
 
     server = AppServer(
         fake_services.data_dir, port=0, services=fake_services, protocol=_protocol(fake_services)

@@ -13,6 +13,8 @@ from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import JOINT_NEUTRAL
 from kuri_customizer.names import Modality, Signal
 
+from .conftest import wait_for
+
 Client = HeadlessClient
 
 
@@ -28,16 +30,6 @@ def bare_viser_messages() -> set[str]:
         return set(c.types)
     finally:
         server.stop()
-
-
-def wait_for(predicate, timeout: float = 10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError("condition not met in time")
 
 
 @pytest.fixture

@@ -18,6 +18,8 @@ from kuri_customizer.app.headless import HeadlessClient
 from kuri_customizer.app.server import AppServer
 from kuri_customizer.names import MODALITIES, BehaviorRef, Modality, Signal
 
+from .conftest import wait_for
+
 N_PER_MODALITY = 150  # FakeLibrary's default
 N_WORDS = 10
 BEEP = 2  # WORDS[2] == "beep": items i with i % 10 == 2
@@ -31,16 +33,6 @@ def _features(seed: int = 0) -> dict[Modality, tuple[list[BehaviorRef], np.ndarr
         word = np.eye(N_WORDS)[np.arange(N_PER_MODALITY) % N_WORDS]
         out[m] = (refs, np.c_[2.0 * word, 0.3 * rng.standard_normal((N_PER_MODALITY, 6))])
     return out
-
-
-def wait_for(predicate, timeout: float = 20.0):  # type: ignore[no-untyped-def]
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError("condition not met in time")
 
 
 @pytest.fixture
