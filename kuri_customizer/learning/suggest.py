@@ -392,10 +392,12 @@ class Suggester:
         Greedy maximal marginal relevance over the ``n_candidates`` best items
         (:func:`kuri_customizer.learning.diversity.diverse_top`): no two picks more similar
         than ``max_similarity``, and a full ``top`` even when the best are near-duplicates.
-        Rejected items never appear. Before any answer or ranking the score is the highest similarity to a
-        behavior the user tried for this signal (the tried ones themselves left out: on the
-        study's designers this puts their final choice at the 71st percentile of the library,
-        where tries as softmax evidence do not beat chance — ``benchmarks/bench_tries_real.py``);
+        Rejected items never appear.
+
+        Before any answer or ranking the score is the highest similarity to a behavior the
+        user tried for this signal, the tried ones themselves left out (on the study's
+        designers this puts their final choice at the 71st percentile of the library, where
+        tries as softmax evidence do not beat chance: ``benchmarks/bench_tries_real.py``);
         without tries, the mean similarity to the behaviors other users finalized for this
         signal (0 when there are none).
         """
