@@ -377,6 +377,52 @@ class Suggester:
         self._population_cache[(signal, modality)] = (now, found)
         return found
 
+    def ranking(
+        self, signal: Signal | str, modality: Modality | str
+    ) -> tuple[list[BehaviorRef], np.ndarray, np.ndarray, str]:
+        """The whole modality's ordering, as :meth:`suggest` ranks it before diversity.
+
+        Returns:
+            (refs in library order, scores (N,) higher is better, allowed (N,) bool — False
+            for rejected items and, before any answer, for the ones already tried — and the
+            scores' basis, see :attr:`Suggestion.basis`).
+        """
+        sig, mod = parse_signal(signal), parse_modality(modality)
+        st = self._synced(sig, mod)
+        scores, allowed, basis = self._ranking(st, sig, mod)
+        return list(st.refs), scores, allowed, basis
+
+    def _ranking(
+        self, st: _State, signal: Signal, modality: Modality
+    ) -> tuple[np.ndarray, np.ndarray, str]:
+        assert st.scores is not None
+        n = len(st.refs)
+        scores = st.scores.copy()
+        basis = "posterior"
+        allowed = np.ones(n, dtype=bool)
+        if st.n_evidence == 0 and n:
+            unit = st.feats / np.maximum(np.linalg.norm(st.feats, axis=1, keepdims=True), 1e-12)
+            tried = sorted({st.index[r] for rs in st.tried.values() for r in rs if r in st.index})
+            pop = [
+                st.index[r]
+                for r, src in self._exemplars(st, signal, modality)
+                if src.startswith("finalized by")
+            ]
+            if tried:  # what resembles the user's tries (study 1: the best no-answer guess)
+                scores = (unit @ unit[tried].T).max(axis=1)
+                allowed[tried] = False  # they know those already
+                basis = "tries"
+            elif pop:
+                scores = (unit @ unit[pop].T).mean(axis=1)
+                basis = "population"
+            else:
+                scores = np.zeros(n)
+                basis = "prior"
+        for r in st.rejected:
+            if r in st.index:
+                allowed[st.index[r]] = False
+        return scores, allowed, basis
+
     def suggest(
         self,
         signal: Signal | str,
@@ -407,31 +453,11 @@ class Suggester:
             raise ValidationError(f"diversity: expected 0..1, got {diversity}")
         sig, mod = parse_signal(signal), parse_modality(modality)
         st = self._synced(sig, mod)
-        assert st.scores is not None
-        n = len(st.refs)
-        if n == 0:
+        if not st.refs:
             return []
+        scores, allowed, basis = self._ranking(st, sig, mod)
         exemplars = self._exemplars(st, sig, mod)
         unit = st.feats / np.maximum(np.linalg.norm(st.feats, axis=1, keepdims=True), 1e-12)
-        scores = st.scores.copy()
-        basis = "posterior"
-        allowed = np.ones(n, dtype=bool)
-        if st.n_evidence == 0:
-            tried = sorted({st.index[r] for rs in st.tried.values() for r in rs if r in st.index})
-            pop = [st.index[r] for r, src in exemplars if src.startswith("finalized by")]
-            if tried:  # what resembles the user's tries (study 1: the best no-answer guess)
-                scores = (unit @ unit[tried].T).max(axis=1)
-                allowed[tried] = False  # they know those already
-                basis = "tries"
-            elif pop:
-                scores = (unit @ unit[pop].T).mean(axis=1)
-                basis = "population"
-            else:
-                scores = np.zeros(n)
-                basis = "prior"
-        for r in st.rejected:
-            if r in st.index:
-                allowed[st.index[r]] = False
         chosen_ids = diverse_top(
             scores,
             unit,
