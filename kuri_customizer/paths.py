@@ -67,6 +67,35 @@ def models_dir(root: Path) -> Path:
     return path
 
 
+_KEEP = frozenset("abcdefghijklmnopqrstuvwxyz0123456789-")
+MAX_USER_KEY = 96
+"""Longest :func:`user_file_key` spelled out; longer ones become a digest."""
+
+
+def user_file_key(name: str) -> str:
+    """An injective, file-system-safe spelling of a user name for per-user files and folders.
+
+    Lower-case ASCII letters, digits and ``-`` stay as they are; every other character
+    (upper case, ``_``, ``.``, ``/``, non-ASCII ...) becomes ``_`` followed by the two-digit
+    hex of each of its UTF-8 bytes (``a/b`` → ``a_2fb``, ``a_b`` → ``a_5fb``, ``A`` → ``_41``).
+    Distinct names therefore never share a file name, also on case-insensitive file systems.
+    An encoding longer than :data:`MAX_USER_KEY` characters is replaced by ``+`` and 40 hex
+    digits of its SHA-256 (``+`` never occurs in a spelled-out key).
+    """
+    out = []
+    for ch in str(name):
+        if ch in _KEEP:
+            out.append(ch)
+        else:
+            out.append("".join(f"_{b:02x}" for b in ch.encode("utf-8")))
+    key = "".join(out) or "_"
+    if len(key) > MAX_USER_KEY:
+        import hashlib
+
+        key = "+" + hashlib.sha256(str(name).encode("utf-8")).hexdigest()[:40]
+    return key
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (temp file in the same folder + fsync + rename)."""
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -525,7 +525,9 @@ class Services:
         with contextlib.suppress(ImportError):
             from kuri_customizer.export.bundle import export_bundle
         if export_bundle is not None:
-            target = out_dir / f"kuri-signals-{user}-{stamp}.zip"
+            from kuri_customizer.export.userdata import default_export_path
+
+            target = default_export_path(self.data_dir, user, zip=True)
             result = export_bundle(self.data_dir, user, target, zip=True, library=self.library)
             path = Path(result) if result is not None else target
             if path.is_file():

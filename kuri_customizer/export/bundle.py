@@ -308,7 +308,21 @@ def export_bundle(
     finally:
         if own_library and hasattr(library, "close"):
             library.close()
-    return write_bundle_files(files, out_path, zip=zip)
+    written = write_bundle_files(files, out_path, zip=zip)
+    _record_owner(Path(data_dir), name, written)
+    return written
+
+
+def _record_owner(data_dir: Path, user: str, path: Path) -> None:
+    """Record a bundle written inside the data directory as ``user``'s (for ``user delete``)."""
+    from kuri_customizer.store import Store
+
+    try:
+        rel = Path(path).resolve().relative_to(Path(data_dir).resolve())
+    except ValueError:
+        return  # outside the data directory: the user's own file, never deleted by us
+    with Store.open(data_dir) as store:
+        store.record_file(user, rel.as_posix(), kind="export")
 
 
 # -- reading ---------------------------------------------------------------------------------

@@ -30,9 +30,10 @@ def safe_file_part(name: str) -> str:
 
 
 def default_export_path(data_dir: Path, user: str, *, zip: bool) -> Path:
-    """``exports/kuri-signals-<user>-<stamp>[.zip]`` in the data directory (as the app names)."""
+    """``exports/kuri-signals-<key>-<stamp>[.zip]`` in the data directory, ``<key>`` being
+    :func:`paths.user_file_key` of the user (injective: no two users share a name)."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    name = f"kuri-signals-{safe_file_part(user)}-{stamp}" + (".zip" if zip else "")
+    name = f"kuri-signals-{paths.user_file_key(user)}-{stamp}" + (".zip" if zip else "")
     return Path(data_dir) / "exports" / name
 
 
@@ -59,27 +60,35 @@ def import_signals(data_dir: Path, path: Path, user: str) -> dict[Signal, dict[M
 
 
 def user_files(data_dir: Path, user: str) -> list[Path]:
-    """Files and folders in the data directory that belong to ``user``: personal models
-    (``models/**/user-<name>.*``), embeddings cached with them (``cache/learning/*user-<name>.*``),
-    exports (``exports/kuri-signals-<name>-*``) and ``users/<name>/``."""
+    """Files and folders in the data directory that belong to ``user``: those the store records
+    as theirs (exports into the data directory, see ``Store.record_file``), their personal models
+    (``models/**/user-<key>.*``) and the embeddings cached with them
+    (``cache/learning/emb-user-<key>.*``), ``<key>`` being :func:`paths.user_file_key` of the
+    name. Files are never matched by a prefix of another spelling of the name."""
     root = Path(data_dir)
-    part = safe_file_part(user)
-    out: list[Path] = []
+    with Store.open(root) as store:
+        recorded = store.user_file_paths(user)
+    out: list[Path] = [
+        root / rel for rel in recorded if (root / rel).exists() or (root / rel).is_symlink()
+    ]
+    prefix = f"user-{paths.user_file_key(user)}."
     models = root / "models"
     if models.is_dir():
-        prefix = f"user-{part}."
         out += sorted(p for p in models.rglob("*") if p.name.startswith(prefix))
-        out += sorted(p for p in models.rglob(f"user-{part}") if p.is_dir())
     learning_cache = root / "cache" / "learning"
     if learning_cache.is_dir():  # embeddings computed with the user's personal models
-        out += sorted(p for p in learning_cache.rglob(f"*user-{part}.*") if p.is_file())
-    exports = root / "exports"
-    if exports.is_dir():
-        out += sorted(exports.glob(f"kuri-signals-{part}-*"))
-    for folder in (root / "users" / part,):
-        if folder.exists():
-            out.append(folder)
-    return out
+        out += sorted(
+            p
+            for p in learning_cache.iterdir()
+            if p.name.startswith(f"emb-{prefix}") and p.is_file()
+        )
+    seen: set[Path] = set()
+    unique = []
+    for p in out:
+        if p not in seen and not any(q in seen for q in p.parents):
+            seen.add(p)
+            unique.append(p)
+    return unique
 
 
 def delete_user(data_dir: Path, user: str) -> tuple[dict[str, int], list[Path]]:
@@ -91,7 +100,8 @@ def delete_user(data_dir: Path, user: str) -> tuple[dict[str, int], list[Path]]:
     root = Path(data_dir)
     with Store.open(root) as store:
         name = store.user(user, create=False).name
-        files = user_files(root, name)
+    files = user_files(root, name)
+    with Store.open(root) as store:
         rows = store.delete_user(name)
     removed = []
     for p in files:

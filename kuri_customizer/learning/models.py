@@ -42,8 +42,9 @@ def model_name(scope: str, modality: Modality, signal: Signal | None, method: st
 
 
 def user_scope(user: str) -> str:
-    """The scope of a user's personal models (characters outside ``A-Za-z0-9_+-`` → ``_``)."""
-    return "user-" + re.sub(r"[^A-Za-z0-9_+-]", "_", str(user))
+    """The scope of a user's personal models: ``user-`` + :func:`paths.user_file_key` (an
+    injective spelling, so ``a/b``, ``a_b`` and ``a.b`` never share a model)."""
+    return "user-" + paths.user_file_key(str(user))
 
 
 def features_dir(root: Path) -> Path:

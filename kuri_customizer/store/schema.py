@@ -131,8 +131,26 @@ def _v1(conn: sqlite3.Connection) -> None:
             conn.execute(statement)
 
 
+_V2 = """
+CREATE TABLE user_files (
+    path TEXT PRIMARY KEY,
+    user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+    kind TEXT NOT NULL,
+    created REAL NOT NULL
+);
+CREATE INDEX user_files_user ON user_files(user_id);
+"""
+
+
+def _v2(conn: sqlite3.Connection) -> None:
+    for statement in _V2.split(";"):
+        if statement.strip():
+            conn.execute(statement)
+
+
 MIGRATIONS: tuple[Migration, ...] = (
     Migration(1, "users, sessions and every customization event", _v1),
+    Migration(2, "user_files: which files in the data directory belong to which user", _v2),
 )
 SCHEMA_VERSION = MIGRATIONS[-1].version
 """The store schema version this code writes."""

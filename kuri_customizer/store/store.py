@@ -191,6 +191,36 @@ class Store(queries.StoreReads):
             conn.execute("DELETE FROM users WHERE id = ?", (user.id,))
         return counts
 
+    def record_file(self, user: UserLike, relpath: str, *, kind: str) -> None:
+        """Record that ``relpath`` (relative to the data directory, POSIX) belongs to ``user``.
+
+        ``user delete`` removes exactly the files recorded for that user (and their personal
+        models, named by :func:`kuri_customizer.paths.user_file_key`), nothing else.
+
+        Raises:
+            NotFoundError: no such user. ValidationError: an absolute path or one with ``..``.
+        """
+        rel = str(relpath)
+        parts = rel.split("/")
+        if not rel or rel.startswith("/") or ".." in parts or "\\" in rel:
+            raise ValidationError(f"user file: {rel!r} must be a relative path in the data dir")
+        uid = self.user(user, create=False).id
+        with self._write() as conn:
+            conn.execute(
+                "INSERT INTO user_files (path, user_id, kind, created) VALUES (?, ?, ?, ?)"
+                " ON CONFLICT(path) DO UPDATE SET user_id = excluded.user_id,"
+                " kind = excluded.kind, created = excluded.created",
+                (rel, uid, str(kind), time.time()),
+            )
+
+    def user_file_paths(self, user: UserLike) -> list[str]:
+        """The data-directory-relative paths recorded as ``user``'s (see :meth:`record_file`)."""
+        uid = self.user(user, create=False).id
+        rows = self._conn().execute(
+            "SELECT path FROM user_files WHERE user_id = ? ORDER BY path", (uid,)
+        )
+        return [str(r[0]) for r in rows]
+
     def rename_user(self, name: UserLike, new_name: str) -> User:
         """Rename a user (their events follow).
 

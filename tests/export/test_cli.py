@@ -161,6 +161,10 @@ def test_user_list_and_delete(tmp_path: Path, capsys) -> None:
     (d / "exports").mkdir()
     export = d / "exports" / "kuri-signals-ann-20260101-000000.zip"
     export.write_bytes(b"z")
+    with Store.open(d) as store:  # exports are deleted by record of ownership, not by name
+        store.record_file("ann", "exports/kuri-signals-ann-20260101-000000.zip", kind="export")
+    unrecorded = d / "exports" / "kuri-signals-ann-20260101-000001.zip"
+    unrecorded.write_bytes(b"z")
     code, out, _ = run(capsys, "user", "list", "--json", "--data-dir", str(d))
     rows = json.loads(out)
     assert [r["name"] for r in rows] == ["ann", "bob"]
@@ -170,7 +174,7 @@ def test_user_list_and_delete(tmp_path: Path, capsys) -> None:
     code, out, _ = run(capsys, "user", "delete", "ann", "--yes", "--data-dir", str(d))
     assert code == 0 and "3 files" in out
     assert not model.exists() and not export.exists() and not emb.exists()
-    assert other.exists() and emb_other.exists()
+    assert other.exists() and emb_other.exists() and unrecorded.exists()
     code, out, _ = run(capsys, "user", "list", "--data-dir", str(d))
     assert "ann" not in out and "bob" in out
 
