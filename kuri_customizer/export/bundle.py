@@ -20,10 +20,12 @@ bundle ever appears at the target path.
 from __future__ import annotations
 
 import datetime as _dt
+import errno
 import hashlib
 import json
 import os
 import shutil
+import stat
 import tempfile
 import zipfile
 from pathlib import Path
@@ -31,7 +33,7 @@ from typing import Any
 
 from kuri_customizer import paths
 from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
-from kuri_customizer.export import media
+from kuri_customizer.export import media, schema
 from kuri_customizer.export.schema import BUNDLE_FORMAT, SCHEMA_VERSION, read_signals_json
 from kuri_customizer.library.records import (
     JOINT_MAX,
@@ -328,29 +330,57 @@ def _record_owner(data_dir: Path, user: str, path: Path) -> None:
 # -- reading ---------------------------------------------------------------------------------
 
 
+def _size_text(n: int) -> str:
+    return f"{n / (1 << 20):.1f} MiB" if n >= 1 << 20 else f"{n / 1024:.0f} KiB"
+
+
 class BundleReader:
-    """Read-only access to a bundle's files, whether a folder, a ``.zip`` or a signals.json."""
+    """Read-only access to a bundle's files, whether a folder, a ``.zip`` or a signals.json.
+
+    Every read checks the limits of docs/deployment.md before any byte is decompressed or
+    decoded: a zip member's declared size (and ratio to its compressed size), a file's size on
+    disk, and that a file in a folder is a regular file (a FIFO or device is never opened for
+    reading, a symlink loop is refused by name).
+    """
 
     def __init__(self, path: Path) -> None:
         """Open ``path``.
 
         Raises:
-            NotFoundError: nothing at ``path``. ValidationError: not a bundle.
+            NotFoundError: nothing at ``path``. ValidationError: not a bundle, or a zip with
+                more than ``MAX_ZIP_MEMBERS`` entries.
         """
         self.path = Path(path)
         self._zip: zipfile.ZipFile | None = None
-        if self.path.is_dir():
+        try:
+            st = os.stat(self.path)
+        except FileNotFoundError:
+            raise NotFoundError(
+                f"{self.path}: no bundle here (expected a folder, .zip or json)"
+            ) from None
+        except OSError as exc:  # a symlink loop (ELOOP), a path through a file ...
+            raise ValidationError(f"{self.path}: cannot open it ({exc.strerror})") from None
+        if stat.S_ISDIR(st.st_mode):
             self.root: Path | None = self.path
-        elif self.path.is_file() and zipfile.is_zipfile(self.path):
+        elif not stat.S_ISREG(st.st_mode):
+            raise ValidationError(
+                f"{self.path}: not a regular file or folder; expected a folder, .zip or json"
+            )
+        elif zipfile.is_zipfile(self.path):
             try:
                 self._zip = zipfile.ZipFile(self.path)
-            except (zipfile.BadZipFile, OSError) as exc:
+            except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
                 raise ValidationError(f"{self.path}: not a readable zip ({exc})") from None
+            if len(self._zip.infolist()) > schema.MAX_ZIP_MEMBERS:
+                n = len(self._zip.infolist())
+                self._zip.close()
+                raise ValidationError(
+                    f"{self.path}: {n} entries; a bundle may hold at most "
+                    f"{schema.MAX_ZIP_MEMBERS}"
+                )
             self.root = None
-        elif self.path.is_file():
-            self.root = self.path.parent
         else:
-            raise NotFoundError(f"{self.path}: no bundle here (expected a folder, .zip or json)")
+            self.root = self.path.parent
 
     @property
     def json_name(self) -> str:
@@ -367,34 +397,94 @@ class BundleReader:
             return False
         return True
 
+    def limit(self, name: str) -> int:
+        """The most bytes file ``name`` may hold (signals.json 1 MiB, a CSV 8 MiB, else 64 MiB)."""
+        if name == self.json_name:
+            return schema.MAX_JSON_BYTES
+        if name.lower().endswith(".csv"):
+            return schema.MAX_CSV_BYTES
+        return schema.MAX_MEMBER_BYTES
+
     def read(self, name: str) -> bytes:
         """The bytes of relative file ``name``.
 
         Raises:
-            NotFoundError: missing. ValidationError: a path leaving the bundle.
+            NotFoundError: missing. ValidationError: a path leaving the bundle, a file over its
+                size limit (declared or on disk), a zip member compressed suspiciously well, or
+                something other than a regular file.
         """
         parts = Path(name).parts
         if not name or Path(name).is_absolute() or ".." in parts:
             raise ValidationError(f"{name!r}: file paths must be relative and stay in the bundle")
+        limit = self.limit(name)
         if self._zip is not None:
             try:
-                return self._zip.read(name)
+                info = self._zip.getinfo(name)
             except KeyError:
                 raise NotFoundError(f"{name}: missing from {self.path}") from None
-            except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+            if info.file_size > limit:
+                raise ValidationError(
+                    f"{name}: {_size_text(info.file_size)} uncompressed; the limit is "
+                    f"{_size_text(limit)}"
+                )
+            if (
+                info.file_size > schema.ZIP_RATIO_FREE_BYTES
+                and info.file_size > schema.MAX_ZIP_RATIO * max(1, info.compress_size)
+            ):
+                raise ValidationError(
+                    f"{name}: {_size_text(info.file_size)} compressed into "
+                    f"{info.compress_size} bytes; a member may expand at most "
+                    f"{schema.MAX_ZIP_RATIO}x (a zip bomb?)"
+                )
+            try:
+                with self._zip.open(info) as fh:
+                    data = fh.read(limit + 1)
+            except (zipfile.BadZipFile, OSError, EOFError, ValueError, RuntimeError) as exc:
                 raise ValidationError(f"{name}: unreadable in {self.path} ({exc})") from None
+            if len(data) > limit:  # pragma: no cover - zipfile stops at the declared size
+                raise ValidationError(f"{name}: larger than its limit of {_size_text(limit)}")
+            return data
         assert self.root is not None
-        target = (self.root / name).resolve()
+        try:
+            target = (self.root / name).resolve(strict=False)
+        except (RuntimeError, OSError):  # Python < 3.13 raises RuntimeError on a loop
+            raise ValidationError(f"{name}: a symlink loop; expected a file") from None
         if self.root.resolve() not in target.parents:
             raise ValidationError(f"{name!r}: file paths must stay in the bundle")
         try:
-            return target.read_bytes()
+            st = os.stat(target)
         except FileNotFoundError:
             raise NotFoundError(f"{name}: missing from {self.path}") from None
-        except IsADirectoryError:
-            raise ValidationError(f"{name}: is a folder, expected a file") from None
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise ValidationError(f"{name}: a symlink loop; expected a file") from None
+            raise ValidationError(f"{name}: unreadable ({exc.strerror})") from None
+        if stat.S_ISDIR(st.st_mode):
+            raise ValidationError(f"{name}: is a folder, expected a file")
+        if not stat.S_ISREG(st.st_mode):
+            raise ValidationError(f"{name}: not a regular file (a FIFO, socket or device)")
+        if st.st_size > limit:
+            raise ValidationError(
+                f"{name}: {_size_text(st.st_size)}; the limit is {_size_text(limit)}"
+            )
+        try:
+            # O_NONBLOCK: should the file be swapped for a FIFO after the check, open returns
+            # at once instead of waiting for a writer; fstat then refuses it.
+            fd = os.open(target, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
         except OSError as exc:
             raise ValidationError(f"{name}: unreadable ({exc.strerror})") from None
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                raise ValidationError(f"{name}: not a regular file (a FIFO, socket or device)")
+            with os.fdopen(fd, "rb", closefd=False) as fh:
+                data = fh.read(limit + 1)
+        except OSError as exc:
+            raise ValidationError(f"{name}: unreadable ({exc.strerror})") from None
+        finally:
+            os.close(fd)
+        if len(data) > limit:
+            raise ValidationError(f"{name}: larger than its limit of {_size_text(limit)}")
+        return data
 
     def close(self) -> None:
         """Close the zip, if any."""
@@ -428,10 +518,20 @@ def load_bundle_signal(
             v = entry["visual"]
             import numpy as np
 
-            frames = [media.read_png(reader.read(n), where=n) for n in v["files"]["frames"]]
-            if len({f.shape for f in frames}) != 1:
-                raise ValidationError(f"signals.{sig.value}.visual: frames differ in size")
-            visual = VisualData(frames=np.stack(frames), fps=float(v["fps"]))
+            names = v["files"]["frames"]
+            stack: np.ndarray | None = None
+            for i, n in enumerate(names):  # the schema capped the count; the size is checked
+                frame = media.read_png(reader.read(n), where=n)  # before each decode
+                if frame.shape[:2] != (v["height"], v["width"]):
+                    raise ValidationError(
+                        f"{n}: {frame.shape[1]}x{frame.shape[0]} pixels; signals.json says "
+                        f"{v['width']}x{v['height']}"
+                    )
+                if stack is None:
+                    stack = np.empty((len(names), *frame.shape), dtype=np.uint8)
+                stack[i] = frame
+            assert stack is not None
+            visual = VisualData(frames=stack, fps=float(v["fps"]))
         if entry["auditory"] is not None:
             a = entry["auditory"]
             name = a["files"]["wav"]

@@ -17,6 +17,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
+from kuri_customizer.export import schema as limits
 from kuri_customizer.library.records import AuditoryData, KineticData, VisualData
 
 KINETIC_HEADER = ("time", "pan", "tilt", "eyelids")
@@ -153,6 +154,11 @@ def read_kinetic_csv(data: bytes, *, where: str) -> KineticData:
     except csv.Error as exc:
         raise ValidationError(f"{where}: not valid CSV ({exc})") from None
     rows = [r for r in rows if any(c.strip() for c in r)]
+    if len(rows) - 1 > limits.MAX_MOVEMENT_SAMPLES:
+        raise ValidationError(
+            f"{where}: {len(rows) - 1} samples; a movement may have at most "
+            f"{limits.MAX_MOVEMENT_SAMPLES}"
+        )
     if not rows:
         raise ValidationError(f"{where}: empty; expected a header {','.join(KINETIC_HEADER)}")
     header = tuple(c.strip().lower() for c in rows[0])
@@ -181,6 +187,11 @@ def read_kinetic_csv(data: bytes, *, where: str) -> KineticData:
     if np.any(steps <= 0):
         bad = int(np.argmax(steps <= 0)) + 3
         raise ValidationError(f"{where}: line {bad}: time must be strictly increasing")
+    if times[-1] - times[0] > limits.MAX_MOVEMENT_S:
+        raise ValidationError(
+            f"{where}: lasts {times[-1] - times[0]:.1f} s; a movement may last at most "
+            f"{limits.MAX_MOVEMENT_S:g} s"
+        )
     rate = float((len(times) - 1) / (times[-1] - times[0]))
     return KineticData(trajectory=values[:, 1:].copy(), rate=rate, times=times.copy())
 
@@ -198,7 +209,10 @@ def read_wav(data: bytes, *, where: str, expected_samples: int | None = None) ->
         with sf.SoundFile(io.BytesIO(data)) as fh:
             declared = fh.frames
             rate = int(fh.samplerate)
+            _check_sound_header(where, declared, rate, int(fh.channels))
             wave = fh.read(dtype="float32", always_2d=True)
+    except ValidationError:
+        raise
     except Exception as exc:  # untrusted bytes: a decoder may raise anything
         raise ValidationError(f"{where}: not a readable WAV ({_reason(exc)})") from None
     got = len(wave)
@@ -213,6 +227,30 @@ def read_wav(data: bytes, *, where: str, expected_samples: int | None = None) ->
     return AuditoryData(waveform=wave.mean(axis=1).astype(np.float32), sample_rate=rate)
 
 
+def _check_sound_header(where: str, frames: int, rate: int, channels: int) -> None:
+    """The limits of docs/deployment.md on what a WAV header declares (before decoding)."""
+    if not limits.MIN_SAMPLE_RATE <= rate <= limits.MAX_SAMPLE_RATE:
+        raise ValidationError(
+            f"{where}: sample rate {rate} Hz; expected {limits.MIN_SAMPLE_RATE}-"
+            f"{limits.MAX_SAMPLE_RATE} Hz"
+        )
+    if not 1 <= channels <= limits.MAX_CHANNELS:
+        raise ValidationError(f"{where}: {channels} channels; expected 1-{limits.MAX_CHANNELS}")
+    if frames > limits.MAX_SOUND_S * rate:
+        raise ValidationError(
+            f"{where}: lasts {frames / rate:.1f} s; a sound may last at most "
+            f"{limits.MAX_SOUND_S:g} s"
+        )
+
+
+def _check_image_size(where: str, img: object) -> None:
+    w, h = getattr(img, "size", (0, 0))
+    if w > limits.MAX_SIDE or h > limits.MAX_SIDE:
+        raise ValidationError(
+            f"{where}: {w}x{h} pixels; a frame may be at most {limits.MAX_SIDE}x{limits.MAX_SIDE}"
+        )
+
+
 def read_png(data: bytes, *, where: str) -> np.ndarray:
     """Decode one PNG frame to (H, W, 3) uint8.
 
@@ -222,35 +260,55 @@ def read_png(data: bytes, *, where: str) -> np.ndarray:
     from PIL import Image
 
     try:
-        with Image.open(io.BytesIO(data)) as img:
+        with Image.open(io.BytesIO(data)) as img:  # reads the header only
+            _check_image_size(where, img)
             return np.asarray(img.convert("RGB"), dtype=np.uint8)
+    except ValidationError:
+        raise
     except Exception as exc:  # untrusted bytes: a decoder may raise anything
         raise ValidationError(f"{where}: not a readable image ({_reason(exc)})") from None
 
 
-def read_gif(data: bytes, *, where: str) -> np.ndarray:
-    """Decode a GIF to frames, shape (T, H, W, 3) uint8.
+def read_gif(data: bytes, *, where: str, keep: bool = True) -> np.ndarray:
+    """Decode a GIF to frames, shape (T, H, W, 3) uint8 (with ``keep=False`` only check it and
+    return the first frame, shape (1, H, W, 3): one frame in memory at a time).
 
     Raises:
-        ValidationError: when it is not a readable GIF.
+        ValidationError: when it is not a readable GIF, its frames differ in size, or it is
+            over the limits (``MAX_FRAMES`` frames, ``MAX_SIDE`` pixels a side; both checked
+            before the frame is decoded).
     """
     from PIL import Image, ImageSequence
 
+    frames: list[np.ndarray] = []
+    count = 0
+    shape: tuple[int, ...] | None = None
     try:
         with Image.open(io.BytesIO(data)) as img:
             if img.format != "GIF":
                 raise ValidationError(f"{where}: is {img.format}, expected GIF")
-            frames = [
-                np.asarray(f.convert("RGB"), dtype=np.uint8) for f in ImageSequence.Iterator(img)
-            ]
+            _check_image_size(where, img)
+            for f in ImageSequence.Iterator(img):
+                count += 1
+                if count > limits.MAX_FRAMES:
+                    raise ValidationError(
+                        f"{where}: more than {limits.MAX_FRAMES} frames; the limit is "
+                        f"{limits.MAX_FRAMES}"
+                    )
+                _check_image_size(where, f)
+                frame = np.asarray(f.convert("RGB"), dtype=np.uint8)
+                if shape is None:
+                    shape = frame.shape
+                elif frame.shape != shape:
+                    raise ValidationError(f"{where}: GIF frames differ in size")
+                if keep or not frames:
+                    frames.append(frame)
     except ValidationError:
         raise
     except Exception as exc:  # untrusted bytes: a decoder may raise anything
         raise ValidationError(f"{where}: not a readable GIF ({_reason(exc)})") from None
     if not frames:
         raise ValidationError(f"{where}: GIF holds no frames")
-    if len({f.shape for f in frames}) != 1:
-        raise ValidationError(f"{where}: GIF frames differ in size")
     return np.stack(frames)
 
 

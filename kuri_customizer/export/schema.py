@@ -17,6 +17,34 @@ SCHEMA_VERSION = 1
 """The signals.json schema version this code writes and reads."""
 SCHEMA_PATH = Path(__file__).with_name("signals.schema.json")
 
+# -- limits of what a bundle may hold (docs/deployment.md, "Limits"); checked before decoding --
+MAX_JSON_BYTES = 1 << 20
+"""signals.json: at most 1 MiB (an exported one is a few KB)."""
+MAX_MEMBER_BYTES = 64 << 20
+"""Any file of a bundle (zip member or file in a folder): at most 64 MiB uncompressed."""
+MAX_ZIP_RATIO = 100
+"""A zip member may be at most 100x its compressed size ..."""
+ZIP_RATIO_FREE_BYTES = 64 << 10
+"""... once it is larger than 64 KiB (a small file cannot exhaust memory at any ratio)."""
+MAX_ZIP_MEMBERS = 10_000
+"""Entries in a zip bundle (an exported one has about 12 x 301)."""
+MAX_FRAMES = 300
+"""Frames of an animation (GIF or PNG list), as the importer's cap."""
+MAX_SIDE = 1024
+"""Width and height of a frame, pixels."""
+MAX_SOUND_S = 60.0
+"""Length of a sound, seconds (as the importer's cap)."""
+MIN_SAMPLE_RATE, MAX_SAMPLE_RATE = 1000, 384_000
+"""Sample rates a WAV may declare, Hz."""
+MAX_CHANNELS = 8
+"""Channels a WAV may declare."""
+MAX_MOVEMENT_S = 120.0
+"""Length of a head movement, seconds."""
+MAX_MOVEMENT_SAMPLES = 120_000
+"""Rows of a movement CSV (1 kHz over 120 s)."""
+MAX_CSV_BYTES = 8 << 20
+"""A movement CSV: at most 8 MiB (120,000 rows of four numbers fit in about 5 MB)."""
+
 
 @functools.lru_cache(maxsize=1)
 def load_schema() -> dict[str, Any]:
@@ -147,6 +175,15 @@ def _semantic_problems(doc: dict[str, Any]) -> list[tuple[str, str]]:
             if ref.modality is not Modality(modality):
                 out.append(
                     (where, f"{ref} is a {ref.modality.value} behavior in the {modality} slot")
+                )
+            if modality == "auditory" and entry["samples"] > MAX_SOUND_S * entry["sample_rate"]:
+                out.append(
+                    (
+                        f"signals.{signal}.auditory.samples",
+                        f"{entry['samples']} samples at {entry['sample_rate']} Hz is "
+                        f"{entry['samples'] / entry['sample_rate']:.1f} s; the limit is "
+                        f"{MAX_SOUND_S:g} s",
+                    )
                 )
             if modality == "visual" and len(entry["files"]["frames"]) != entry["frame_count"]:
                 out.append(

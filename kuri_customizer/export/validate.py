@@ -117,7 +117,7 @@ def _check_visual(reader: BundleReader, where: str, entry: dict[str, Any]) -> li
     problems += found
     if data is not None:
         try:
-            media.read_gif(data, where=files["gif"])
+            media.read_gif(data, where=files["gif"], keep=False)
         except KuriError as exc:
             problems.append(_err(f"{where}.files.gif", str(exc)))
     size = (entry["height"], entry["width"])
