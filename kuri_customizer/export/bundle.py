@@ -375,8 +375,7 @@ class BundleReader:
                 n = len(self._zip.infolist())
                 self._zip.close()
                 raise ValidationError(
-                    f"{self.path}: {n} entries; a bundle may hold at most "
-                    f"{schema.MAX_ZIP_MEMBERS}"
+                    f"{self.path}: {n} entries; a bundle may hold at most {schema.MAX_ZIP_MEMBERS}"
                 )
             self.root = None
         else:

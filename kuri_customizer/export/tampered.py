@@ -102,8 +102,11 @@ def _png_header_bomb(side: int) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
 
     ihdr = struct.pack(">IIBBBBB", side, side, 8, 2, 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", bytes(body)) + chunk(
-        b"IEND", b""
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", ihdr)
+        + chunk(b"IDAT", bytes(body))
+        + chunk(b"IEND", b"")
     )
 
 
@@ -174,7 +177,11 @@ def make_corpus(dest: Path, *, full: bool = False) -> list[Case]:
         cases.append(Case(name, build(dest / name), expect))
 
     big_wav = (1 << 30) if full else schema.MAX_MEMBER_BYTES + (1 << 20)
-    add("wav-member-over-64MiB", WAV, lambda p: _zip(p.with_suffix(".zip"), base_files(), (WAV, big_wav)))
+    add(
+        "wav-member-over-64MiB",
+        WAV,
+        lambda p: _zip(p.with_suffix(".zip"), base_files(), (WAV, big_wav)),
+    )
 
     def ratio(p: Path) -> Path:  # under 64 MiB, but 1000x compressed
         return _zip(p.with_suffix(".zip"), base_files(), (WAV, 16 << 20))

@@ -15,6 +15,7 @@ from kuri_customizer.export.tampered import base_files, make_corpus
 from kuri_customizer.export.userdata import import_signals
 from kuri_customizer.export.validate import validate_bundle
 
+
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory: pytest.TempPathFactory) -> dict:
     root = tmp_path_factory.mktemp("tampered")
