@@ -9,6 +9,7 @@ line (``error: ...``) with a non-zero exit status, never a traceback.
 
 from __future__ import annotations
 
+import sqlite3
 import sys
 
 import typer
@@ -44,6 +45,7 @@ def _root(
 def _register() -> None:
     from kuri_customizer.cli import (
         app_cmd,
+        doctor_cmd,
         evaluate_cmd,
         export_cmd,
         learning_cmd,
@@ -60,6 +62,7 @@ def _register() -> None:
         app_cmd,
         export_cmd,
         evaluate_cmd,
+        doctor_cmd,
     ):
         module.register(app)
 
@@ -80,6 +83,23 @@ def _usage_error_classes() -> tuple[type[BaseException], ...]:
             if isinstance(cls, type):
                 classes.append(cls)
     return tuple(classes)
+
+
+def _data_dir_hint(argv: list[str] | None) -> str:
+    """The database the command used (for an error message), as well as argv tells."""
+    from kuri_customizer import paths
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    override = None
+    for i, a in enumerate(args):
+        if a == "--data-dir" and i + 1 < len(args):
+            override = args[i + 1]
+        elif a.startswith("--data-dir="):
+            override = a.split("=", 1)[1]
+    try:
+        return str(paths.database_path(paths.data_dir(override, create=False)))
+    except Exception:  # noqa: BLE001 - only a hint for the message
+        return "kuri.sqlite3"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -104,6 +124,15 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as exc:
         typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
         return 1
+    except sqlite3.Error as exc:  # a read that met a lock or a damaged page
+        from kuri_customizer import dbhealth
+
+        where = _data_dir_hint(argv)
+        typer.echo(f"error: {dbhealth.as_kuri_error(exc, where)}", err=True)
+        return 2
+    except RecursionError:
+        typer.echo("error: input nested too deeply", err=True)
+        return 2
     return int(rc) if isinstance(rc, int) else 0
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import sqlite3
 from pathlib import Path
 
+from kuri_customizer import dbhealth
 from kuri_customizer.errors import KuriError
 
 SCHEMA_VERSION = 2
@@ -77,14 +78,16 @@ END;
 """
 
 
-def connect(db_path: Path, *, timeout_s: float = 60.0) -> sqlite3.Connection:
+def connect(db_path: Path, *, timeout_s: float = 20.0) -> sqlite3.Connection:
     """Open the database in WAL mode with the catalog's tables (created when missing).
 
     The connection is in autocommit mode: writers open their own ``BEGIN IMMEDIATE``.
 
     Raises:
-        KuriError: when the file cannot be opened or lacks FTS5 support.
+        KuriError: when the file cannot be opened or lacks FTS5 support, is damaged or is
+            empty in a data directory used before (``dbhealth.check_database``).
     """
+    dbhealth.check_database(Path(db_path))
     try:
         conn = sqlite3.connect(
             str(db_path), timeout=timeout_s, isolation_level=None, check_same_thread=False
@@ -94,7 +97,7 @@ def connect(db_path: Path, *, timeout_s: float = 60.0) -> sqlite3.Connection:
         conn.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
         has_fts = conn.execute("SELECT 1 FROM sqlite_master WHERE name='lib_fts'").fetchone()
         if not has_fts or not _schema_current(conn):
-            conn.execute("BEGIN IMMEDIATE")
+            dbhealth.begin_immediate(conn, path=db_path)
             try:
                 if has_fts:  # an older catalog layout: drop it, builtin modalities rebuild
                     _drop_all(conn)
@@ -112,10 +115,14 @@ def connect(db_path: Path, *, timeout_s: float = 60.0) -> sqlite3.Connection:
                 conn.execute("ROLLBACK")
                 raise
     except sqlite3.OperationalError as exc:
+        if dbhealth.is_busy(exc) or dbhealth.is_damage(exc):
+            raise dbhealth.as_kuri_error(exc, db_path) from exc
         if "fts5" in str(exc).lower():
             raise KuriError(f"{db_path}: this Python's SQLite lacks FTS5 support") from exc
         raise KuriError(f"{db_path}: cannot open the library database ({exc})") from exc
     except sqlite3.DatabaseError as exc:
+        if dbhealth.is_damage(exc) and "not a database" not in str(exc):
+            raise dbhealth.as_kuri_error(exc, db_path) from exc
         raise KuriError(f"{db_path}: not a usable SQLite database ({exc})") from exc
     return conn
 

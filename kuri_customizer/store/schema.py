@@ -184,7 +184,9 @@ def migrate(conn: sqlite3.Connection, *, path: Path) -> int:
         )
     if before == SCHEMA_VERSION:
         return before
-    conn.execute("BEGIN IMMEDIATE")
+    from kuri_customizer.dbhealth import begin_immediate
+
+    begin_immediate(conn, path=path)
     try:
         conn.execute(
             "CREATE TABLE IF NOT EXISTS schema_version ("
@@ -195,7 +197,7 @@ def migrate(conn: sqlite3.Connection, *, path: Path) -> int:
         conn.execute("ROLLBACK")
         raise
     for step in MIGRATIONS:
-        conn.execute("BEGIN IMMEDIATE")
+        begin_immediate(conn, path=path)
         try:
             # Re-read inside the write lock: another process may have migrated meanwhile.
             if current_version(conn) >= step.version:

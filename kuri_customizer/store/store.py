@@ -21,6 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from kuri_customizer import dbhealth as health
 from kuri_customizer import paths
 from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
 from kuri_customizer.names import (
@@ -59,15 +60,17 @@ def validate_user_name(name: str) -> str:
 class Store(queries.StoreReads):
     """Users, sessions and every customization event in one SQLite file."""
 
-    def __init__(self, path: Path, *, timeout_s: float = 30.0) -> None:
+    def __init__(self, path: Path, *, timeout_s: float = health.BUSY_TIMEOUT_S) -> None:
         """Open (creating and migrating) the database at ``path``.
 
         Args:
             path: the SQLite file (normally ``paths.database_path(data_dir)``).
-            timeout_s: how long a write waits for another writer's lock.
+            timeout_s: how long one attempt of a write waits for another writer's lock
+                (``health.BUSY_ATTEMPTS`` attempts, then ``DatabaseBusyError``).
 
         Raises:
-            KuriError: when the file cannot be opened or is not a usable database.
+            KuriError: when the file cannot be opened or is not a usable database: damaged
+                (``PRAGMA quick_check``), or empty in a data directory used before.
         """
         self.path = Path(path)
         self._timeout_s = timeout_s
@@ -76,9 +79,15 @@ class Store(queries.StoreReads):
         self._conns_lock = threading.Lock()
         self._closed = False
         try:
+            health.check_database(self.path)
             self.previous_version = migrate(self._conn(), path=self.path)
+        except KuriError:
+            self.close()
+            raise
         except sqlite3.DatabaseError as exc:
             self.close()
+            if health.is_busy(exc) or health.is_damage(exc):
+                raise health.as_kuri_error(exc, self.path) from exc
             raise KuriError(f"database {self.path}: cannot open it ({exc})") from exc
 
     @classmethod
@@ -116,13 +125,18 @@ class Store(queries.StoreReads):
     @contextmanager
     def _write(self) -> Iterator[sqlite3.Connection]:
         conn = self._conn()
-        conn.execute("BEGIN IMMEDIATE")
+        health.begin_immediate(conn, path=self.path)
         try:
             yield conn
+            conn.execute("COMMIT")
+        except sqlite3.Error as exc:
+            with contextlib.suppress(sqlite3.Error):
+                conn.execute("ROLLBACK")
+            raise health.as_kuri_error(exc, self.path) from exc
         except BaseException:
-            conn.execute("ROLLBACK")
+            with contextlib.suppress(sqlite3.Error):
+                conn.execute("ROLLBACK")
             raise
-        conn.execute("COMMIT")
 
     def close(self) -> None:
         """Close every connection (further calls raise KuriError)."""
