@@ -127,6 +127,10 @@ def validate_collection_name(name: str) -> str:
     return name
 
 
+MAX_ID = 2**63 - 1
+"""The largest behavior id (SQLite's INTEGER)."""
+
+
 @dataclass(frozen=True, order=True)
 class BehaviorRef:
     """A reference to one behavior: collection, modality and id within both."""
@@ -160,6 +164,8 @@ class BehaviorRef:
         ident = int(m.group("id"))
         if ident < 0:
             raise ValidationError(f"{field}: id in {text!r} must be >= 0")
+        if ident > MAX_ID:
+            raise ValidationError(f"{field}: id in {text!r} is too large (at most {MAX_ID})")
         return cls(collection, modality, ident)
 
     @classmethod

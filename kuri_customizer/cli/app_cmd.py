@@ -17,6 +17,46 @@ import typer
 from kuri_customizer.cli.common import DataDirOpt, resolve_data_dir
 from kuri_customizer.errors import KuriError
 
+HOST_CHECK_S = 3.0
+"""How long resolving ``--host`` may take before it counts as unresolvable."""
+
+
+def check_host(host: str, *, timeout_s: float = HOST_CHECK_S) -> None:
+    """Refuse a ``--host`` that does not resolve (within ``timeout_s``) or cannot be bound.
+
+    Raises:
+        KuriError: one line naming the host and the reason.
+    """
+    import socket
+    import threading
+
+    found: dict[str, Any] = {}
+
+    def resolve() -> None:
+        try:
+            found["infos"] = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+        except (OSError, UnicodeError) as exc:
+            found["error"] = exc
+
+    t = threading.Thread(target=resolve, daemon=True)
+    t.start()
+    t.join(timeout_s)
+    if t.is_alive():
+        raise KuriError(f"--host {host}: did not resolve within {timeout_s:g} s")
+    if "error" in found:
+        reason = getattr(found["error"], "strerror", None) or str(found["error"])
+        raise KuriError(f"--host {host}: cannot resolve it ({reason})")
+    last: OSError | None = None
+    for family, kind, proto, _, addr in found["infos"]:
+        try:
+            with socket.socket(family, kind, proto) as sock:
+                sock.bind((addr[0], 0, *addr[2:]))
+            return
+        except OSError as exc:
+            last = exc
+    reason = last.strerror if last is not None and last.strerror else "no usable address"
+    raise KuriError(f"--host {host}: cannot listen on this address ({reason})")
+
 
 def launch(
     user: Annotated[
@@ -69,6 +109,7 @@ def launch(
     root = resolve_data_dir(data_dir)
     if backend not in ("mujoco", "pybullet"):
         raise KuriError(f"--backend: unknown {backend!r}; expected mujoco or pybullet")
+    check_host(host)
     services = Services(root, backend=backend, speaker=speaker)
     plan = _protocol(services, root, protocol, modality=modality, signal=signal, study=study)
     app = AppServer(

@@ -19,7 +19,7 @@ from typing import Annotated, Any
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
-from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, parse_signal
 
 UserOpt = Annotated[str, typer.Option("--user", "-u", help="User name.")]
@@ -75,22 +75,35 @@ def signals_set(
 
 
 def _check_refs(root: Path, refs: list[BehaviorRef]) -> None:
-    """Refuse refs the library does not hold (where this data directory has a catalog)."""
+    """Refuse refs the library does not hold: an imported collection that is not there, or a
+    behavior missing from a collection that is (a builtin catalog not built yet cannot tell;
+    the bundle export checks again)."""
     if not refs:
         return
-    try:
-        from kuri_customizer.library import open_library  # type: ignore[attr-defined]
-    except ImportError:  # the library layer is older than this command: skip the check
-        return
+    from kuri_customizer.library import open_library
+
     lib = open_library(root, build=False, progress=False)
     try:
         for ref in refs:
-            # A catalog not built here cannot tell; the bundle export checks again.
             if lib.count(ref.modality, collection=ref.collection) > 0:
                 lib.get(ref)
+            elif not ref.is_builtin:
+                have = sorted(
+                    {
+                        c["collection"]
+                        for c in lib.collections()
+                        if c["modality"] == ref.modality.value
+                    }
+                    - {"builtin"}
+                )
+                listed = ", ".join(have) if have else "none"
+                raise NotFoundError(
+                    f"{ref}: no {ref.modality.value} collection {ref.collection!r} in the library "
+                    f"(imported {ref.modality.value} collections: {listed}); import it first "
+                    "with `kuri-customizer library import`"
+                )
     finally:
-        if hasattr(lib, "close"):
-            lib.close()
+        lib.close()
 
 
 def signals_show(user: UserOpt, data_dir: DataDirOpt = None, json: JsonOpt = False) -> None:

@@ -79,9 +79,12 @@ def train_cmd(
     import torch
     from tqdm import tqdm
 
+    from kuri_customizer.learning.encoders import METHODS
     from kuri_customizer.learning.pipeline import train_model
     from kuri_customizer.library import open_library
 
+    if method not in METHODS:  # checked before --study, which it would otherwise be blamed on
+        raise ValidationError(f"--method: unknown {method!r}; expected one of {', '.join(METHODS)}")
     torch.set_num_threads(max(1, threads))
     if source not in ("study", "local", "both"):
         raise ValidationError(f"--source: unknown {source!r}; expected study, local or both")

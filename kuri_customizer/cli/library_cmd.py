@@ -239,8 +239,9 @@ def import_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Import a folder of media as a named collection (broken files are reported, skipped)."""
-    from kuri_customizer.library.importers import import_collection
+    from kuri_customizer.library.importers import check_import_source, import_collection
 
+    check_import_source(path, resolve_data_dir(data_dir), timeout_s=timeout)  # before a build
     with _open(data_dir, progress=not json_out) as lib:
         report = import_collection(
             lib,

@@ -230,6 +230,8 @@ def write_bundle_files(files: dict[str, bytes], out_path: Path, *, zip: bool = F
             raise KuriError(f"{out_path}: a non-empty folder that is not a bundle; not replacing")
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".{out_path.name}.", suffix=".tmp", dir=parent))
+        # mkdtemp makes it 0700; a bundle folder gets what mkdir would give (the umask's).
+        os.chmod(tmp, 0o777 & ~paths.current_umask())
     except OSError as exc:
         raise KuriError(f"{out_path}: cannot write beside it ({exc.strerror})") from exc
     try:

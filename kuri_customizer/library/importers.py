@@ -8,7 +8,10 @@ directory's cache, so the originals may move. Ids come from an ids CSV (file →
 the files 0.. in sorted path order. Tags come from a tags CSV (file → tags) or the words of the
 file name. A broken file is reported by name and skipped; re-importing a collection updates it:
 files that decode are (re)written, files that are gone are removed, and a file that fails
-keeps its previous record. One transaction per import: a crash leaves the old collection.
+keeps its previous record. The records are written in one transaction (a crash before it
+leaves the old collection); the collection is marked complete only once the import finished,
+thumbnails included. Folders inside the data directory are refused (and the data directory's
+files skipped when it lies inside the imported folder).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import math
 import re
 import shutil
 import time
@@ -179,6 +183,27 @@ def name_words(path: Path) -> tuple[str, ...]:
     return tuple(dict.fromkeys(w for w in words if len(w) > 1))
 
 
+def check_import_source(path: Path | str, data_dir: Path, *, timeout_s: float = 30.0) -> None:
+    """Refuse what an import cannot do: a missing path, a folder inside the data directory
+    (its caches, models and exports would be imported into itself) or a timeout that is not
+    a positive number of seconds.
+
+    Raises:
+        NotFoundError: ``path`` does not exist. ValidationError: the other cases.
+    """
+    if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
+        raise ValidationError(f"--timeout: {timeout_s!r} seconds per file; expected a number > 0")
+    root = Path(path).expanduser()
+    if not root.exists():
+        raise NotFoundError(f"{root}: no such file or folder to import")
+    home = Path(data_dir).resolve()
+    if root.resolve() == home or home in root.resolve().parents:
+        raise ValidationError(
+            f"{root}: is inside the data directory {home} (its caches, models and exports); "
+            "import media from a folder of your own"
+        )
+
+
 def import_collection(
     lib: Library,
     path: Path | str,
@@ -211,11 +236,15 @@ def import_collection(
     m = parse_modality(modality)
     validate_collection_name(collection)
     root = Path(path).expanduser()
-    if not root.exists():
-        raise NotFoundError(f"{root}: no such file or folder to import")
+    check_import_source(root, Path(lib.data_dir), timeout_s=timeout_s)
+    home = Path(lib.data_dir).resolve()
     tags_map = read_tags_csv(Path(tags_csv)) if tags_csv else {}
     ids_map = read_ids_csv(Path(ids_csv)) if ids_csv else None
     files, ignored = list_files(root, m)
+    if home in root.resolve().parents or root.resolve() in home.parents:  # data dir inside
+        inside = [f for f in files if home == f.resolve() or home in f.resolve().parents]
+        files = [f for f in files if f not in set(inside)]
+        ignored += len(inside)
     report = ImportReport(collection, m, ignored=ignored)
     base = root if root.is_dir() else root.parent
 
@@ -291,6 +320,11 @@ def import_collection(
             lib.thumbnail(ref)
         except Exception as exc:  # noqa: BLE001 - a thumbnail must not undo an import
             report.skipped.append((str(ref), f"imported, but its thumbnail failed ({exc})"))
+    with lib.transaction() as conn:  # the import finished: only now is the collection complete
+        conn.execute(
+            "UPDATE lib_sources SET complete=1 WHERE collection=? AND modality=?",
+            (collection, m.value),
+        )
     return report
 
 
@@ -334,7 +368,7 @@ def _commit(
             conn.execute(
                 "INSERT OR REPLACE INTO lib_sources "
                 "(collection, modality, version, complete, thumbs_complete, count, origin, updated) "
-                "VALUES (?, ?, ?, 1, 0, ?, ?, ?)",
+                "VALUES (?, ?, ?, 0, 0, ?, ?, ?)",
                 (c, m.value, digest.hexdigest()[:16], count, origin, time.time()),
             )
         else:

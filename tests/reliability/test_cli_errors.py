@@ -40,6 +40,7 @@ CASES: list[tuple[str, str]] = [
     ("render --width 5", "option"),
     # learning
     ("train --method nosuch", "option"),
+    ("train --method bogus --source study", "option"),
     ("train --dim abc", "option"),
     (f"train --source study --study {MISSING}", "file"),
     (f"train --data-dir {BAD}", "datadir"),
@@ -56,6 +57,8 @@ CASES: list[tuple[str, str]] = [
     # launch: only its error paths
     ("launch --port abc", "option"),
     ("launch --bogus", "option"),
+    ("launch --host 192.0.2.1 --port 18990 --no-open-browser", "option"),
+    ("launch --host no-such-host.invalid --no-open-browser", "option"),
     (f"launch --no-open-browser --data-dir {BAD}", "datadir"),
     # export
     ("export --user nosuch -o {tmp}/bundle", "id"),
@@ -81,6 +84,7 @@ CASES: list[tuple[str, str]] = [
     ("library search x --collection nosuch", "id"),
     (f"library search x --data-dir {BAD}", "datadir"),
     ("library show kinetic:99999999", "id"),
+    ("library show kinetic:99999999999999999999999999", "id"),
     ("library show kinetic:abc", "id"),
     ("library show nosuch/visual:1", "id"),
     (f"library show kinetic:1 --data-dir {BAD}", "datadir"),
@@ -92,6 +96,8 @@ CASES: list[tuple[str, str]] = [
     ("library import {tmp} -m purple -c x", "option"),
     ("library import {tmp} -m kinetic -c 'bad name'", "option"),
     ("library import {tmp} -m kinetic -c x --timeout abc", "option"),
+    ("library import {tmp} -m kinetic -c x --timeout 0", "option"),
+    ("library import {tmp} -m kinetic -c x --timeout -1", "option"),
     (f"library import {{tmp}} -m kinetic -c x --data-dir {BAD}", "datadir"),
     ("library remove nosuch", "id"),
     ("library remove x -m purple", "option"),
@@ -110,6 +116,7 @@ CASES: list[tuple[str, str]] = [
     # signals
     ("signals set --user a --signal idle --kinetic kinetic:99999999", "id"),
     ("signals set --user a --signal idle --kinetic purple:1", "id"),
+    ("signals set --user a --signal idle --auditory nosuch/auditory:1", "id"),
     ("signals set --user a --signal nosuch --kinetic kinetic:1", "option"),
     (f"signals set --user a --signal idle --kinetic kinetic:1 --data-dir {BAD}", "datadir"),
     ("signals show --user nosuch", "id"),
@@ -122,6 +129,9 @@ CASES: list[tuple[str, str]] = [
     (f"study merge {MISSING} --out {{tmp}}/m", "file"),
     ("study merge {tmp}/file.txt --out {tmp}/m", "file"),
     ("study merge --bogus", "option"),
+    # doctor
+    ("doctor --bogus", "option"),
+    (f"doctor --data-dir {BAD}", "datadir"),
     # user
     (f"user list --data-dir {BAD}", "datadir"),
     ("user list --bogus", "option"),
