@@ -26,6 +26,25 @@ from kuri_customizer.errors import KuriError
 TOKEN_PATH = "/kuri-token-"
 
 
+def release_memory() -> None:
+    """Collect garbage and hand freed heap back to the system (glibc ``malloc_trim``)."""
+    import ctypes
+    import ctypes.util
+    import gc
+
+    gc.collect()
+    name = ctypes.util.find_library("c")
+    if not name:
+        return
+    try:
+        libc = ctypes.CDLL(name)
+        trim = getattr(libc, "malloc_trim", None)
+        if trim is not None:
+            trim(0)
+    except OSError:  # not glibc: nothing to trim
+        pass
+
+
 def is_loopback(host: str) -> bool:
     """True for 127.0.0.0/8, ::1 and ``localhost``."""
     if host in ("localhost", "localhost.localdomain"):

@@ -118,7 +118,7 @@ class Services:
             if self.store is None:
                 from kuri_customizer.store import Store
 
-                self.store = Store.open(self.data_dir)
+                self.store = Store.open(self.data_dir, create_users=False)  # see Store docs
             if self.library is None:
                 from kuri_customizer.library import open_library
 

@@ -60,13 +60,18 @@ def validate_user_name(name: str) -> str:
 class Store(queries.StoreReads):
     """Users, sessions and every customization event in one SQLite file."""
 
-    def __init__(self, path: Path, *, timeout_s: float = health.BUSY_TIMEOUT_S) -> None:
+    def __init__(
+        self, path: Path, *, timeout_s: float = health.BUSY_TIMEOUT_S, create_users: bool = True
+    ) -> None:
         """Open (creating and migrating) the database at ``path``.
 
         Args:
             path: the SQLite file (normally ``paths.database_path(data_dir)``).
             timeout_s: how long one attempt of a write waits for another writer's lock
                 (``health.BUSY_ATTEMPTS`` attempts, then ``DatabaseBusyError``).
+            create_users: whether logging an event for an unknown user creates them (the
+                app passes False: a profile deleted while its page is open stays deleted;
+                only :meth:`user` creates one then).
 
         Raises:
             KuriError: when the file cannot be opened or is not a usable database: damaged
@@ -78,6 +83,7 @@ class Store(queries.StoreReads):
         self._conns: list[sqlite3.Connection] = []
         self._conns_lock = threading.Lock()
         self._closed = False
+        self.create_users = create_users
         try:
             health.check_database(self.path)
             self.previous_version = migrate(self._conn(), path=self.path)
@@ -250,7 +256,14 @@ class Store(queries.StoreReads):
         return User(user.id, new_name, user.created)
 
     def _uid(self, user: UserLike) -> tuple[int, str]:
-        u = self.user(user, create=True)
+        try:
+            u = self.user(user, create=self.create_users)
+        except NotFoundError:
+            name = user.name if isinstance(user, User) else str(user)
+            raise NotFoundError(
+                f"user: the profile {name!r} no longer exists (it was deleted); "
+                "choose or create a profile"
+            ) from None
         return u.id, u.name
 
     # -- sessions ------------------------------------------------------------------------

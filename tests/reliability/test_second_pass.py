@@ -3,6 +3,7 @@ as the command a user runs: one ``error:`` line, a non-zero exit, nothing stored
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sqlite3
@@ -122,7 +123,7 @@ def test_killed_import_leaves_the_collection_incomplete(tmp_path: Path) -> None:
     )
     child = subprocess.Popen(
         [sys.executable, "-c", script, str(home), str(src)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True,
     )  # fmt: skip
     db = paths.database_path(home)
     seen = None
@@ -138,13 +139,14 @@ def test_killed_import_leaves_the_collection_incomplete(tmp_path: Path) -> None:
             except sqlite3.Error:
                 row = None
             if row is not None:  # the records are committed: the thumbnails are under way
-                child.send_signal(signal.SIGKILL)
+                with contextlib.suppress(ProcessLookupError):  # the import and its decoder
+                    os.killpg(child.pid, signal.SIGKILL)
                 seen = row
                 break
             time.sleep(0.005)
     finally:
-        if child.poll() is None:
-            child.kill()
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(child.pid, signal.SIGKILL)
         child.wait()
     if seen is None:
         pytest.fail("the import finished before its records could be seen (machine too fast?)")
