@@ -82,9 +82,7 @@ def run(home: Path, pages: int, wave: int) -> list[dict[str, float]]:
             n += 1
             k = min(wave, pages - done)
             t0, c0 = time.perf_counter(), time.process_time()
-            workers = [
-                threading.Thread(target=visit, args=(app, f"u{done + i}")) for i in range(k)
-            ]
+            workers = [threading.Thread(target=visit, args=(app, f"u{done + i}")) for i in range(k)]
             for w in workers:
                 w.start()
             for w in workers:
@@ -126,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = run(home, args.pages, args.wave)
     finally:
         shutil.rmtree(home, ignore_errors=True)
-    print(f"load: {open('/proc/loadavg').read().strip()}")
+    print(f"load: {Path('/proc/loadavg').read_text().strip()}")
     print(f"{'wave':>4} {'pages':>5} {'RSS MiB':>8} {'threads':>7} {'wall s':>7} {'CPU s':>6}")
     for r in rows:
         wall = f"{r['wall']:7.1f}" if "wall" in r else f"{'-':>7}"
