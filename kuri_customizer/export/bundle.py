@@ -333,7 +333,7 @@ def _record_owner(data_dir: Path, user: str, path: Path) -> None:
 
 
 def _size_text(n: int) -> str:
-    return f"{n / (1 << 20):.1f} MiB" if n >= 1 << 20 else f"{n / 1024:.0f} KiB"
+    return f"{n:,} bytes"
 
 
 class BundleReader:

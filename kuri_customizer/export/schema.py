@@ -119,6 +119,12 @@ def schema_problems(doc: Any) -> list[tuple[str, str]]:
     for err in errors:
         err = _deepest(err)
         message = " ".join(err.message.split())
+        if err.validator == "maxItems" and isinstance(err.instance, list):
+            message = f"{len(err.instance)} entries; the limit is {err.validator_value}"
+        elif err.validator == "uniqueItems" and isinstance(err.instance, list):
+            message = "lists the same file more than once; each entry must be distinct"
+        elif err.validator == "maximum":
+            message = f"{err.instance!r} is over the limit of {err.validator_value}"
         if len(message) > 160:
             message = message[:157] + "..."
         out.append((_where(err.absolute_path), message))
