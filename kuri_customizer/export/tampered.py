@@ -11,7 +11,6 @@ one signal built from small synthetic data; every case changes one thing.
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import shutil
@@ -111,17 +110,20 @@ def _png_header_bomb(side: int) -> bytes:
 
 
 def _gif(frames: int, side: int) -> bytes:
-    from PIL import Image
-
-    rng = np.random.default_rng(1)
-    imgs = [
-        Image.fromarray(rng.integers(0, 256, (side, side, 3), dtype=np.uint8)).quantize(16)
-        for _ in range(min(frames, 8))
-    ]
-    seq = [imgs[i % len(imgs)] for i in range(frames)]
-    buf = io.BytesIO()
-    seq[0].save(buf, format="GIF", save_all=True, append_images=seq[1:], duration=40, loop=0)
-    return buf.getvalue()
+    """A GIF of ``frames`` frames on a ``side`` x ``side`` screen, each frame a 1 x 1 pixel
+    change (23 bytes a frame: 10,000 frames of 256 x 256 fit in about 230 KB, as in the
+    red-team report, yet decode to 2 GB of RGB)."""
+    out = bytearray(b"GIF89a")
+    out += struct.pack("<HHBBB", side, side, 0xF1, 0, 0)  # global table of 4 colours
+    out += bytes([0, 0, 0, 255, 255, 255, 255, 0, 0, 0, 0, 255])
+    out += b"\x21\xff\x0bNETSCAPE2.0\x03\x01\x00\x00\x00"  # loop forever
+    for i in range(frames):
+        x, y = i % side, (i // side) % side
+        out += b"\x21\xf9\x04\x00\x04\x00\x00\x00"  # 40 ms
+        out += b"\x2c" + struct.pack("<HHHH", x, y, 1, 1) + b"\x00"
+        out += b"\x02\x02\x4c\x01\x00"  # LZW (min code 2): clear, colour 1, end
+    out += b"\x3b"
+    return bytes(out)
 
 
 def _wav_header(frames: int, rate: int) -> bytes:
