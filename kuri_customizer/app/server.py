@@ -203,13 +203,27 @@ class AppServer:
             )
 
     def _disconnect(self, client: Any) -> None:
+        """A page left: stop and free its player (physics, threads), end its store session,
+        drop the user's cached suggester when no other page of theirs is open, and hand the
+        freed memory back to the system."""
         with self._close_lock:
             if self._stopped:
                 return
             with self._lock:
                 page = self.pages.pop(client.client_id, None)
-            if page is not None:
-                page.close()
+            if page is None:
+                return
+            user = page.session.user
+            page.close()
+            page.scene = page.output = None
+            with self._lock:
+                still_open = user is not None and any(
+                    p.session.user == user for p in self.pages.values()
+                )
+            release = getattr(self.services, "release_user", None)
+            if user is not None and not still_open and release is not None:
+                release(user)
+        release_memory()
 
     def _progress(self, status: LibraryStatus) -> None:
         with self._lock:

@@ -374,13 +374,22 @@ class Services:
             with self._learn_lock:
                 suggester.sync(key[1], key[2])
             with self._lock:
-                self._warmed.add(key)
+                if self._suggesters.get(key[0]) is suggester:  # not released meanwhile
+                    self._warmed.add(key)
         except Exception as exc:  # a missing model: say it in the Suggestions panel
             with self._lock:
                 self._learn_errors[key] = f"{type(exc).__name__}: {exc}"
         finally:
             with self._lock:
                 self._warming.discard(key)
+
+    def release_user(self, user: str) -> None:
+        """Drop what is cached for ``user`` (their suggester and its features): the server
+        calls this when the last page of ``user`` has left; the next page rebuilds it."""
+        with self._lock:
+            self._suggesters.pop(user, None)
+            self._warmed = {k for k in self._warmed if k[0] != user}
+            self._learn_errors = {k: v for k, v in self._learn_errors.items() if k[0] != user}
 
     def learning_ready(self, user: str, signal: Signal, modality: Modality) -> bool:
         """True once suggestions for (user, signal, modality) can be computed at once."""

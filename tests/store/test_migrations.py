@@ -42,3 +42,23 @@ def test_fresh_database_starts_at_zero(tmp_path: Path) -> None:
     store = Store.open(tmp_path)
     assert store.previous_version == 0
     store.close()
+
+
+def test_v2_fixture_opens_with_its_file_records(tmp_path: Path) -> None:
+    shutil.copy(FIXTURES / "store_v2.sqlite3", tmp_path / "kuri.sqlite3")
+    with Store.open(tmp_path) as store:
+        assert store.previous_version == 2
+        assert [u.name for u in store.list_users()] == ["ada", "bo"]
+        assert store.user_file_paths("ada") == ["exports/kuri-signals-ada-20260101-000000.zip"]
+        assert store.user_file_paths("bo") == []
+        assert store.final_signals("ada")[Signal.IDLE][Modality.KINETIC] == BehaviorRef.parse(
+            "kinetic:20"
+        )
+
+
+def test_v1_fixture_gains_an_empty_user_files_table(tmp_path: Path) -> None:
+    shutil.copy(FIXTURES / "store_v1.sqlite3", tmp_path / "kuri.sqlite3")
+    with Store.open(tmp_path) as store:
+        assert store.user_file_paths("ada") == []
+        store.record_file("ada", "exports/x.zip", kind="export")
+        assert store.user_file_paths("ada") == ["exports/x.zip"]

@@ -1,0 +1,125 @@
+"""Pages in waves: many headless pages connect to one AppServer, try behaviors and leave
+(issue 15). Used by ``benchmarks/bench_pages.py`` and the slow test of page clean-up.
+
+    rows = run_waves(data_dir, pages=100, wave=10)   # one dict per wave: rss, threads, ...
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+
+def rss_mib() -> float:
+    """Resident set size of this process, MiB (from /proc)."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def wait(cond: Any, timeout: float = 60.0) -> None:
+    t0 = time.monotonic()
+    while not cond():
+        if time.monotonic() - t0 > timeout:
+            raise TimeoutError("condition not met")
+        time.sleep(0.01)
+
+
+_CONNECT = threading.Lock()
+
+
+def connect(app: Any) -> tuple[Any, Any]:
+    """A new headless page and the server's Page for it (one connection at a time, so each
+    client is paired with its own page)."""
+    from kuri_customizer.app.headless import HeadlessClient
+
+    with _CONNECT:
+        before = set(app.pages)
+        client = HeadlessClient(f"ws://127.0.0.1:{app.port}")
+        wait(lambda: set(app.pages) - before)
+        (cid,) = list(set(app.pages) - before)[:1]
+        return client, app.pages[cid]
+
+
+def visit(app: Any, user: str, tries: int = 3) -> None:
+    """One page: connect, open ``user``, try ``tries`` behaviors, leave."""
+    client, page = connect(app)
+    try:
+        wait(lambda: page.built)
+        wait(lambda: page.session.player is not None)
+        page.open_user(user)
+        refs = [b.ref for b in page.session.search(page.session.modality).behaviors[:tries]]
+        for ref in refs:
+            page.session.try_option(ref)
+            time.sleep(0.05)
+    finally:
+        client.close()
+
+
+def run_waves(
+    home: Path, pages: int, wave: int, *, learning: bool = True
+) -> list[dict[str, float]]:
+    from kuri_customizer.app.server import AppServer, release_memory
+    from kuri_customizer.app.services import Services
+
+    app = AppServer(home, port=0, services=Services(home, learning=learning)).start()
+    rows = []
+    try:
+        app.wait_library(600)
+        threads_start = threading.active_count()
+        # A warm-up wave of the same size: imports, first-use caches and the lazily grown
+        # worker pools (viser's, asyncio's) are not a leak.
+        warm = [threading.Thread(target=visit, args=(app, f"warm{i}")) for i in range(wave)]
+        for w in warm:
+            w.start()
+        for w in warm:
+            w.join()
+        wait(lambda: not app.pages)
+        release_memory()
+        threads0 = threading.active_count()
+        rows.append(
+            {"wave": 0, "pages": 0, "rss": rss_mib(), "threads": threads0, "start": threads_start}
+        )
+        done = 0
+        n = 0
+        while done < pages:
+            n += 1
+            k = min(wave, pages - done)
+            t0, c0 = time.perf_counter(), time.process_time()
+            workers = [threading.Thread(target=visit, args=(app, f"u{done + i}")) for i in range(k)]
+            for w in workers:
+                w.start()
+            for w in workers:
+                w.join()
+            wait(lambda: not app.pages)
+            with contextlib.suppress(TimeoutError):  # a leak shows in the table
+                wait(lambda: threading.active_count() <= threads0, timeout=10.0)
+            release_memory()
+            done += k
+            rows.append(
+                {
+                    "wave": n,
+                    "pages": done,
+                    "rss": rss_mib(),
+                    "threads": threading.active_count(),
+                    "wall": time.perf_counter() - t0,
+                    "cpu": time.process_time() - c0,
+                }
+            )
+            if os.environ.get("KURI_BENCH_THREADS"):
+                names = collections.Counter(
+                    "".join(c for c in t.name if not c.isdigit()) for t in threading.enumerate()
+                )
+                print(f"wave {n} threads: {dict(names)}", flush=True)
+        visit(app, "last")  # a normal page still works
+        rows[-1]["last_page_ok"] = 1.0
+    finally:
+        app.stop()
+    return rows
