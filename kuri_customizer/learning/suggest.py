@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer.errors import NotFoundError, ValidationError
-from kuri_customizer.learning.diversity import diverse_top
+from kuri_customizer.learning.diversity import attribute_groups, diverse_top
+from kuri_customizer.learning.explain import Explanation, shared_aspects
 from kuri_customizer.learning.queries import select_query
 from kuri_customizer.learning.rewards._threads import single_blas_thread
 from kuri_customizer.learning.rewards.evidence import (
@@ -40,6 +41,7 @@ from kuri_customizer.learning.rewards.evidence import (
     RankingMode,
 )
 from kuri_customizer.learning.rewards.linear import LinearBayesReward
+from kuri_customizer.learning.whole_signal import whole_signal_triples
 from kuri_customizer.names import (
     MODALITIES,
     BehaviorRef,
@@ -87,25 +89,6 @@ def library_features_provider(
 
 
 @dataclass(frozen=True)
-class Explanation:
-    """Why an item is suggested: the most similar behavior with a known provenance."""
-
-    ref: BehaviorRef
-    """The exemplar."""
-    similarity: float
-    """Cosine similarity of the two in feature space (−1..1)."""
-    source: str
-    """``you chose``, ``you ranked high``, ``you tried``, ``you finalized`` or ``finalized by NAME``."""
-
-    @property
-    def text(self) -> str:
-        """One line for the panel."""
-        if self.source.startswith("you "):
-            return f"resembles {self.ref} that {self.source}"
-        return f"resembles {self.ref}, {self.source}"
-
-
-@dataclass(frozen=True)
 class Suggestion:
     """One suggested behavior."""
 
@@ -121,7 +104,9 @@ class Suggestion:
     basis: str = "posterior"
     """``posterior`` (this user's answers and rankings), ``tries`` (none yet: similarity to what
     the user tried), ``population`` (nothing tried either: similarity to others' finalized
-    behaviors) or ``prior`` (none of these: every score is 0)."""
+    behaviors), ``signal`` (none of these: the signal's meaning, see
+    :mod:`kuri_customizer.learning.priors`) or ``prior`` (no prior either: every score is 0).
+    With a prior, the first three are blended with it (see :data:`PRIOR_BLEND`)."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +117,18 @@ class SignalSuggestion:
     """The best behavior per modality (None where the library has none)."""
     from_users: list[tuple[str, dict[Modality, BehaviorRef | None], float]]
     """Other users' finalized signals (user, choices, mean standardized score), best first."""
+    triples: list[tuple[dict[Modality, BehaviorRef], float]] = field(default_factory=list)
+    """Whole signals (one behavior per modality the library has), best first, with their
+    score: the sum of each part's standardized ranking score plus :data:`TOGETHER_BONUS` per
+    pair of parts other users finalized together for this signal."""
+
+
+PRIOR_BLEND = 0.5
+"""Weight of the (standardized) prior added to the standardized score of tries, of the
+population, and — divided by 1 + the number of answers and rankings — of the posterior."""
+
+TOGETHER_BONUS = 0.5
+"""Whole-signal score per pair of parts other users finalized together (per user)."""
 
 
 def _same_features(st: _State, refs: Sequence[BehaviorRef], raw: np.ndarray) -> bool:
@@ -159,6 +156,10 @@ class _State:
     n_evidence: int = 0
     scores: np.ndarray | None = None
     sigma: np.ndarray | None = None
+    prior: Any = None  # the provider's Prior (identity tells a change)
+    prior_scores: np.ndarray | None = None  # (N,) aligned with refs
+    prior_words: list[str] = field(default_factory=list)
+    groups: np.ndarray | None = None  # attribute groups (diversity), computed on demand
 
 
 class Suggester:
@@ -176,6 +177,12 @@ class Suggester:
         population_ttl_s: how long other users' finalized signals are cached.
         exploration_weight: weight of a try as evidence (0 = tries are ignored; default).
         ranking_mode: ``plackett_luce`` (default) or ``pairs``.
+        prior: what lists and suggestions start from before any evidence, blended in after
+            (a :class:`kuri_customizer.learning.priors.PriorProvider`; the app's and CLI's is
+            :func:`kuri_customizer.learning.priors.default_prior`). None: no prior (scores 0
+            before evidence, the study designers' finals unused).
+        library: the open library, for explanations that say what two behaviors share and
+            for diversity by recipe attributes (None: by features only).
     """
 
     def __init__(
@@ -191,8 +198,12 @@ class Suggester:
         population_ttl_s: float = 10.0,
         exploration_weight: float = 0.0,
         ranking_mode: RankingMode = DEFAULT_RANKING_MODE,
+        prior: Any = None,
+        library: Any = None,
     ) -> None:
         self.store = store
+        self.prior = prior
+        self.library = library
         self.features = features
         self.user = user
         self.seed = int(seed)
@@ -331,12 +342,22 @@ class Suggester:
     def order(
         self, signal: Signal | str, modality: Modality | str, refs: Sequence[BehaviorRef]
     ) -> list[BehaviorRef]:
-        """``refs`` sorted best first once evidence exists (unchanged before; unknown refs last)."""
-        st = self._synced(signal, modality)
-        if st.n_evidence == 0 or st.scores is None:
-            return list(refs)
-        scores = st.scores
-        return sorted(refs, key=lambda r: -scores[st.index[r]] if r in st.index else np.inf)
+        """``refs`` sorted by :meth:`ranking`'s scores, best first (stable; unknown refs last;
+        unchanged while every score is 0, i.e. no evidence and no prior)."""
+        sig, mod = parse_signal(signal), parse_modality(modality)
+        st = self._synced(sig, mod)
+        scores, _, _ = self._ranking(st, sig, mod)
+        return sorted(refs, key=lambda r: -float(scores[st.index[r]]) if r in st.index else np.inf)
+
+    def top(self, signal: Signal | str, modality: Modality | str, n: int) -> list[BehaviorRef]:
+        """The ``n`` best behaviors of the whole modality by :meth:`ranking` (rejected ones
+        and, before any answer, tried ones last): the Explore list with an empty query."""
+        sig, mod = parse_signal(signal), parse_modality(modality)
+        st = self._synced(sig, mod)
+        scores, allowed, _ = self._ranking(st, sig, mod)
+        key = np.where(allowed, scores, scores - 1e9)
+        idx = np.argsort(-key, kind="stable")[: max(int(n), 0)]
+        return [st.refs[int(i)] for i in idx]
 
     def next_query(
         self, signal: Signal | str, modality: Modality | str, *, k: int = 3, pool_size: int = 500
@@ -362,7 +383,8 @@ class Suggester:
         return [(r, src) for r, src in out if r in st.index]
 
     def _population(self, signal: Signal, modality: Modality) -> list[tuple[BehaviorRef, str]]:
-        """Other users' finalized behaviors for (signal, modality), cached a few seconds."""
+        """Other users' finalized behaviors for (signal, modality), then the study designers'
+        (when the prior knows them), cached a few seconds."""
         now = time.monotonic()
         hit = self._population_cache.get((signal, modality))
         if hit is not None and now - hit[0] < self.population_ttl_s:
@@ -374,8 +396,29 @@ class Suggester:
             ref = self.store.final_signals(u.name).get(signal, {}).get(modality)
             if ref is not None:
                 found.append((ref, f"finalized by {u.name}"))
+        if self.prior is not None and hasattr(self.prior, "designer_finals"):
+            found.extend(
+                (r, "finalized by a study designer")
+                for r in self.prior.designer_finals(signal, modality)
+            )
         self._population_cache[(signal, modality)] = (now, found)
         return found
+
+    def _prior(self, st: _State, signal: Signal, modality: Modality) -> np.ndarray | None:
+        """The prior's standardized scores aligned with ``st.refs`` (0 for refs it lacks)."""
+        if self.prior is None:
+            return None
+        p = self.prior.prior(signal, modality)
+        if p is None:
+            return None
+        if p is not st.prior:
+            pos = {r: i for i, r in enumerate(p.refs)}
+            rows = [pos.get(r, -1) for r in st.refs]
+            vals = np.asarray(p.scores, dtype=np.float64)
+            st.prior_scores = np.array([vals[i] if i >= 0 else 0.0 for i in rows])
+            st.prior_words = [p.words[i] if i >= 0 else "" for i in rows]
+            st.prior = p
+        return st.prior_scores
 
     def ranking(
         self, signal: Signal | str, modality: Modality | str
@@ -395,13 +438,23 @@ class Suggester:
     def _ranking(
         self, st: _State, signal: Signal, modality: Modality
     ) -> tuple[np.ndarray, np.ndarray, str]:
+        """Scores of the whole modality (see :meth:`ranking`).
+
+        Without answers or rankings: the highest cosine to a tried item (``tries``), else the
+        mean cosine to the population's finals (``population``), else the prior
+        (``signal``), else 0 (``prior``). A prior is added to the first two with weight
+        :data:`PRIOR_BLEND` (both standardized) and to the posterior with weight
+        PRIOR_BLEND / (1 + answers and rankings): it orders what the evidence leaves tied
+        and fades as answers arrive.
+        """
         assert st.scores is not None
         n = len(st.refs)
         scores = st.scores.copy()
         basis = "posterior"
         allowed = np.ones(n, dtype=bool)
+        prior = self._prior(st, signal, modality) if n else None
         if st.n_evidence == 0 and n:
-            unit = st.feats / np.maximum(np.linalg.norm(st.feats, axis=1, keepdims=True), 1e-12)
+            unit = _unit(st.feats)
             tried = sorted({st.index[r] for rs in st.tried.values() for r in rs if r in st.index})
             pop = [
                 st.index[r]
@@ -415,13 +468,27 @@ class Suggester:
             elif pop:
                 scores = (unit @ unit[pop].T).mean(axis=1)
                 basis = "population"
+            elif prior is not None:
+                scores = prior.copy()
+                basis = "signal"
             else:
                 scores = np.zeros(n)
                 basis = "prior"
+            if prior is not None and basis in ("tries", "population"):
+                scores = _z(scores) + PRIOR_BLEND * prior
+        elif prior is not None and n:
+            scores = _z(scores) + PRIOR_BLEND / (1.0 + st.n_evidence) * prior
         for r in st.rejected:
             if r in st.index:
                 allowed[st.index[r]] = False
         return scores, allowed, basis
+
+    def _groups(self, st: _State) -> np.ndarray | None:
+        if self.library is None:
+            return None
+        if st.groups is None or st.groups.shape[0] != len(st.refs):
+            st.groups = attribute_groups(self.library.get_many(st.refs))
+        return st.groups
 
     def suggest(
         self,
@@ -435,17 +502,15 @@ class Suggester:
     ) -> list[Suggestion]:
         """The top behaviors for this user, diverse and explained.
 
-        Greedy maximal marginal relevance over the ``n_candidates`` best items
-        (:func:`kuri_customizer.learning.diversity.diverse_top`): no two picks more similar
-        than ``max_similarity``, and a full ``top`` even when the best are near-duplicates.
-        Rejected items never appear.
-
-        Before any answer or ranking the score is the highest similarity to a behavior the
-        user tried for this signal, the tried ones themselves left out (on the study's
-        designers this puts their final choice at the 71st percentile of the library, where
-        tries as softmax evidence do not beat chance: ``benchmarks/bench_tries_real.py``);
-        without tries, the mean similarity to the behaviors other users finalized for this
-        signal (0 when there are none).
+        Ranked by :meth:`ranking`; greedy maximal marginal relevance over the
+        ``n_candidates`` best items (:func:`kuri_customizer.learning.diversity.diverse_top`):
+        no two picks more similar than ``max_similarity``, none two built-in variants that
+        differ only in easing, palette, timbre or tempo (when the suggester has the library),
+        and a full ``top`` even when the best are near-duplicates. Rejected items never
+        appear. Each is explained by the behavior it resembles most among what the user
+        chose, ranked, tried or finalized and others finalized, and in what
+        (:mod:`kuri_customizer.learning.explain`); before any of those, by the signal word it
+        matches.
         """
         if top < 1:
             raise ValidationError(f"top: expected ≥ 1, got {top}")
@@ -457,7 +522,7 @@ class Suggester:
             return []
         scores, allowed, basis = self._ranking(st, sig, mod)
         exemplars = self._exemplars(st, sig, mod)
-        unit = st.feats / np.maximum(np.linalg.norm(st.feats, axis=1, keepdims=True), 1e-12)
+        unit = _unit(st.feats)
         chosen_ids = diverse_top(
             scores,
             unit,
@@ -466,63 +531,117 @@ class Suggester:
             diversity=diversity,
             n_candidates=n_candidates,
             max_similarity=max_similarity,
+            groups=self._groups(st),
         )
-        ex_idx = np.array([st.index[r] for r, _ in exemplars], dtype=np.int64)
         sigma = (
             st.model.uncertainty(st.feats[chosen_ids]) if st.sigma is None else st.sigma[chosen_ids]
         )
+        explanations = self._explain(st, sig, unit, chosen_ids, exemplars)
         return [
-            Suggestion(
-                st.refs[i],
-                float(scores[i]),
-                float(sigma[k]),
-                self._explain(unit, i, ex_idx, exemplars, st),
-                basis,
-            )
+            Suggestion(st.refs[i], float(scores[i]), float(sigma[k]), explanations[k], basis)
             for k, i in enumerate(chosen_ids)
         ]
 
-    @staticmethod
     def _explain(
-        unit: np.ndarray,
-        i: int,
-        ex_idx: np.ndarray,
-        exemplars: list[tuple[BehaviorRef, str]],
+        self,
         st: _State,
-    ) -> Explanation | None:
-        mask = ex_idx != i
-        if not mask.any():
-            return None
-        sims = unit[ex_idx[mask]] @ unit[i]
-        j = int(np.argmax(sims))
-        ref, src = [e for e, m in zip(exemplars, mask, strict=True) if m][j]
-        return Explanation(ref, float(sims[j]), src)
+        signal: Signal,
+        unit: np.ndarray,
+        ids: list[int],
+        exemplars: list[tuple[BehaviorRef, str]],
+    ) -> list[Explanation | None]:
+        """Per pick: the most similar exemplar (other than itself) and what they share; an
+        exemplar already used for an earlier pick is passed over for the next most similar
+        one when that is nearly as close (within .05), so five picks get five reasons."""
+        ex_idx = np.array([st.index[r] for r, _ in exemplars], dtype=np.int64)
+        recs: dict[BehaviorRef, Any] = {}
+        if self.library is not None:
+            need = [st.refs[i] for i in ids] + [r for r, _ in exemplars]
+            recs = {b.ref: b for b in self.library.get_many(list(dict.fromkeys(need)))}
+        used: set[int] = set()
+        out: list[Explanation | None] = []
+        for i in ids:
+            mask = ex_idx != i
+            if not mask.any():
+                word = st.prior_words[i] if st.prior_words else ""
+                out.append(
+                    Explanation(None, 0.0, "signal", word=word, signal=signal.label)
+                    if st.prior is not None
+                    else None
+                )
+                continue
+            cand = np.flatnonzero(mask)
+            sims = unit[ex_idx[cand]] @ unit[i]
+            order = np.argsort(-sims, kind="stable")
+            j = int(order[0])
+            for k in order[1:]:
+                if sims[k] < sims[order[0]] - 0.05:
+                    break
+                if int(cand[j]) in used and int(cand[k]) not in used:
+                    j = int(k)
+                    break
+            used.add(int(cand[j]))
+            ref, src = exemplars[int(cand[j])]
+            a, b = recs.get(st.refs[i]), recs.get(ref)
+            shared = shared_aspects(a, b) if a is not None and b is not None else ()
+            out.append(Explanation(ref, float(sims[j]), src, shared=shared))
+        return out
 
-    def suggest_signal(self, signal: Signal | str, *, top_users: int = 3) -> SignalSuggestion:
-        """Best behavior per modality + other users' finalized signals scored for this user."""
+    def suggest_signal(
+        self, signal: Signal | str, *, top_users: int = 3, top_triples: int = 3, pool: int = 8
+    ) -> SignalSuggestion:
+        """Best behavior per modality, whole-signal triples, and other users' finalized
+        signals scored for this user.
+
+        Triples are drawn from each modality's ``pool`` best allowed behaviors plus the parts
+        of other users' finals for the signal, scored by the sum of the parts' standardized
+        :meth:`ranking` scores plus :data:`TOGETHER_BONUS` for each pair of parts that another
+        user finalized together; no two triples share a part in every modality.
+        """
         sig = parse_signal(signal)
         best: dict[Modality, Suggestion | None] = {}
         standardized: dict[Modality, tuple[dict[BehaviorRef, int], np.ndarray]] = {}
+        cands: dict[Modality, list[BehaviorRef]] = {}
         for mod in MODALITIES:
             picks = self.suggest(sig, mod, top=1)
             best[mod] = picks[0] if picks else None
             st = self._synced(sig, mod)
-            assert st.scores is not None
-            sc = st.scores
-            standardized[mod] = (st.index, (sc - sc.mean()) / (sc.std() + 1e-12))
-        ranked: list[tuple[str, dict[Modality, BehaviorRef | None], float]] = []
+            if not st.refs:
+                continue
+            sc, allowed, _ = self._ranking(st, sig, mod)
+            standardized[mod] = (st.index, _z(sc))
+            key = np.where(allowed, sc, sc - 1e9)
+            cands[mod] = [st.refs[int(i)] for i in np.argsort(-key, kind="stable")[:pool]]
+        finals: list[tuple[str, dict[Modality, BehaviorRef | None]]] = []
         for u in self.store.list_users():
             if u.name == self.user:
                 continue
             choices = self.store.final_signals(u.name).get(sig)
-            if not choices:
-                continue
+            if choices:
+                finals.append((u.name, dict(choices)))
+        ranked: list[tuple[str, dict[Modality, BehaviorRef | None], float]] = []
+        for name, choices in finals:
             vals = [
                 float(standardized[m][1][standardized[m][0][r]])
                 for m, r in choices.items()
-                if r is not None and r in standardized[m][0]
+                if r is not None and m in standardized and r in standardized[m][0]
             ]
             if vals:
-                ranked.append((u.name, dict(choices), float(np.mean(vals))))
+                ranked.append((name, choices, float(np.mean(vals))))
         ranked.sort(key=lambda t: -t[2])
-        return SignalSuggestion(best, ranked[:top_users])
+        return SignalSuggestion(
+            best,
+            ranked[:top_users],
+            whole_signal_triples(
+                standardized, cands, finals, top=top_triples, bonus=TOGETHER_BONUS
+            ),
+        )
+
+
+def _unit(feats: np.ndarray) -> np.ndarray:
+    return feats / np.maximum(np.linalg.norm(feats, axis=1, keepdims=True), 1e-12)
+
+
+def _z(x: np.ndarray) -> np.ndarray:
+    sd = float(x.std()) if x.size else 0.0
+    return (x - x.mean()) / sd if sd > 1e-12 else np.zeros_like(x, dtype=np.float64)

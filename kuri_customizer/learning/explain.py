@@ -1,0 +1,88 @@
+"""Why a behavior is suggested, in one line a person reads (the one place it is worded).
+
+An :class:`Explanation` names what the suggested item resembles — a behavior this user chose,
+ranked high, tried or finalized, or that another user finalized — and *in what*: the recipe
+attributes the two share (motion, pitch, pan…) or else their shared tags; or, before any
+evidence, which word of the signal's vocabulary it matches
+(:mod:`kuri_customizer.learning.priors`). :meth:`Explanation.render` turns it into text with
+the behaviors' names; the app and the CLI both call it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from kuri_customizer.names import BehaviorRef
+
+# Recipe attributes a person recognizes, in the order they are worth saying; per modality of
+# the built-in library (imported items have none and fall back to tags).
+_ASPECTS: tuple[tuple[str, str], ...] = (
+    ("kind", "kind of sound"),
+    ("pitch", "pitch"),
+    ("timbre", "timbre"),
+    ("pictogram", "icon"),
+    ("motion", "motion"),
+    ("palette", "colours"),
+    ("pan", "side-to-side motion"),
+    ("tilt", "up-down motion"),
+    ("eyelids", "eyes"),
+    ("easing", "timing"),
+    ("tempo", "tempo"),
+)
+_GENERIC_TAGS = frozenset({"head", "movement", "sound", "eyes", "eyes-open", "icon"})
+
+
+@dataclass(frozen=True)
+class Explanation:
+    """Why an item is suggested: the behavior it resembles and in what, or a signal word."""
+
+    ref: BehaviorRef | None
+    """The exemplar (None when the reason is a signal word)."""
+    similarity: float
+    """Cosine similarity of the two in feature space (−1..1; 0 for a signal word)."""
+    source: str
+    """``you chose``, ``you ranked high``, ``you tried``, ``you finalized``,
+    ``finalized by NAME``, ``finalized by a study designer`` or ``signal``."""
+    shared: tuple[str, ...] = ()
+    """What the two have in common, most telling first ("motion", "pitch", "tag bell")."""
+    word: str = ""
+    """The signal word matched (source ``signal``)."""
+    signal: str = ""
+    """The signal's label (source ``signal``)."""
+
+    @property
+    def text(self) -> str:
+        """One line with refs for names (see :meth:`render`)."""
+        return self.render()
+
+    def render(self, name: Callable[[BehaviorRef], str] | None = None) -> str:
+        """One line for a person: ``resembles “Scan left” that you tried (same motion)``.
+
+        Args:
+            name: the display name of a behavior (default: its ref).
+        """
+        if self.ref is None:
+            if self.word:
+                return f"matches “{self.word}”, a word for {self.signal or 'this signal'}"
+            return f"fits {self.signal or 'this signal'}"
+        label = f"“{name(self.ref)}”" if name is not None else str(self.ref)
+        what = f" (same {', '.join(self.shared[:2])})" if self.shared else ""
+        if self.source.startswith("you "):
+            return f"resembles {label} that {self.source}{what}"
+        return f"resembles {label}, {self.source}{what}"
+
+
+def shared_aspects(a: Any, b: Any) -> tuple[str, ...]:
+    """What behaviors ``a`` and ``b`` (library records) share: equal recipe attributes of
+    the built-in library first ("motion"), then common tags ("tag bell")."""
+    out: list[str] = []
+    ra, rb = getattr(a, "recipe", {}) or {}, getattr(b, "recipe", {}) or {}
+    if getattr(a, "source", "") == "builtin" and getattr(b, "source", "") == "builtin":
+        for key, label in _ASPECTS:
+            if key in ra and key in rb and ra[key] == rb[key]:
+                out.append(label)
+    tags_b = set(getattr(b, "tags", ()))
+    out.extend(f"tag {t}" for t in getattr(a, "tags", ()) if t in tags_b and t not in _GENERIC_TAGS)
+    return tuple(out)
