@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import re
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -24,6 +25,14 @@ from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Si
 
 RESULT_LIMIT = 100
 """The most options one explore list shows (the study's search list length)."""
+
+SEARCH_ORDERS = ("tiebreak", "blend")
+"""How a text search's matches are ordered by the user's model (see :meth:`Services.rerank`)."""
+
+_TOKEN = re.compile(r"[a-z0-9][a-z0-9_\-]*")
+
+SEARCH_ORDER = "tiebreak"
+"""The default (benchmarks/bench_preference.py, section 6)."""
 
 
 @dataclass(frozen=True)
@@ -329,16 +338,11 @@ class Services:
                 self._suggesters[user] = self._suggester_factory(user)
                 return self._suggesters[user]
             try:
-                from kuri_customizer.learning.suggest import Suggester, library_features_provider
+                from kuri_customizer.learning.suggest import default_suggester
             except ImportError:
                 suggester = None
             else:
-                suggester = Suggester(
-                    self.store,
-                    library_features_provider(self.data_dir, self.library, user=user),
-                    user=user,
-                    seed=0,
-                )
+                suggester = default_suggester(self.store, self.data_dir, self.library, user=user)
             self._suggesters[user] = suggester
             return suggester
 
@@ -387,10 +391,61 @@ class Services:
         with self._lock:
             return (user, signal, modality) in self._warmed
 
-    def rerank(self, user: str, signal: Signal, behaviors: list[Behavior]) -> list[Behavior]:
-        """``behaviors`` ordered by predicted preference once evidence exists (else as is)."""
+    def explore(
+        self,
+        user: str,
+        signal: Signal,
+        modality: Modality,
+        query: str = "",
+        tags: Sequence[str] = (),
+        *,
+        mode: str = SEARCH_ORDER,
+    ) -> list[Behavior]:
+        """The Explore list: up to :data:`RESULT_LIMIT` behaviors for ``user`` and ``signal``.
+
+        With an empty query and no tags, the best of the whole modality by the suggester's
+        ranking (the signal's prior before any evidence, the same ordering as the quick
+        choice, the five to rank and the suggestions); with tags only, the tagged behaviors in
+        that ordering; with a query, the text matches ordered by ``mode``
+        (:data:`SEARCH_ORDERS`). Until the learning layer is ready: the library's own order.
+        """
+        if not query.strip() and not tags:
+            suggester = self._warm(user, signal, modality)
+            ready = suggester is not None and hasattr(suggester, "top")
+            if ready and self._learn_lock.acquire(timeout=0.5):
+                try:
+                    refs = suggester.top(signal, modality, RESULT_LIMIT)
+                    many = getattr(self.library, "get_many", None)
+                    return list(many(refs)) if many else [self.behavior(r) for r in refs]
+                except KuriError:
+                    pass
+                finally:
+                    self._learn_lock.release()
+        found = self.search(modality, query, tags)
+        if not query.strip():
+            return self.rerank(user, signal, found)
+        return self.rerank(user, signal, found, query=query, mode=mode)
+
+    def rerank(
+        self,
+        user: str,
+        signal: Signal,
+        behaviors: list[Behavior],
+        *,
+        query: str = "",
+        mode: str = SEARCH_ORDER,
+    ) -> list[Behavior]:
+        """``behaviors`` in the suggester's ordering (as is until it is ready).
+
+        With a ``query`` the list is a text search's, best match first, and ``mode`` says how
+        the two orders meet: ``tiebreak`` keeps behaviors that match more of the query's
+        words first and orders each such tier by the user's model; ``blend`` fuses the text
+        rank and the model's rank (reciprocal rank fusion, k = 60; Cormack et al. 2009).
+        """
         if not behaviors:
             return behaviors
+        if mode not in SEARCH_ORDERS:
+            raise KuriError(f"search order: {mode!r} is not one of {', '.join(SEARCH_ORDERS)}")
         suggester = self._warm(user, signal, behaviors[0].modality)
         if suggester is None or not self._learn_lock.acquire(timeout=0.5):
             return behaviors
@@ -401,6 +456,15 @@ class Services:
         finally:
             self._learn_lock.release()
         by_ref = {b.ref: b for b in behaviors}
+        model_rank = {r: i for i, r in enumerate(order)}
+        if query.strip():
+            text_rank = {b.ref: i for i, b in enumerate(behaviors)}
+            if mode == "blend":
+                key = {r: -(1 / (60 + text_rank[r]) + 1 / (60 + model_rank[r])) for r in by_ref}
+            else:
+                tiers = _query_tiers(query, behaviors)
+                key = {r: (-tiers[r], model_rank[r]) for r in by_ref}  # type: ignore[misc]
+            return sorted(behaviors, key=lambda b: key[b.ref])
         return [by_ref[r] for r in order if r in by_ref]
 
     def suggestions(
@@ -436,7 +500,8 @@ class Services:
             self._learn_lock.release()
         out = []
         for item in raw:
-            why = self._why(getattr(item, "explanation", None))
+            expl = getattr(item, "explanation", None)
+            why = "" if expl is None else expl.render(self._name)
             if evidence == 0 and not why:
                 why = "no preferences from you yet: try options, answer a quick choice or rank"
             out.append(Suggestion(BehaviorRef.parse(item.ref), float(item.score), why))
@@ -444,18 +509,12 @@ class Services:
             return "No suggestions yet: try a few options or answer a quick choice first."
         return out
 
-    def _why(self, expl: Any) -> str:
-        """'resembles “NAME” that you chose' from the learning layer's explanation."""
-        if expl is None:
-            return ""
+    def _name(self, ref: BehaviorRef) -> str:
+        """A behavior's display name (its ref when unknown)."""
         try:
-            name = f"“{self.behavior(BehaviorRef.parse(expl.ref)).name}”"
+            return self.behavior(BehaviorRef.parse(ref)).name
         except KuriError:
-            name = str(expl.ref)
-        source = str(getattr(expl, "source", ""))
-        if source.startswith("you "):
-            return f"resembles {name} that {source}"
-        return f"resembles {name}, {source}" if source else f"resembles {name}"
+            return str(ref)
 
     def quick_query(
         self, user: str, signal: Signal, modality: Modality, pool: list[Behavior], *, seed: int
@@ -556,3 +615,16 @@ def _one_torch_thread() -> None:
     except ImportError:
         return
     torch.set_num_threads(1)
+
+
+def _query_tiers(query: str, behaviors: Sequence[Behavior]) -> dict[BehaviorRef, int]:
+    """Per behavior, how many of the query's words (or a synonym, or a word they begin) its
+    name, tags or description hold."""
+    from kuri_customizer.library.search import synonyms, words
+
+    groups = [synonyms(w) for w in dict.fromkeys(words(query))]
+    out: dict[BehaviorRef, int] = {}
+    for b in behaviors:
+        tokens = set(b.tags) | set(_TOKEN.findall(f"{b.name} {b.description}".lower()))
+        out[b.ref] = sum(any(t.startswith(g) for g in group for t in tokens) for group in groups)
+    return out

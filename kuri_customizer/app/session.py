@@ -220,8 +220,7 @@ class ClientSession:
             search_id = self.services.log_search(
                 user, self.signal, m, query, tags, session=self.session_id
             )
-            found = self.services.search(m, query, tags)
-            found = self.services.rerank(user, self.signal, found)
+            found = self.services.explore(user, self.signal, m, query, tags)
             options = OptionSet("search", found)
             if found:
                 options.presented_id = self.services.log_presented(
@@ -325,7 +324,7 @@ class ClientSession:
         with self._lock:
             user = self._need_user()
             m = parse_modality(modality or self.modality)
-            pool = self.results[m].behaviors or self.services.search(m, "", ())
+            pool = self.results[m].behaviors or self.services.explore(user, self.signal, m)
             # Deterministic per (user, signal, modality, how many were asked on this page).
             self._asked += 1
             key = f"{user}|{self.signal.value}|{m.value}|{self._asked}"
@@ -373,7 +372,7 @@ class ClientSession:
             if self.protocol is not None:
                 return self._protocol_ranking(user)
             m = parse_modality(modality or self.modality)
-            pool = self.results[m].behaviors or self.services.search(m, "", ())
+            pool = self.results[m].behaviors or self.services.explore(user, self.signal, m)
             picked: list[Behavior] = []
             cand = self.candidates[self.signal].get(m)
             for b in pool:

@@ -88,6 +88,26 @@ def library_features_provider(
     return provide
 
 
+def default_suggester(
+    store: Any, data_dir: Path, lib: Any, *, user: str, seed: int = 0, **options: Any
+) -> Suggester:
+    """The app's and the CLI's suggester: the library's features
+    (:func:`library_features_provider`), the signal-semantics and population prior
+    (:func:`kuri_customizer.learning.priors.default_prior`) and the library for explanations
+    and diversity; ``options`` go to :class:`Suggester`."""
+    from kuri_customizer.learning.priors import default_prior
+
+    return Suggester(
+        store,
+        library_features_provider(data_dir, lib, user=user),
+        user=user,
+        seed=seed,
+        prior=default_prior(data_dir, lib),
+        library=lib,
+        **options,
+    )
+
+
 @dataclass(frozen=True)
 class Suggestion:
     """One suggested behavior."""

@@ -6,20 +6,15 @@ import time
 from dataclasses import dataclass
 
 from kuri_customizer.app.session import ClientSession
+from kuri_customizer.learning.explain import Explanation
 from kuri_customizer.names import BehaviorRef, Modality, Signal
-
-
-@dataclass
-class _Expl:
-    ref: BehaviorRef
-    source: str
 
 
 @dataclass
 class _Sug:
     ref: BehaviorRef
     score: float
-    explanation: _Expl | None
+    explanation: Explanation | None
 
 
 class FakeSuggester:
@@ -51,8 +46,10 @@ class FakeSuggester:
             _Sug(
                 BehaviorRef.builtin(modality, 140 - i),
                 1.0 - 0.1 * i,
-                _Expl(
-                    BehaviorRef.builtin(modality, 3), "you chose" if i == 0 else "finalized by bo"
+                Explanation(
+                    BehaviorRef.builtin(modality, 3),
+                    0.9,
+                    "you chose" if i == 0 else "finalized by bo",
                 ),
             )
             for i in range(top)
