@@ -4,9 +4,11 @@
     kuri-customizer suggest --user alice --signal has_item --json
 
 Without ``--modality`` it lists the top K per modality and the whole-signal suggestions
-(best behavior per modality, plus other users' finalized signals that score highest for the
-user). Scores are posterior expected rewards of the user's linear Bayesian reward over the
-current features (see docs/preference.md).
+(visual + auditory + kinetic triples, plus other users' finalized signals that score highest
+for the user). Each line is a behavior's name, its score and why it is suggested; ``--json``
+keeps the refs (and adds the names). Scores are what the list is ranked by: before any
+evidence the signal's prior, then the user's tries, the population and the posterior expected
+reward of the user's linear Bayesian reward, blended with the prior (see docs/preference.md).
 """
 
 from __future__ import annotations
@@ -27,20 +29,23 @@ def register(app: typer.Typer) -> None:
     )
 
 
-def _item(s: Any) -> dict[str, Any]:
+def _item(s: Any, name: Any) -> dict[str, Any]:
     ex = s.explanation
     return {
         "ref": str(s.ref),
+        "name": name(s.ref),
         "score": round(s.score, 6),
         "uncertainty": round(s.uncertainty, 6),
         "basis": s.basis,
         "explanation": None
         if ex is None
         else {
-            "ref": str(ex.ref),
+            "ref": None if ex.ref is None else str(ex.ref),
             "similarity": round(ex.similarity, 4),
             "source": ex.source,
-            "text": ex.text,
+            "shared": list(ex.shared),
+            "word": ex.word or None,
+            "text": ex.render(name),
         },
     }
 
@@ -60,7 +65,8 @@ def suggest_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Print the suggestions."""
-    from kuri_customizer.learning.suggest import Suggester, library_features_provider
+    from kuri_customizer.errors import KuriError
+    from kuri_customizer.learning.suggest import default_suggester
     from kuri_customizer.library import open_library
     from kuri_customizer.store import Store
 
@@ -73,15 +79,20 @@ def suggest_cmd(
     try:
         store.user(user, create=False)
         lib = open_library(root, build=True, progress=False)
-        sug = Suggester(
-            store, library_features_provider(root, lib, user=user), user=user, seed=seed
-        )
+        sug = default_suggester(store, root, lib, user=user, seed=seed)
+
+        def name(ref: Any) -> str:
+            try:
+                return str(lib.get(ref).name)
+            except KuriError:
+                return str(ref)
+
         result: dict[str, Any] = {"user": user, "signal": sig.value, "modalities": {}}
         for m in mods:
             items = sug.suggest(sig, m, top=top)
             result["modalities"][m.value] = {
                 "evidence": sug.n_evidence(sig, m),
-                "suggestions": [_item(s) for s in items],
+                "suggestions": [_item(s, name) for s in items],
             }
         if modality is None:
             whole = sug.suggest_signal(sig)
@@ -89,15 +100,24 @@ def suggest_cmd(
                 "best": {
                     m.value: (None if s is None else str(s.ref)) for m, s in whole.best.items()
                 },
+                "triples": [
+                    {
+                        "parts": {m.value: str(r) for m, r in parts.items()},
+                        "names": {m.value: name(r) for m, r in parts.items()},
+                        "score": round(score, 4),
+                    }
+                    for parts, score in whole.triples
+                ],
                 "from_users": [
                     {
-                        "user": name,
+                        "user": who,
                         "choices": {
                             m.value: (None if r is None else str(r)) for m, r in ch.items()
                         },
+                        "names": {m.value: (None if r is None else name(r)) for m, r in ch.items()},
                         "score": round(score, 4),
                     }
-                    for name, ch, score in whole.from_users
+                    for who, ch, score in whole.from_users
                 ],
             }
     finally:
@@ -110,18 +130,19 @@ def suggest_cmd(
         basis = block["suggestions"][0]["basis"] if block["suggestions"] else "posterior"
         note = {
             "tries": ", no answers yet: ranked by similarity to what you tried",
-            "population": ", ranked by similarity to other users' finalized behaviors",
-            "prior": ", no evidence and no other users yet: unranked",
+            "population": ", ranked by similarity to behaviors others finalized",
+            "signal": f", no evidence yet: ranked by what fits {sig.label}",
+            "prior": ", no evidence and no prior: unranked",
         }.get(basis, "")
         typer.echo(f"\n{m} (evidence: {block['evidence']}{note})")
         for i, s in enumerate(block["suggestions"], 1):
             why = f"  — {s['explanation']['text']}" if s["explanation"] else ""
-            typer.echo(
-                f"  {i}. {s['ref']:<24} score {s['score']:+.3f} ± {s['uncertainty']:.3f}{why}"
-            )
+            typer.echo(f"  {i}. {s['name']:<40} {s['score']:+.2f}{why}")
     if "whole_signal" in result:
-        best = result["whole_signal"]["best"]
-        typer.echo("\nwhole signal: " + ", ".join(f"{m} {r or 'none'}" for m, r in best.items()))
+        typer.echo("\nwhole signals:")
+        for k, t in enumerate(result["whole_signal"]["triples"], 1):
+            parts = " + ".join(f"{m} “{n}”" for m, n in t["names"].items())
+            typer.echo(f"  {k}. {parts}  ({t['score']:+.2f})")
         for u in result["whole_signal"]["from_users"]:
-            ch = ", ".join(f"{m} {r or 'none'}" for m, r in u["choices"].items())
+            ch = ", ".join(f"{m} {n or 'none'}" for m, n in u["names"].items())
             typer.echo(f"  {u['user']}'s signal ({u['score']:+.2f}): {ch}")

@@ -6,7 +6,10 @@
 The default model (``model=None``) is, in order: the user's personal model for the signal, the
 user's model for all signals, the population model for the signal, the population model for
 all signals, and finally the self-supervised default
-(:func:`kuri_customizer.learning.pretrained.ensure_pretrained`, produced at first use).
+(:func:`kuri_customizer.learning.pretrained.ensure_pretrained`: shipped with the package, or
+produced at first use when the shipped one does not fit). Under the shipped default model the
+built-in library's features are the shipped ones (:mod:`kuri_customizer.learning.shipped`): no
+encoder inputs are computed.
 
 Cache: ``cache/learning/emb-<model key>-<library version>.npz`` on disk and a small in-memory
 cache; the key holds the model's version and file digest, so a new model version (a swap by
@@ -129,6 +132,13 @@ def library_embeddings(
                 result = (refs, z["feats"].astype(np.float32))
         except (OSError, ValueError, KeyError):
             path.unlink(missing_ok=True)
+    if result is None and fm.meta.get("source") == "shipped":
+        from kuri_customizer.learning.shipped import shipped_features
+
+        refs = list(lib.refs(m))
+        shipped = shipped_features(m, fm.digest, refs)
+        if shipped is not None:  # the built-in library under the shipped model: no inputs
+            result = (refs, shipped)
     if result is None:
         table = library_inputs(root, lib, m)
         feats = embed_table(fm, table)

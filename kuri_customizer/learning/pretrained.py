@@ -1,11 +1,13 @@
 """Default features before anyone has explored: self-supervised autoencoders of the library.
 
-They are produced at first use, on this machine, from the library's own inputs (no download,
-nothing from the study): a seeded ``ae`` model per modality at d = :data:`DEFAULT_DIM`, saved as
-``pretrained.<modality>.all.ae.d16`` in the data directory's models folder, then reused. The
-epochs are fixed per modality (:data:`PRETRAIN_EPOCHS`) so every install gets the same weights
-for the same library; producing them takes seconds for kinetic and auditory and about a minute
-for visual on 2 cores (see docs/clea.md), once.
+A seeded ``ae`` model per modality at d = :data:`DEFAULT_DIM`, trained on the built-in
+library's own inputs (no download, nothing from the study) for fixed epochs
+(:data:`PRETRAIN_EPOCHS`), so every install gets the same weights. They ship with the package
+(:mod:`kuri_customizer.learning.shipped`, with the built-in library's features): at first use
+the shipped file is installed as ``pretrained.<modality>.all.ae.d16`` in the data directory's
+models folder, no training. Only when it does not fit (another built-in recipe or encoder-input
+version, another size) is the model trained here at first use (seconds for kinetic and
+auditory, about a minute for visual on 2 cores; see docs/clea.md), once.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from kuri_customizer.learning.inputs import INPUTS_VERSION, InputTable, library_
 from kuri_customizer.learning.models import (
     FeatureModel,
     current_version,
+    load_file,
     load_model,
     model_name,
     save_model,
@@ -72,22 +75,15 @@ def ensure_pretrained(
         )
 
 
-def _ensure(
-    data_dir: Path,
-    lib: Any,
+def train_default(
+    table: InputTable,
     modality: Modality,
     *,
-    dim: int,
-    table: InputTable | None,
-    epochs: int | None,
-    progress: Callable[[int, int, dict], None] | None,
-) -> FeatureModel:
-    name = pretrained_name(modality, dim)
-    if current_version(Path(data_dir), name) is not None:
-        m = load_model(Path(data_dir), name)
-        if m.meta.get("inputs_version") == INPUTS_VERSION:
-            return m
-    table = table if table is not None else library_inputs(Path(data_dir), lib, modality)
+    dim: int = DEFAULT_DIM,
+    epochs: int | None = None,
+    progress: Callable[[int, int, dict], None] | None = None,
+) -> tuple[Any, dict[str, Any]]:
+    """Train the default model on ``table`` (seed 0): (network, metadata without version)."""
     n_epochs = PRETRAIN_EPOCHS[modality] if epochs is None else int(epochs)
     config = TrainConfig(modality=modality, method="ae", dim=dim, epochs=n_epochs, seed=0)
     res = train(config, table.x, [], [], progress=progress)
@@ -109,4 +105,31 @@ def _ensure(
             "history": res.history,
         },
     }
-    return save_model(Path(data_dir), res.net, meta)
+    return res.net, meta
+
+
+def _ensure(
+    data_dir: Path,
+    lib: Any,
+    modality: Modality,
+    *,
+    dim: int,
+    table: InputTable | None,
+    epochs: int | None,
+    progress: Callable[[int, int, dict], None] | None,
+) -> FeatureModel:
+    name = pretrained_name(modality, dim)
+    if current_version(Path(data_dir), name) is not None:
+        m = load_model(Path(data_dir), name)
+        if m.meta.get("inputs_version") == INPUTS_VERSION:
+            return m
+    if dim == DEFAULT_DIM and epochs is None:
+        from kuri_customizer.learning.shipped import install_model, shipped_model_bytes
+        from kuri_customizer.names import BUILTIN
+
+        data = shipped_model_bytes(modality, lib.source_version(BUILTIN, modality))
+        if data is not None:
+            return load_file(install_model(Path(data_dir), name, data))
+    table = table if table is not None else library_inputs(Path(data_dir), lib, modality)
+    net, meta = train_default(table, modality, dim=dim, epochs=epochs, progress=progress)
+    return save_model(Path(data_dir), net, meta)

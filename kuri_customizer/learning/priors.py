@@ -20,9 +20,11 @@ words of its name and description. Two scores, each standardized over the modali
   signal — "robot", "head" — says nothing); a behavior's text score is the idf-weighted mean
   over its words.
 
-The prior is z(tags) + z(text). Without the text model (the ``text`` extra not installed) it
-is z(tags) alone. Deterministic: the word embeddings are rounded to 1e-4 before use, ties are
-broken by library order. The per-library result is cached on disk
+The prior is z(tags) + z(text), standardized again. The built-in library's words ship with
+their affinities (:mod:`kuri_customizer.learning.shipped`), so the text model runs only on the
+words of imported collections, and a fresh install needs no model at all; without the text
+model (the ``text`` extra not installed) new words get no text affinity. Deterministic: the
+word embeddings are rounded to 1e-4 before use, ties are broken by library order. The per-library result is cached on disk
 (``cache/learning/prior-<library version>-v<VOCAB_VERSION>-<text|tags>.npz``).
 
 **Population**: other users' finals live in the store and are the ``Suggester``'s business;
@@ -218,6 +220,30 @@ def word_affinities(words: Sequence[str]) -> tuple[np.ndarray, list[list[str]]]:
     return aff, best
 
 
+def _affinities(words: list[str]) -> tuple[np.ndarray, list[list[str]]]:
+    """:func:`word_affinities` of ``words``: the shipped table's rows for the built-in words
+    (:mod:`kuri_customizer.learning.shipped`), the text model for the others (0 — no
+    affinity — when it is not installed)."""
+    from kuri_customizer.learning.shipped import shipped_words
+
+    table = shipped_words()
+    aff = np.zeros((len(words), len(SIGNALS)))
+    best = [[""] * len(words) for _ in SIGNALS]
+    missing = [i for i, w in enumerate(words) if w not in table]
+    for i, w in enumerate(words):
+        if w in table:
+            aff[i] = table[w][0]
+            for j in range(len(SIGNALS)):
+                best[j][i] = table[w][1][j]
+    if missing and _text_available():
+        new_aff, new_best = word_affinities([words[i] for i in missing])
+        for k, i in enumerate(missing):
+            aff[i] = new_aff[k]
+            for j in range(len(SIGNALS)):
+                best[j][i] = new_best[j][k]
+    return aff, best
+
+
 def _zscore(x: np.ndarray) -> np.ndarray:
     sd = float(x.std())
     return (x - x.mean()) / sd if sd > 1e-12 else np.zeros_like(x)
@@ -244,7 +270,7 @@ def signal_scores(
                 top[i][j] = max(hits)[1]
         scores[:, j] = _zscore(tag_part[:, j])
     if text and distinct:
-        aff, best = word_affinities(distinct)
+        aff, best = _affinities(distinct)
         col = {w: k for k, w in enumerate(distinct)}
         for j in range(len(SIGNALS)):
             txt = np.zeros(n)
@@ -281,8 +307,10 @@ def library_priors(
         ``{"refs": [...], "scores": (N, 4), "words": [[4 words] ...]}`` (signal order of
         :data:`kuri_customizer.names.SIGNALS`).
     """
+    from kuri_customizer.learning.shipped import WORDS_FILE
+
     m = parse_modality(modality)
-    use_text = _text_available() if text is None else bool(text)
+    use_text = (_text_available() or WORDS_FILE.is_file()) if text is None else bool(text)
     path = _cache_path(data_dir, lib.version, use_text)
     key = (str(path), m.value, str(lib.version))
     with _LOCK:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-
 from kuri_customizer.cli import main
 from kuri_customizer.names import BehaviorRef
 
@@ -41,62 +39,59 @@ def test_bad_signal_and_top_are_rejected(tmp_path, capsys) -> None:  # type: ign
     assert "--top" in capsys.readouterr().err
 
 
-def test_json_output_with_stub_features(tmp_path, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    from kuri_customizer.learning import suggest as suggest_mod
+def test_json_keeps_refs_and_text_prints_names(fresh_home, capsys) -> None:  # type: ignore[no-untyped-def]
+    """The real library and store, the app's default features and prior."""
+    from kuri_customizer.library import open_library
     from kuri_customizer.store import Store
 
-    rng = np.random.default_rng(0)
-    feats = {
-        m: rng.standard_normal((300, 8)).astype(np.float32)
-        for m in ("visual", "auditory", "kinetic")
-    }
-
-    def provider(data_dir, lib, *, user=None):  # type: ignore[no-untyped-def]
-        return lambda m, s: ([BehaviorRef.builtin(m, i) for i in range(300)], feats[m.value])
-
-    monkeypatch.setattr(suggest_mod, "library_features_provider", provider)
-    monkeypatch.setattr("kuri_customizer.library.open_library", lambda *a, **k: object())
-    with Store.open(tmp_path) as store:
+    with Store.open(fresh_home) as store:
         store.user("ann")
         store.user("ben")
         opts = [BehaviorRef.builtin("kinetic", i) for i in (1, 2, 3)]
         store.log_query_answer("ann", "idle", "kinetic", opts, opts[1])
         store.finalize("ben", "idle", "kinetic", BehaviorRef.builtin("kinetic", 7))
-    code = main(
-        [
-            "suggest",
-            "--user",
-            "ann",
-            "--signal",
-            "idle",
-            "--top",
-            "3",
-            "--json",
-            "--data-dir",
-            str(tmp_path),
-        ]
-    )
+    args = ["suggest", "--user", "ann", "--signal", "idle", "--top", "3"]
+    code = main([*args, "--json", "--data-dir", str(fresh_home)])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert out["modalities"]["kinetic"]["evidence"] == 1
     kin = out["modalities"]["kinetic"]["suggestions"]
     assert len(kin) == 3 and all(
-        {"ref", "score", "uncertainty", "explanation"} <= set(s) for s in kin
+        {"ref", "name", "score", "uncertainty", "explanation"} <= set(s) for s in kin
     )
+    assert all(BehaviorRef.parse(s["ref"]).modality.value == "kinetic" for s in kin)
+    assert {s["basis"] for s in out["modalities"]["visual"]["suggestions"]} == {"signal"}
     assert set(out["whole_signal"]["best"]) == {"visual", "auditory", "kinetic"}
     assert out["whole_signal"]["from_users"][0]["user"] == "ben"
-    code = main(
-        [
-            "suggest",
-            "--user",
-            "ann",
-            "--signal",
-            "idle",
-            "-m",
-            "kinetic",
-            "--data-dir",
-            str(tmp_path),
-        ]
-    )
+    triples = out["whole_signal"]["triples"]
+    assert triples and set(triples[0]["parts"]) == {"visual", "auditory", "kinetic"}
+    code = main([*args, "-m", "kinetic", "--data-dir", str(fresh_home)])
     text = capsys.readouterr().out
-    assert code == 0 and "kinetic (evidence: 1)" in text and "1." in text
+    lib = open_library(fresh_home, build=False)
+    try:
+        name = lib.get(BehaviorRef.parse(kin[0]["ref"])).name
+    finally:
+        lib.close()
+    assert code == 0 and "kinetic (evidence: 1)" in text and f"1. {name}" in text
+    assert "kinetic:" not in text  # names, not refs
+
+
+def test_fresh_install_top_ten_differs_between_idle_and_searching(fresh_home, capsys) -> None:  # type: ignore[no-untyped-def]
+    from kuri_customizer.store import Store
+
+    with Store.open(fresh_home) as store:
+        store.user("new")
+    tops = {}
+    for signal in ("idle", "searching"):
+        code = main(
+            ["suggest", "--user", "new", "--signal", signal, "--top", "10", "--json",
+             "--data-dir", str(fresh_home)]
+        )  # fmt: skip
+        assert code == 0
+        out = json.loads(capsys.readouterr().out)
+        tops[signal] = {
+            m: [s["ref"] for s in b["suggestions"]] for m, b in out["modalities"].items()
+        }
+        assert all(len(v) == 10 for v in tops[signal].values())
+    for m in ("visual", "auditory", "kinetic"):
+        assert tops["idle"][m] != tops["searching"][m], m

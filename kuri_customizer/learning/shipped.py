@@ -1,0 +1,212 @@
+"""Files shipped with the package so that a fresh install suggests at once (no training).
+
+    .venv/bin/python -m kuri_customizer.learning.shipped            # remake every file
+    .venv/bin/python -m kuri_customizer.learning.shipped --check    # compare, write nothing
+
+Everything here is made by our own code from the **built-in library only** (never from study
+data), deterministically (seed 0, one torch thread):
+
+- ``shipped/pretrained.<modality>.pt``: the default self-supervised model of each modality
+  (:mod:`kuri_customizer.learning.pretrained`: ``ae``, d = 16, the fixed epochs), in the
+  feature-model file format with ``created`` = 0, so the bytes are the same on every remake;
+- ``shipped/pretrained.<modality>.npz``: that model's features of every built-in behavior
+  (ids, float32 (N, 16)), with the built-in source version and the inputs version they belong
+  to;
+- ``shipped/signal_words.npz``: each built-in word's affinity to each signal under the text
+  model (:func:`kuri_customizer.learning.priors.word_affinities`), so the signal prior needs
+  the text model only for the words of imported collections.
+
+A shipped file is used only when its versions match the library's (a new built-in recipe
+version or encoder-input version falls back to training at first use, as before).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import io
+import json
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kuri_customizer import paths
+from kuri_customizer.names import BUILTIN, MODALITIES, Modality
+
+SHIPPED_DIR = Path(__file__).resolve().parent / "shipped"
+"""Where the shipped files live (package data)."""
+
+WORDS_FILE = SHIPPED_DIR / "signal_words.npz"
+
+
+def model_file(modality: Modality) -> Path:
+    """The shipped default model of ``modality``."""
+    return SHIPPED_DIR / f"pretrained.{modality.value}.pt"
+
+
+def features_file(modality: Modality) -> Path:
+    """The shipped built-in features of ``modality``."""
+    return SHIPPED_DIR / f"pretrained.{modality.value}.npz"
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def shipped_model_bytes(modality: Modality, source_version: str | None) -> bytes | None:
+    """The shipped model file's bytes when it was made for ``source_version`` of the built-in
+    modality and the current encoder inputs; else None."""
+    path, feats = model_file(modality), features_file(modality)
+    if source_version is None or not path.is_file() or not feats.is_file():
+        return None
+    meta = _features_meta(feats)
+    from kuri_customizer.learning.inputs import INPUTS_VERSION
+
+    if meta.get("source_version") != source_version or meta.get("inputs_version") != INPUTS_VERSION:
+        return None
+    data = path.read_bytes()
+    return data if _digest(data) == meta.get("model_digest") else None
+
+
+def _features_meta(path: Path) -> dict[str, Any]:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return dict(json.loads(str(z["meta"])))
+    except (OSError, ValueError, KeyError):
+        return {}
+
+
+def shipped_features(modality: Modality, model_digest: str, refs: list[Any]) -> np.ndarray | None:
+    """The shipped features of ``refs`` (library order) when they were made by the model of
+    ``model_digest`` and every ref is a built-in behavior they hold; else None."""
+    path = features_file(modality)
+    if not path.is_file() or any(r.collection != BUILTIN for r in refs):
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            ids, feats = z["ids"], z["feats"]
+    except (OSError, ValueError, KeyError):
+        return None
+    if meta.get("model_digest") != model_digest:
+        return None
+    row = {int(i): k for k, i in enumerate(ids)}
+    if any(r.id not in row for r in refs):
+        return None
+    return np.asarray(feats[[row[r.id] for r in refs]], dtype=np.float32)
+
+
+def shipped_words() -> dict[str, tuple[np.ndarray, tuple[str, ...]]]:
+    """word → (affinity to each signal (4,), the closest vocabulary word per signal); empty
+    when the file is absent or made for another vocabulary version."""
+    from kuri_customizer.learning.priors import VOCAB_VERSION
+
+    if not WORDS_FILE.is_file():
+        return {}
+    try:
+        with np.load(WORDS_FILE, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            aff = z["affinity"].astype(np.float64)
+    except (OSError, ValueError, KeyError):
+        return {}
+    if meta.get("vocab_version") != VOCAB_VERSION:
+        return {}
+    words, best = meta["words"], meta["best"]
+    return {w: (aff[i], tuple(best[i])) for i, w in enumerate(words)}
+
+
+def install_model(root: Path, name: str, data: bytes) -> Path:
+    """Write shipped model bytes as the current version of ``name`` in ``root`` (atomic)."""
+    from kuri_customizer.learning.models import features_dir, versions
+
+    d = features_dir(root) / name
+    d.mkdir(parents=True, exist_ok=True)
+    version = (versions(root, name) or [0])[-1] + 1
+    path = d / f"v{version:04d}.pt"
+    paths.atomic_write_bytes(path, data)
+    paths.atomic_write_text(d / "current.json", json.dumps({"version": version}) + "\n")
+    return path
+
+
+# ------------------------------------------------------------------------------ remaking
+def make_files(data_dir: Path, out_dir: Path = SHIPPED_DIR) -> dict[str, str]:
+    """Train, embed and write every shipped file into ``out_dir``; returns name → digest.
+
+    ``data_dir`` must hold the built-in library only (a fresh one is built when empty).
+    """
+    import torch
+
+    from kuri_customizer.learning.inputs import INPUTS_VERSION, library_inputs
+    from kuri_customizer.learning.models import FORMAT, FeatureModel, _plain, _serialize
+    from kuri_customizer.learning.pretrained import train_default
+    from kuri_customizer.learning.priors import (
+        VOCAB_VERSION,
+        behavior_words,
+        word_affinities,
+    )
+    from kuri_customizer.library import open_library
+
+    torch.set_num_threads(1)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lib = open_library(data_dir, build=True, progress=True)
+    done: dict[str, str] = {}
+    words: set[str] = set()
+    try:
+        for m in MODALITIES:
+            if any(c["collection"] != BUILTIN for c in lib.collections()):
+                raise SystemExit(f"{data_dir}: holds imported collections; use a fresh one")
+            words.update(
+                w
+                for b in lib.get_many(lib.refs(m))
+                for w in behavior_words(b.name, b.tags, b.description)
+            )
+            table = library_inputs(data_dir, lib, m)
+            net, meta = train_default(table, m)
+            meta = _plain({**meta, "version": 1, "created": 0.0, "modality": m.value,
+                           "method": net.method, "dim": net.dim, "format": FORMAT,
+                           "source": "shipped"})  # fmt: skip
+            data = _serialize(meta, net)
+            paths.atomic_write_bytes(out_dir / model_file(m).name, data)
+            feats_np = FeatureModel(meta, net.eval()).embed(table.x)
+            source_version = lib.source_version(BUILTIN, m)
+            fmeta = {"source_version": source_version, "inputs_version": INPUTS_VERSION,
+                     "model_digest": _digest(data), "dim": int(net.dim)}  # fmt: skip
+            buf = io.BytesIO()
+            np.savez_compressed(
+                buf,
+                meta=np.array(json.dumps(fmeta)),
+                ids=np.array([r.id for r in table.refs], dtype=np.int32),
+                feats=feats_np,
+            )
+            paths.atomic_write_bytes(out_dir / features_file(m).name, buf.getvalue())
+            done[m.value] = _digest(data)
+            print(f"{m.value}: model {_digest(data)}, features {feats_np.shape}", file=sys.stderr)
+    finally:
+        lib.close()
+    ordered = sorted(words)
+    aff, best = word_affinities(ordered)
+    buf = io.BytesIO()
+    meta = {"vocab_version": VOCAB_VERSION, "words": ordered,
+            "best": [[best[j][i] for j in range(len(best))] for i in range(len(ordered))]}  # fmt: skip
+    np.savez_compressed(buf, meta=np.array(json.dumps(meta)), affinity=aff.astype(np.float32))
+    paths.atomic_write_bytes(out_dir / WORDS_FILE.name, buf.getvalue())
+    done["signal_words"] = _digest(buf.getvalue())
+    return done
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="Remake the shipped default features.")
+    ap.add_argument("--data-dir", type=Path, default=None, help="a data dir (default: temporary)")
+    ap.add_argument("--out", type=Path, default=SHIPPED_DIR)
+    args = ap.parse_args(argv)
+    root = args.data_dir or Path(tempfile.mkdtemp(prefix="kuri-shipped-"))
+    for name, digest in make_files(root, args.out).items():
+        print(f"{name}: {digest}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
