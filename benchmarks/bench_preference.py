@@ -12,7 +12,15 @@ Sections (medians over seeds; times are wall-clock per call, one BLAS thread):
    MALA chains, ≥ 100k effective samples in the full run); update time per answer.
 2. Exploratory actions as weak evidence (tries from a 20-item list), weights 0 / .1 / .3 / 1.
 3. Query selection time on a 6,000-item library, and its IG vs random triples.
-4. Suggestion refresh (log an answer in a real SQLite store → sync → top-5) p50 / p95.
+4. Suggestion refresh (log an answer in a real SQLite store → sync → top-5), and the same
+   followed by the next quick choice's options, p50 / p95.
+5. First suggestion on a fresh install: a new data dir holding only the built library (no
+   models, no caches), ``kuri-customizer suggest`` in a new process, per modality and for all
+   three; wall and CPU time (``--library-home`` reuses a built library).
+6. The same refresh on the real built-in library with the app's features and prior.
+7. A search's order: ``tiebreak`` (default) vs ``blend``, for a simulated user who prefers a
+   timbre and searches a kind of sound: in the top 10, the share with the preferred timbre and
+   the share that is the searched kind.
 """
 
 from __future__ import annotations
@@ -231,7 +239,10 @@ def section_suggest(n_items: int, n_events: int) -> None:
     print(
         f"\n## 4. Suggestion refresh: log an answer (SQLite) → sync → top-5 over {n_items:,} items"
     )
-    print(f"{'d':>4} {'p50 ms':>7} {'p95 ms':>7} {'max ms':>7} {'cpu p50':>7} {'cpu p95':>7}")
+    print(
+        f"{'d':>4} {'p50 ms':>7} {'p95 ms':>7} {'max ms':>7} {'cpu p50':>7} {'cpu p95':>7}"
+        f" {'+query p50':>10} {'+query p95':>10} {'cpu p95':>7}"
+    )
     for d in (32, 128):
         rng = np.random.default_rng(d)
         feats = rng.standard_normal((n_items, d)).astype(np.float32)
@@ -242,31 +253,157 @@ def section_suggest(n_items: int, n_events: int) -> None:
             store.user("bench")
             sug = Suggester(store, lambda m, s, r=refs, f=feats: (r, f), user="bench", seed=0)
             sug.suggest("idle", "visual")
-            times, cpu = [], []
-            for _ in range(n_events):
-                opts = sug.next_query("idle", "visual")
-                r = np.array([feats[o.id] @ w_true for o in opts])
-                c = answer(r / np.sqrt(d), rng, noisy=False)
-                t, c0 = time.perf_counter(), time.process_time()
-                store.log_query_answer("bench", "idle", "visual", opts, None if c == 3 else opts[c])
-                sug.suggest("idle", "visual", top=5)
-                times.append(time.perf_counter() - t)
-                cpu.append(time.process_time() - c0)
+            times, cpu, tq, cq = refresh_times(sug, store, feats, w_true, rng, n_events, "visual")
             store.close()
-        t, c = np.array(times) * 1e3, np.array(cpu) * 1e3
+        print_refresh(f"{d:>4}", times, cpu, tq, cq)
+
+
+def refresh_times(sug, store, feats, w_true, rng, n_events, modality):  # type: ignore[no-untyped-def]
+    """Per answer: (log → sync → top 5) and (that + the next query) wall / CPU seconds."""
+    times, cpu, tq, cq = [], [], [], []
+    opts = sug.next_query("idle", modality)
+    for _ in range(n_events):
+        r = np.array([feats[sug._synced("idle", modality).index[o]] @ w_true for o in opts])
+        c = answer(r / np.sqrt(len(w_true)), rng, noisy=False)
+        t, c0 = time.perf_counter(), time.process_time()
+        store.log_query_answer("bench", "idle", modality, opts, None if c == 3 else opts[c])
+        sug.suggest("idle", modality, top=5)
+        times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c0)
+        opts = sug.next_query("idle", modality)
+        tq.append(time.perf_counter() - t)
+        cq.append(time.process_time() - c0)
+    return times, cpu, tq, cq
+
+
+def print_refresh(label: str, times, cpu, tq, cq) -> None:  # type: ignore[no-untyped-def]
+    t, c = np.array(times) * 1e3, np.array(cpu) * 1e3
+    q, qc = np.array(tq) * 1e3, np.array(cq) * 1e3
+    print(
+        f"{label} {np.median(t):7.1f} {np.percentile(t, 95):7.1f} {t.max():7.1f} "
+        f"{np.median(c):7.1f} {np.percentile(c, 95):7.1f} {np.median(q):10.1f} "
+        f"{np.percentile(q, 95):10.1f} {np.percentile(qc, 95):7.1f}"
+    )
+
+
+def _library_home(arg: Path | None) -> Path:
+    from kuri_customizer.library import open_library
+
+    root = arg or Path(tempfile.mkdtemp(prefix="kuri-bench-lib-"))
+    open_library(root, build=True, progress=False).close()
+    return root
+
+
+def section_first_suggestion(library_home: Path | None, repeats: int) -> None:
+    import os
+    import resource
+    import subprocess
+
+    from kuri_customizer.library import clone_data_dir
+    from kuri_customizer.store import Store
+
+    home = _library_home(library_home)
+    print("\n## 5. First suggestion on a fresh install (new process; library built, no models)")
+    print(f"{'modality':>9} {'wall s (median)':>15} {'max':>6} {'cpu s':>6}")
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"}
+    for mod in ("kinetic", "auditory", "visual", None):
+        walls, cpus = [], []
+        for k in range(repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                root = clone_data_dir(home, Path(tmp) / "home")
+                with Store.open(root) as store:
+                    store.user("new")
+                cmd = [sys.executable, "-m", "kuri_customizer", "suggest", "--user", "new",
+                       "--signal", ("idle", "searching", "has_item")[k % 3], "--data-dir", str(root)]  # fmt: skip
+                if mod:
+                    cmd += ["-m", mod]
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t = time.perf_counter()
+                subprocess.run(cmd, check=True, env=env, capture_output=True)
+                walls.append(time.perf_counter() - t)
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
         print(
-            f"{d:>4} {np.median(t):7.1f} {np.percentile(t, 95):7.1f} {t.max():7.1f} "
-            f"{np.median(c):7.1f} {np.percentile(c, 95):7.1f}"
+            f"{mod or 'all three':>9} {np.median(walls):15.2f} {max(walls):6.2f} {np.median(cpus):6.2f}"
         )
+
+
+def section_real_refresh(library_home: Path | None, n_events: int) -> None:
+    from kuri_customizer.learning.suggest import default_suggester
+    from kuri_customizer.library import clone_data_dir, open_library
+    from kuri_customizer.store import Store
+
+    home = _library_home(library_home)
+    print("\n## 6. Refresh on the real library (app features [content | tags], prior)")
+    print(
+        f"{'modality':>9} {'p50 ms':>7} {'p95 ms':>7} {'max ms':>7} {'cpu p50':>7} {'cpu p95':>7}"
+        f" {'+query p50':>10} {'+query p95':>10} {'cpu p95':>7}"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        root = clone_data_dir(home, Path(tmp) / "home")
+        lib = open_library(root, build=False)
+        store = Store.open(root)
+        store.user("bench")
+        for mod in ("kinetic", "auditory", "visual"):
+            sug = default_suggester(store, root, lib, user="bench")
+            sug.suggest("idle", mod)
+            feats = sug._synced("idle", mod).feats
+            rng = np.random.default_rng(len(mod))
+            w_true = rng.standard_normal(feats.shape[1])
+            print_refresh(
+                f"{mod:>9}", *refresh_times(sug, store, feats, w_true, rng, n_events, mod)
+            )
+        store.close()
+        lib.close()
+
+
+def section_search_order(library_home: Path | None, n_answers: int) -> None:
+    from kuri_customizer.app.services import Services
+    from kuri_customizer.library import clone_data_dir, open_library
+    from kuri_customizer.names import Modality, Signal
+    from kuri_customizer.store import Store
+
+    home = _library_home(library_home)
+    cases = [("hollow", "beep"), ("metallic", "chime"), ("buzzy", "whistle"), ("pure", "chirp")]
+    print(f"\n## 7. Search order after {n_answers} answers (auditory; top 10 of the search)")
+    print("| prefers timbre | searches | tiebreak: timbre / kind | blend: timbre / kind |")
+    print("|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = clone_data_dir(home, Path(tmp) / "home")
+        lib = open_library(root, build=False)
+        store = Store.open(root)
+        services = Services(root, library=lib, store=store)
+        for timbre, kind in cases:
+            user = f"likes-{timbre}"
+            store.user(user)
+            sug = services._suggester(user)
+            for _ in range(n_answers):
+                opts = sug.next_query(Signal.IDLE, Modality.AUDITORY)
+                recs = lib.get_many(opts)
+                liked = [b.ref for b in recs if b.recipe.get("timbre") == timbre]
+                store.log_query_answer(user, "idle", "auditory", opts, liked[0] if liked else None)
+            services._warmed.add((user, Signal.IDLE, Modality.AUDITORY))
+            found = services.search(Modality.AUDITORY, kind)
+            row = [timbre, kind]
+            for mode in ("tiebreak", "blend"):
+                top = services.rerank(user, Signal.IDLE, found, query=kind, mode=mode)[:10]
+                pref = np.mean([b.recipe.get("timbre") == timbre for b in top])
+                rel = np.mean([kind in b.tags or kind in b.name.lower() for b in top])
+                row.append(f"{pref:.1f} / {rel:.1f}")
+            print("| " + " | ".join(row) + " |")
+        services.close()
+        store.close()
+        lib.close()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one seed, smaller gold standard")
-    ap.add_argument("--sections", default="1234", help="which sections to run, e.g. 13")
+    ap.add_argument("--sections", default="1234567", help="which sections to run, e.g. 13")
     ap.add_argument("--seeds", type=int, default=None, help="number of seeds (quick 1, full 3)")
     ap.add_argument("--gold-chains", type=int, default=None, help="gold-standard chains")
     ap.add_argument("--gold-steps", type=int, default=None, help="gold-standard recorded moves")
+    ap.add_argument("--library-home", type=Path, default=None, help="a built library (5–7)")
     args = ap.parse_args()
     seeds = list(range(args.seeds if args.seeds else (1 if args.quick else 3)))
     gold = (
@@ -293,6 +430,12 @@ def main() -> None:
             section_queries(6000, 10 if args.quick else 30)
         if "4" in args.sections:
             section_suggest(6000, 20 if args.quick else 40)
+        if "5" in args.sections:
+            section_first_suggestion(args.library_home, 1 if args.quick else 3)
+        if "6" in args.sections:
+            section_real_refresh(args.library_home, 20 if args.quick else 40)
+        if "7" in args.sections:
+            section_search_order(args.library_home, 10)
     load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else "?"
     print(f"\ntotal {time.time() - t0:.0f} s; load average at the end {load}")
 

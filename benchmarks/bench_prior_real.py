@@ -86,7 +86,7 @@ def main() -> None:
         f"{s} {np.median(v):.0f} (n={len(v)})" for s, v in per_signal.items() if v
     ))  # fmt: skip
     print(f"\ntime: {wall:.1f} s wall, {cpu:.1f} s CPU (prior computed or read from cache)")
-    print(f"load: {open('/proc/loadavg').read().split()[:3]}")
+    print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ import io
 import json
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -132,15 +133,64 @@ def install_model(root: Path, name: str, data: bytes) -> Path:
 
 
 # ------------------------------------------------------------------------------ remaking
-def make_files(data_dir: Path, out_dir: Path = SHIPPED_DIR) -> dict[str, str]:
-    """Train, embed and write every shipped file into ``out_dir``; returns name → digest.
+def write_model_files(
+    out_dir: Path,
+    modality: Modality,
+    net: Any,
+    meta: dict[str, Any],
+    table: Any,
+    source_version: str | None,
+) -> tuple[bytes, np.ndarray]:
+    """Write a trained default model (weights rounded to float16, which halves the file) and
+    the features of ``table`` under the rounded weights; returns (model bytes, features)."""
+    import torch
+
+    from kuri_customizer.learning.inputs import INPUTS_VERSION
+    from kuri_customizer.learning.models import FORMAT, FeatureModel, _plain
+
+    with torch.no_grad():
+        for t in list(net.parameters()) + list(net.buffers()):
+            if t.is_floating_point():
+                t.copy_(t.half().float())
+    meta = _plain({**meta, "version": 1, "created": 0.0, "modality": modality.value,
+                   "method": net.method, "dim": net.dim, "format": FORMAT,
+                   "source": "shipped"})  # fmt: skip
+    state = {
+        k: (v.detach().half() if v.is_floating_point() else v.detach().clone())
+        for k, v in net.state_dict().items()
+    }
+    buf = io.BytesIO()
+    torch.save({"format": FORMAT, "meta": meta, "state": state}, buf)
+    data = buf.getvalue()
+    paths.atomic_write_bytes(out_dir / model_file(modality).name, data)
+    feats = FeatureModel(meta, net.eval()).embed(table.x)
+    fmeta = {"source_version": source_version, "inputs_version": INPUTS_VERSION,
+             "model_digest": _digest(data), "dim": int(net.dim)}  # fmt: skip
+    out = io.BytesIO()
+    np.savez_compressed(
+        out,
+        meta=np.array(json.dumps(fmeta)),
+        ids=np.array([r.id for r in table.refs], dtype=np.int32),
+        feats=feats,
+    )
+    paths.atomic_write_bytes(out_dir / features_file(modality).name, out.getvalue())
+    return data, feats
+
+
+def make_files(
+    data_dir: Path,
+    out_dir: Path = SHIPPED_DIR,
+    *,
+    modalities: Sequence[Modality] = MODALITIES,
+    words: bool = True,
+) -> dict[str, str]:
+    """Train, embed and write the shipped files into ``out_dir``; returns name → digest.
 
     ``data_dir`` must hold the built-in library only (a fresh one is built when empty).
     """
     import torch
 
-    from kuri_customizer.learning.inputs import INPUTS_VERSION, library_inputs
-    from kuri_customizer.learning.models import FORMAT, FeatureModel, _plain, _serialize
+    from kuri_customizer.learning.inputs import library_inputs
     from kuri_customizer.learning.pretrained import train_default
     from kuri_customizer.learning.priors import (
         VOCAB_VERSION,
@@ -153,40 +203,29 @@ def make_files(data_dir: Path, out_dir: Path = SHIPPED_DIR) -> dict[str, str]:
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = open_library(data_dir, build=True, progress=True)
     done: dict[str, str] = {}
-    words: set[str] = set()
+    vocab: set[str] = set()
     try:
+        if any(c["collection"] != BUILTIN for c in lib.collections()):
+            raise SystemExit(f"{data_dir}: holds imported collections; use a fresh one")
         for m in MODALITIES:
-            if any(c["collection"] != BUILTIN for c in lib.collections()):
-                raise SystemExit(f"{data_dir}: holds imported collections; use a fresh one")
-            words.update(
+            vocab.update(
                 w
                 for b in lib.get_many(lib.refs(m))
                 for w in behavior_words(b.name, b.tags, b.description)
             )
+        for m in modalities:
             table = library_inputs(data_dir, lib, m)
             net, meta = train_default(table, m)
-            meta = _plain({**meta, "version": 1, "created": 0.0, "modality": m.value,
-                           "method": net.method, "dim": net.dim, "format": FORMAT,
-                           "source": "shipped"})  # fmt: skip
-            data = _serialize(meta, net)
-            paths.atomic_write_bytes(out_dir / model_file(m).name, data)
-            feats_np = FeatureModel(meta, net.eval()).embed(table.x)
-            source_version = lib.source_version(BUILTIN, m)
-            fmeta = {"source_version": source_version, "inputs_version": INPUTS_VERSION,
-                     "model_digest": _digest(data), "dim": int(net.dim)}  # fmt: skip
-            buf = io.BytesIO()
-            np.savez_compressed(
-                buf,
-                meta=np.array(json.dumps(fmeta)),
-                ids=np.array([r.id for r in table.refs], dtype=np.int32),
-                feats=feats_np,
+            data, feats_np = write_model_files(
+                out_dir, m, net, meta, table, lib.source_version(BUILTIN, m)
             )
-            paths.atomic_write_bytes(out_dir / features_file(m).name, buf.getvalue())
             done[m.value] = _digest(data)
             print(f"{m.value}: model {_digest(data)}, features {feats_np.shape}", file=sys.stderr)
     finally:
         lib.close()
-    ordered = sorted(words)
+    if not words:
+        return done
+    ordered = sorted(vocab)
     aff, best = word_affinities(ordered)
     buf = io.BytesIO()
     meta = {"vocab_version": VOCAB_VERSION, "words": ordered,
@@ -197,15 +236,55 @@ def make_files(data_dir: Path, out_dir: Path = SHIPPED_DIR) -> dict[str, str]:
     return done
 
 
+def same_content(a: Path, b: Path, name: str, *, atol: float = 1e-5) -> bool:
+    """Whether folders ``a`` and ``b`` hold the same shipped ``name`` (a modality or
+    ``signal_words``): equal weights and features within ``atol``, or the same word table."""
+    import torch
+
+    def arrays(path: Path) -> dict[str, Any]:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+
+    if name == "signal_words":
+        x, y = arrays(a / WORDS_FILE.name), arrays(b / WORDS_FILE.name)
+        mx, my = json.loads(str(x["meta"])), json.loads(str(y["meta"]))
+        return mx["words"] == my["words"] and bool(
+            np.allclose(x["affinity"], y["affinity"], atol=1e-3)
+        )
+    m = Modality(name)
+    sa = torch.load(a / model_file(m).name, map_location="cpu", weights_only=True)["state"]
+    sb = torch.load(b / model_file(m).name, map_location="cpu", weights_only=True)["state"]
+    if sa.keys() != sb.keys() or not all(
+        torch.allclose(sa[k].float(), sb[k].float(), atol=atol) for k in sa
+    ):
+        return False
+    fa, fb = arrays(a / features_file(m).name), arrays(b / features_file(m).name)
+    return bool(np.array_equal(fa["ids"], fb["ids"])) and bool(
+        np.allclose(fa["feats"], fb["feats"], atol=1e-4)
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="Remake the shipped default features.")
+    ap = argparse.ArgumentParser(description="Remake (or --check) the shipped default features.")
     ap.add_argument("--data-dir", type=Path, default=None, help="a data dir (default: temporary)")
     ap.add_argument("--out", type=Path, default=SHIPPED_DIR)
+    ap.add_argument("--check", action="store_true", help="remake into a temporary folder and "
+                    "compare with --out; exit 1 when a file differs")  # fmt: skip
+    ap.add_argument("--modality", action="append", default=None, help="only these (repeatable)")
     args = ap.parse_args(argv)
     root = args.data_dir or Path(tempfile.mkdtemp(prefix="kuri-shipped-"))
-    for name, digest in make_files(root, args.out).items():
-        print(f"{name}: {digest}")
-    return 0
+    mods = [Modality(m) for m in args.modality] if args.modality else list(MODALITIES)
+    out = Path(tempfile.mkdtemp(prefix="kuri-shipped-out-")) if args.check else args.out
+    made = make_files(root, out, modalities=mods, words=args.modality is None)
+    bad = 0
+    for name, digest in made.items():
+        if not args.check:
+            print(f"{name}: {digest}")
+            continue
+        same = same_content(args.out, out, name)
+        bad += not same
+        print(f"{name}: {'matches' if same else 'DIFFERS from'} the files in {args.out}")
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
