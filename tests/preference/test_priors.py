@@ -261,9 +261,9 @@ def test_whole_signal_triples_favour_parts_finalized_together() -> None:
         ("bo", {m: refs[m][2] for m in MODALITIES}),
         ("cy", {m: refs[m][2] for m in MODALITIES}),
     ]
-    together = whole_signal_triples(flat, cands, finals, top=3, bonus=0.5)
-    assert together[0][0] == {m: refs[m][2] for m in MODALITIES}  # 3 pairs × 2 users × .5 = 3
-    assert together[0][1] == pytest.approx(0.0 + 3.0)
+    together = whole_signal_triples(flat, cands, finals, top=3, bonus=1.0)
+    assert together[0][0] == {m: refs[m][2] for m in MODALITIES}  # 3 pairs × 2 users × 1 = 6 > 3 × 1.0
+    assert together[0][1] == pytest.approx(0.0 + 6.0)
 
 
 def test_prior_dataclass_reason() -> None:
