@@ -48,7 +48,7 @@ class Explanation:
     shared: tuple[str, ...] = ()
     """What the two have in common, most telling first ("motion", "pitch", "tag bell")."""
     word: str = ""
-    """The signal word matched (source ``signal``)."""
+    """The signal words matched, comma-separated (source ``signal``)."""
     signal: str = ""
     """The signal's label (source ``signal``)."""
 
@@ -64,9 +64,13 @@ class Explanation:
             name: the display name of a behavior (default: its ref).
         """
         if self.ref is None:
-            if self.word:
-                return f"matches “{self.word}”, a word for {self.signal or 'this signal'}"
-            return f"fits {self.signal or 'this signal'}"
+            words = [w.strip() for w in self.word.split(",") if w.strip()]
+            what = self.signal or "this signal"
+            if len(words) > 1:
+                return f"matches {' and '.join(f'“{w}”' for w in words)}, words for {what}"
+            if words:
+                return f"matches “{words[0]}”, a word for {what}"
+            return f"fits {what}"
         label = f"“{name(self.ref)}”" if name is not None else str(self.ref)
         what = f" (same {', '.join(self.shared[:2])})" if self.shared else ""
         if self.source.startswith("you "):

@@ -119,13 +119,69 @@ def shipped_words() -> dict[str, tuple[np.ndarray, tuple[str, ...]]]:
     return {w: (aff[i], tuple(best[i])) for i, w in enumerate(words)}
 
 
+DEFAULT_NAME = "pretrained.{modality}.all.ae.d16"
+"""Name of the default model (as :func:`kuri_customizer.learning.pretrained.pretrained_name`
+gives it; spelled out here so this path needs no torch)."""
+
+_FAST: dict[tuple[str, str, str, str], tuple[list[Any], np.ndarray]] = {}
+
+
+def default_features(
+    data_dir: Path, lib: Any, modality: Modality, *, user: str | None = None
+) -> tuple[list[Any], np.ndarray] | None:
+    """The default features of ``modality`` without loading torch, when they are the shipped
+    ones: no personal or population model exists for it, the library holds only built-in
+    behaviors of it, and the default model is (or, installed now, becomes) the shipped file.
+    None otherwise (the caller goes through
+    :func:`kuri_customizer.learning.embeddings.library_embeddings`). The same array is
+    returned for the same library version."""
+    import re
+
+    root = Path(data_dir)
+    fdir = paths.models_dir(root) / "features"
+    scopes = ["population."]
+    if user:
+        scopes.append("user-" + re.sub(r"[^A-Za-z0-9_+-]", "_", str(user)) + ".")
+    if fdir.is_dir() and any(
+        d.name.startswith(sc + modality.value + ".") for d in fdir.iterdir() for sc in scopes
+    ):
+        return None
+    name = DEFAULT_NAME.format(modality=modality.value)
+    key = (str(root), str(lib.version), modality.value, name)
+    hit = _FAST.get(key)
+    if hit is not None:
+        return hit
+    ptr = fdir / name / "current.json"
+    if ptr.is_file():
+        try:
+            version = int(json.loads(ptr.read_text())["version"])
+            data = (fdir / name / f"v{version:04d}.pt").read_bytes()
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+    else:
+        shipped = shipped_model_bytes(modality, lib.source_version(BUILTIN, modality))
+        if shipped is None:
+            return None
+        refs = list(lib.refs(modality))
+        if any(r.collection != BUILTIN for r in refs):
+            return None
+        install_model(root, name, shipped)
+        data = shipped
+    refs = list(lib.refs(modality))
+    feats = shipped_features(modality, _digest(data), refs)
+    if feats is None:
+        return None
+    feats.setflags(write=False)
+    _FAST[key] = (refs, feats)
+    return refs, feats
+
+
 def install_model(root: Path, name: str, data: bytes) -> Path:
     """Write shipped model bytes as the current version of ``name`` in ``root`` (atomic)."""
-    from kuri_customizer.learning.models import features_dir, versions
-
-    d = features_dir(root) / name
+    d = paths.models_dir(Path(root)) / "features" / name
     d.mkdir(parents=True, exist_ok=True)
-    version = (versions(root, name) or [0])[-1] + 1
+    found = [int(p.stem[1:]) for p in d.glob("v*.pt") if p.stem[1:].isdigit()]
+    version = max(found, default=0) + 1
     path = d / f"v{version:04d}.pt"
     paths.atomic_write_bytes(path, data)
     paths.atomic_write_text(d / "current.json", json.dumps({"version": version}) + "\n")

@@ -70,9 +70,15 @@ def library_features_provider(
     memo: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # modality → (content, hybrid)
 
     def provide(modality: Modality, signal: Signal) -> tuple[Sequence[BehaviorRef], np.ndarray]:
-        from kuri_customizer.learning.embeddings import library_embeddings
+        from kuri_customizer.learning.shipped import default_features
 
-        refs, content = library_embeddings(data_dir, lib, modality, user=user, signal=signal)
+        fast = default_features(data_dir, lib, modality, user=user)  # no torch on a fresh install
+        if fast is not None:
+            refs, content = fast
+        else:
+            from kuri_customizer.learning.embeddings import library_embeddings
+
+            refs, content = library_embeddings(data_dir, lib, modality, user=user, signal=signal)
         if not tags:
             return refs, content
         from kuri_customizer.learning.tagfeatures import hybrid_features
@@ -507,7 +513,12 @@ class Suggester:
         if self.library is None:
             return None
         if st.groups is None or st.groups.shape[0] != len(st.refs):
-            st.groups = attribute_groups(self.library.get_many(st.refs))
+            from kuri_customizer.learning.tagfeatures import modality_records
+
+            refs, recs = modality_records(self.library, st.refs[0].modality)
+            if refs != st.refs:
+                recs = self.library.get_many(st.refs)
+            st.groups = attribute_groups(recs)
         return st.groups
 
     def suggest(
@@ -613,8 +624,8 @@ class Suggester:
         """Best behavior per modality, whole-signal triples, and other users' finalized
         signals scored for this user.
 
-        Triples are drawn from each modality's ``pool`` best allowed behaviors plus the parts
-        of other users' finals for the signal, scored by the sum of the parts' standardized
+        Triples are drawn from each modality's ``pool`` suggestions (:meth:`suggest`: diverse)
+        plus the parts of other users' finals for the signal, scored by the sum of the parts' standardized
         :meth:`ranking` scores plus :data:`TOGETHER_BONUS` for each pair of parts that another
         user finalized together; no two triples share a part in every modality.
         """
@@ -623,15 +634,14 @@ class Suggester:
         standardized: dict[Modality, tuple[dict[BehaviorRef, int], np.ndarray]] = {}
         cands: dict[Modality, list[BehaviorRef]] = {}
         for mod in MODALITIES:
-            picks = self.suggest(sig, mod, top=1)
+            picks = self.suggest(sig, mod, top=pool)  # diverse: no two variants of one recipe
             best[mod] = picks[0] if picks else None
             st = self._synced(sig, mod)
             if not st.refs:
                 continue
-            sc, allowed, _ = self._ranking(st, sig, mod)
+            sc, _, _ = self._ranking(st, sig, mod)
             standardized[mod] = (st.index, _z(sc))
-            key = np.where(allowed, sc, sc - 1e9)
-            cands[mod] = [st.refs[int(i)] for i in np.argsort(-key, kind="stable")[:pool]]
+            cands[mod] = [p.ref for p in picks]
         finals: list[tuple[str, dict[Modality, BehaviorRef | None]]] = []
         for u in self.store.list_users():
             if u.name == self.user:

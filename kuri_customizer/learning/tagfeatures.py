@@ -32,7 +32,38 @@ TAG_DIM = 32
 """Dimensions of the tag block of the app's features."""
 
 _CACHE: dict[tuple[str, str, int, int], tuple[list[BehaviorRef], np.ndarray]] = {}
+_RECORDS: dict[tuple[str, str, int, int], tuple[list[BehaviorRef], list[Any]]] = {}
 _LOCK = threading.Lock()
+
+
+def modality_records(lib: Any, modality: Modality | str) -> tuple[list[BehaviorRef], list[Any]]:
+    """Every behavior of ``modality`` (library order) and its record, read in one query and
+    cached in memory per (library, version, modality); do not modify the lists."""
+    m = parse_modality(modality)
+    key = (f"{id(lib)}:{lib.version}", m.value, -1, -1)
+    with _LOCK:
+        hit = _RECORDS.get(key)
+    if hit is not None:
+        return hit
+    refs = lib.refs(m)
+    recs: list[Any] | None = None
+    if hasattr(lib, "execute"):  # one query instead of one per behavior
+        from kuri_customizer.library.catalog import _COLUMNS, _behavior
+
+        rows = lib.execute(
+            f"SELECT {_COLUMNS} FROM lib_behaviors WHERE modality=? "
+            "ORDER BY coll_order, collection, id",
+            (m.value,),
+        )
+        recs = [_behavior(r) for r in rows]
+        if [b.ref for b in recs] != list(refs):
+            recs = None
+    if recs is None:
+        recs = list(lib.get_many(refs))
+    result = (list(refs), recs)
+    with _LOCK:
+        _RECORDS[key] = result
+    return result
 
 
 def tfidf_bag(tag_lists: Sequence[Sequence[str]], *, min_count: int = 2) -> tuple[Any, list[str]]:
@@ -99,8 +130,8 @@ def tag_embeddings(
         hit = _CACHE.get(key)
     if hit is not None:
         return hit
-    refs = lib.refs(m)
-    tags = [b.tags for b in lib.get_many(refs)]
+    refs, recs = modality_records(lib, m)
+    tags = [b.tags for b in recs]
     bag, _ = tfidf_bag(tags)
     emb = randomized_svd_rows(bag, dim, rng=np.random.default_rng(seed)).astype(np.float32)
     emb.setflags(write=False)

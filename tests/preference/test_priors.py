@@ -48,7 +48,7 @@ def test_tag_matches_rank_a_behavior_first_for_its_signal() -> None:
     assert scores.shape == (5, 4)
     order = [int(np.argmax(scores[:, j])) for j in range(4)]
     assert order == [1, 0, 2, 3]  # idle, searching, has_item, has_info
-    assert top[0][1] == "scan" and top[4] == ["", "", "", ""]
+    assert top[0][1] == "scan, left" and top[4] == ["", "", "", ""]
 
 
 def test_behavior_words_are_tags_then_name_and_description_words() -> None:
@@ -115,7 +115,7 @@ def test_before_evidence_the_suggester_ranks_by_the_prior_and_says_which_word(  
     assert {s.basis for s in top} == {"signal"}
     for s in top:
         assert s.explanation is not None and s.explanation.ref is None and s.explanation.word
-        assert s.explanation.word in s.explanation.render()
+        assert s.explanation.word.split(", ")[0] in s.explanation.render()
     assert sug.order("searching", "kinetic", refs[:50])[0] == max(
         refs[:50], key=lambda r: p.scores[r.id]
     )
@@ -241,6 +241,8 @@ def test_explanations_render_names_and_signal_words() -> None:
     assert Explanation(ref, 0.5, "finalized by bo").text == "resembles visual:4, finalized by bo"
     w = Explanation(None, 0.0, "signal", word="scan", signal="searching")
     assert w.render() == "matches “scan”, a word for searching"
+    two = Explanation(None, 0.0, "signal", word="still, soft", signal="idle")
+    assert two.render() == "matches “still” and “soft”, words for idle"
 
 
 def test_whole_signal_triples_favour_parts_finalized_together() -> None:
@@ -262,7 +264,9 @@ def test_whole_signal_triples_favour_parts_finalized_together() -> None:
         ("cy", {m: refs[m][2] for m in MODALITIES}),
     ]
     together = whole_signal_triples(flat, cands, finals, top=3, bonus=1.0)
-    assert together[0][0] == {m: refs[m][2] for m in MODALITIES}  # 3 pairs × 2 users × 1 = 6 > 3 × 1.0
+    assert together[0][0] == {
+        m: refs[m][2] for m in MODALITIES
+    }  # 3 pairs × 2 users × 1 = 6 > 3 × 1.0
     assert together[0][1] == pytest.approx(0.0 + 6.0)
 
 
