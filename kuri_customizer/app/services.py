@@ -108,6 +108,9 @@ class Services:
         self._pool: Any = None
         self._suggester_factory = suggester_factory
         self.learning = learning
+        self.explore_wait_s = 5.0
+        """How long the first Explore list of a (user, signal, modality) waits for the
+        learning layer's ordering (a fresh install's is ready in a few seconds)."""
 
     # ----------------------------------------------------------------- opening
     def open(self, *, progress: Callable[[LibraryStatus], None] | None = None) -> None:
@@ -407,10 +410,19 @@ class Services:
         ranking (the signal's prior before any evidence, the same ordering as the quick
         choice, the five to rank and the suggestions); with tags only, the tagged behaviors in
         that ordering; with a query, the text matches ordered by ``mode``
-        (:data:`SEARCH_ORDERS`). Until the learning layer is ready: the library's own order.
+        (:data:`SEARCH_ORDERS`). The first list waits up to :attr:`explore_wait_s` for the
+        learning layer; if it is not ready by then, the library's own order.
         """
         if not query.strip() and not tags:
             suggester = self._warm(user, signal, modality)
+            end = time.monotonic() + self.explore_wait_s  # the first list of a fresh install
+            while suggester is None and self._suggester(user) is not None:
+                with self._lock:
+                    failed = (user, signal, modality) in self._learn_errors
+                if failed or time.monotonic() > end:
+                    break
+                time.sleep(0.05)
+                suggester = self._warm(user, signal, modality)
             ready = suggester is not None and hasattr(suggester, "top")
             if ready and self._learn_lock.acquire(timeout=0.5):
                 try:

@@ -188,7 +188,10 @@ def test_the_suggestions_panel_follows_the_quick_choice_answers(reading) -> None
     assert len(r.bell) == 72 and r.n_items == 972
     assert len(r.before) == 5 and len(r.after) == 5
     assert len(r.before_names) == 5 and all(n for n in r.after_names)
-    assert _n_bell(r, r.before) <= 1  # the base rate: 5 × 7.4 % = .37
+    # Before any answer the panel shows what fits has_info (the signal prior): doorbells are
+    # has_info sounds, so up to three of the five may be bells; no more, as two ding-dongs
+    # differing only in timbre are never both shown.
+    assert _n_bell(r, r.before) <= 3
     assert r.after != r.before  # the panel changed with the answers
     assert len(r.asked) == N_ANSWERS and all(len(set(q)) == 3 for q in r.asked)
     # what the page clicked is what the store holds; "none of these" is stored as None
