@@ -450,8 +450,9 @@ class Services:
         """``behaviors`` in the suggester's ordering (as is until it is ready).
 
         With a ``query`` the list is a text search's, best match first, and ``mode`` says how
-        the two orders meet: ``tiebreak`` keeps behaviors that match more of the query's
-        words first and orders each such tier by the user's model; ``blend`` fuses the text
+        the two orders meet: ``tiebreak`` keeps behaviors that match the query's words better
+        first (each word held: 2, only a synonym: 1) and orders each such tier by the user's
+        model; ``blend`` fuses the text
         rank and the model's rank (reciprocal rank fusion, k = 60; Cormack et al. 2009).
         """
         if not behaviors:
@@ -630,13 +631,18 @@ def _one_torch_thread() -> None:
 
 
 def _query_tiers(query: str, behaviors: Sequence[Behavior]) -> dict[BehaviorRef, int]:
-    """Per behavior, how many of the query's words (or a synonym, or a word they begin) its
-    name, tags or description hold."""
+    """Per behavior, how well its name, tags and description hold the query's words: 2 per
+    word they hold (or a word it begins), 1 per word only a synonym of which they hold."""
     from kuri_customizer.library.search import synonyms, words
 
     groups = [synonyms(w) for w in dict.fromkeys(words(query))]
     out: dict[BehaviorRef, int] = {}
     for b in behaviors:
         tokens = set(b.tags) | set(_TOKEN.findall(f"{b.name} {b.description}".lower()))
-        out[b.ref] = sum(any(t.startswith(g) for g in group for t in tokens) for group in groups)
+        out[b.ref] = sum(
+            2
+            if any(t.startswith(group[0]) for t in tokens)
+            else int(any(t.startswith(g) for g in group[1:] for t in tokens))
+            for group in groups
+        )
     return out
