@@ -111,7 +111,12 @@ def main() -> None:
         "the app's [content | tags]": normalize(hybrid_features(refs, ae, lib, Modality.KINETIC)),
     }
     conditions = ["none", "queries", *[f"queries + tries {w:g}" for w in WEIGHTS]]
-    conditions += ["tries .3 only", "nearest tried"]
+    blends = (0.01, 0.1, 0.5)  # weight of the standardized prior beside z(nearest tried)
+    conditions += ["tries .3 only", "nearest tried", "signal prior"]
+    conditions += [f"nearest tried + {b:g} prior" for b in blends]
+    from kuri_customizer.learning.priors import SignalPrior
+
+    prior = SignalPrior(home, lib)
     results: dict[str, dict[str, list[float]]] = {
         name: {c: [] for c in conditions} for name in features
     }
@@ -154,12 +159,22 @@ def main() -> None:
                     )
                 got = posterior_scores(f, tries[0.3], seed=case)
                 res["tries .3 only"].append(0.5 if got is None else percentile(got, target))
+                p = prior.prior(fin.signal, Modality.KINETIC)
+                assert p is not None and [r.id for r in p.refs] == [r.id for r in refs]
+                res["signal prior"].append(percentile(p.scores, target))
                 if tried_rows:
                     unit = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-12)
                     near = (unit @ unit[tried_rows].T).max(axis=1)
                     res["nearest tried"].append(percentile(near, target))
+                    z = (near - near.mean()) / (near.std() + 1e-12)
+                    for b in blends:  # as the Suggester's "tries" basis with PRIOR_* = b
+                        res[f"nearest tried + {b:g} prior"].append(
+                            percentile(z + b * p.scores, target)
+                        )
                 else:
                     res["nearest tried"].append(0.5)
+                    for b in blends:
+                        res[f"nearest tried + {b:g} prior"].append(percentile(p.scores, target))
 
     print(
         f"\n## Where the designer's final kinetic behavior ranks ({n_cases} designer × signal "

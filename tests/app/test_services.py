@@ -73,6 +73,7 @@ def test_learning_off_says_what_suggestions_need(fake_services):
 def test_order_queries_and_suggestions_once_the_model_is_warm(fake_services):
     fake_services.learning = True
     fake_services._suggester_factory = FakeSuggester
+    fake_services.explore_wait_s = 0.0  # do not wait for the warm-up: see the next test
     s = ClientSession(fake_services, player=fake_services.make_player([]))
     s.select_user("ann")
     first = s.search(Modality.KINETIC, "")
@@ -93,6 +94,17 @@ def test_order_queries_and_suggestions_once_the_model_is_warm(fake_services):
     s.try_option(sugg[1].ref, context="suggestions")
     rows = [p for p in fake_services.store.presented_sets(user="ann") if p.context == "suggestions"]
     assert [r.id for r in rows[-1].explored] == [139]
+
+
+def test_the_first_explore_list_waits_for_the_ordering(fake_services):
+    """A fresh install's ordering is ready in seconds: the first list already uses it."""
+    fake_services.learning = True
+    fake_services._suggester_factory = FakeSuggester
+    s = ClientSession(fake_services, player=fake_services.make_player([]))
+    s.select_user("ann")
+    first = s.search(Modality.KINETIC, "")
+    ids = [r.id for r in first.refs]
+    assert ids == sorted(ids, reverse=True) and len(ids) == 100
 
 
 def test_first_features_are_computed_outside_the_learning_lock(fake_services):
