@@ -149,9 +149,12 @@ class SignalSuggestion:
     pair of parts other users finalized together for this signal."""
 
 
-PRIOR_BLEND = 0.5
+PRIOR_BLEND = 0.1
 """Weight of the (standardized) prior added to the standardized score of tries, of the
-population, and — divided by 1 + the number of answers and rankings — of the posterior."""
+population, and — divided by 1 + the number of answers and rankings — of the posterior.
+On the study's designers (``benchmarks/bench_tries_real.py``) .1 beside nearest-tried raised
+the final's median percentile .754 → .808 and its top-10 % share .31 → .36 for a mean of
+.697 → .686; .5 lowered all three."""
 
 TOGETHER_BONUS = 0.5
 """Whole-signal score per pair of parts other users finalized together (per user)."""
