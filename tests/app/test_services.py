@@ -6,20 +6,15 @@ import time
 from dataclasses import dataclass
 
 from kuri_customizer.app.session import ClientSession
+from kuri_customizer.learning.explain import Explanation
 from kuri_customizer.names import BehaviorRef, Modality, Signal
-
-
-@dataclass
-class _Expl:
-    ref: BehaviorRef
-    source: str
 
 
 @dataclass
 class _Sug:
     ref: BehaviorRef
     score: float
-    explanation: _Expl | None
+    explanation: Explanation | None
 
 
 class FakeSuggester:
@@ -51,8 +46,10 @@ class FakeSuggester:
             _Sug(
                 BehaviorRef.builtin(modality, 140 - i),
                 1.0 - 0.1 * i,
-                _Expl(
-                    BehaviorRef.builtin(modality, 3), "you chose" if i == 0 else "finalized by bo"
+                Explanation(
+                    BehaviorRef.builtin(modality, 3),
+                    0.9,
+                    "you chose" if i == 0 else "finalized by bo",
                 ),
             )
             for i in range(top)
@@ -76,6 +73,7 @@ def test_learning_off_says_what_suggestions_need(fake_services):
 def test_order_queries_and_suggestions_once_the_model_is_warm(fake_services):
     fake_services.learning = True
     fake_services._suggester_factory = FakeSuggester
+    fake_services.explore_wait_s = 0.0  # do not wait for the warm-up: see the next test
     s = ClientSession(fake_services, player=fake_services.make_player([]))
     s.select_user("ann")
     first = s.search(Modality.KINETIC, "")
@@ -96,6 +94,17 @@ def test_order_queries_and_suggestions_once_the_model_is_warm(fake_services):
     s.try_option(sugg[1].ref, context="suggestions")
     rows = [p for p in fake_services.store.presented_sets(user="ann") if p.context == "suggestions"]
     assert [r.id for r in rows[-1].explored] == [139]
+
+
+def test_the_first_explore_list_waits_for_the_ordering(fake_services):
+    """A fresh install's ordering is ready in seconds: the first list already uses it."""
+    fake_services.learning = True
+    fake_services._suggester_factory = FakeSuggester
+    s = ClientSession(fake_services, player=fake_services.make_player([]))
+    s.select_user("ann")
+    first = s.search(Modality.KINETIC, "")
+    ids = [r.id for r in first.refs]
+    assert ids == sorted(ids, reverse=True) and len(ids) == 100
 
 
 def test_first_features_are_computed_outside_the_learning_lock(fake_services):
