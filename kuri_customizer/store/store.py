@@ -80,7 +80,9 @@ class Store(queries.StoreReads):
         self.path = Path(path)
         self._timeout_s = timeout_s
         self._local = threading.local()
-        self._conns: list[sqlite3.Connection] = []
+        # one connection per live thread; those of threads that ended are closed (a server
+        # that starts a thread per page would otherwise keep one connection per page)
+        self._conns: list[tuple[threading.Thread, sqlite3.Connection]] = []
         self._conns_lock = threading.Lock()
         self._closed = False
         self.create_users = create_users
@@ -125,7 +127,12 @@ class Store(queries.StoreReads):
                 raise KuriError(f"database {self.path}: cannot open it ({exc})") from exc
             self._local.conn = conn
             with self._conns_lock:
-                self._conns.append(conn)
+                dead = [c for t, c in self._conns if not t.is_alive()]
+                self._conns = [(t, c) for t, c in self._conns if t.is_alive()]
+                self._conns.append((threading.current_thread(), conn))
+            for old in dead:
+                with contextlib.suppress(sqlite3.Error):
+                    old.close()
         return conn
 
     @contextmanager
@@ -148,7 +155,7 @@ class Store(queries.StoreReads):
         """Close every connection (further calls raise KuriError)."""
         self._closed = True
         with self._conns_lock:
-            conns, self._conns = self._conns, []
+            conns, self._conns = [c for _, c in self._conns], []
         for conn in conns:
             with contextlib.suppress(sqlite3.Error):
                 conn.close()
