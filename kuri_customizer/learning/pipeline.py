@@ -122,6 +122,7 @@ def train_model(
         "scope": scope,
         "signal": signal.value if signal else None,
         "source": source,
+        "study_dir": str(Path(study_dir).resolve()) if study_dir and source != "local" else None,
         "user": user,
         "data_fingerprint": fingerprint(sets, source, include_queries, collection),
         "library_version": table.version,

@@ -273,3 +273,33 @@ def test_whole_signal_triples_favour_parts_finalized_together() -> None:
 def test_prior_dataclass_reason() -> None:
     p = Prior((BehaviorRef.builtin("kinetic", 0),), np.zeros(1), ("scan",))
     assert "scan" in p.reason(0, Signal.SEARCHING)
+
+
+def test_without_a_population_model_there_are_no_designer_finals(lib_home) -> None:  # type: ignore[no-untyped-def]
+    root, lib = lib_home
+    assert SignalPrior(root, lib).designer_finals("idle", "kinetic") == []
+
+
+@pytest.mark.study
+def test_the_study_designers_finals_join_the_population(lib_home, study_dir, fake_store) -> None:  # type: ignore[no-untyped-def]
+    from kuri_customizer.learning.study import load_final_signals
+
+    root, lib = lib_home
+    prior = SignalPrior(root, lib, study_dir=study_dir)
+    got = prior.designer_finals("searching", "kinetic")
+    want = {
+        f.kinetic
+        for f in load_final_signals(study_dir)
+        if f.signal is Signal.SEARCHING and f.kinetic is not None
+    }
+    assert {r.id for r in got} == want and all(r.collection == "builtin" for r in got)
+    refs, feats = _features(lib, Modality.KINETIC)
+    fake_store.users += ["ann"]
+    sug = Suggester(
+        fake_store, lambda m, s: (refs, feats), user="ann", n_particles=128, prior=prior
+    )
+    top = sug.suggest("searching", "kinetic", top=3)
+    assert {s.basis for s in top} == {"population"}
+    assert all(
+        s.explanation and s.explanation.source == "finalized by a study designer" for s in top
+    )
