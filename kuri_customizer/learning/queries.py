@@ -88,8 +88,10 @@ def candidate_pool(
     n_top: int,
     rng: np.random.Generator,
     exclude: np.ndarray | None = None,
+    scores: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Indices of the candidate pool: ``n_top`` best by expected reward + uniform rest."""
+    """Indices of the candidate pool: ``n_top`` best by ``scores`` (default: the expected
+    reward) + uniform rest."""
     n = features.shape[0]
     allowed = np.ones(n, dtype=bool)
     if exclude is not None and len(exclude):
@@ -98,11 +100,8 @@ def candidate_pool(
     if ids.size <= pool_size:
         return ids
     n_top = min(n_top, pool_size)
-    top = (
-        ids[np.argsort(-belief.expected_reward(features[ids]), kind="stable")[:n_top]]
-        if n_top
-        else ids[:0]
-    )
+    rank = belief.expected_reward(features[ids]) if scores is None else np.asarray(scores)[ids]
+    top = ids[np.argsort(-rank, kind="stable")[:n_top]] if n_top else ids[:0]
     rest = np.setdiff1d(ids, top, assume_unique=True)
     extra = rng.choice(rest, pool_size - top.size, replace=False)
     return np.concatenate([top, extra])
@@ -121,6 +120,7 @@ def select_query(
     max_sweeps: int = 3,
     none_option: bool = True,
     exclude: np.ndarray | None = None,
+    scores: np.ndarray | None = None,
 ) -> np.ndarray:
     """The k options whose answer is expected to tell the most about the reward.
 
@@ -136,6 +136,8 @@ def select_query(
         max_sweeps: coordinate-ascent sweeps per start.
         none_option: the query offers "none of these".
         exclude: indices never to show (e.g. rejected items).
+        scores: shape (N,), what the ``n_top`` slots are chosen by (default: the expected
+            reward; the Suggester passes its ordering, the signal's prior before evidence).
 
     Returns:
         Shape (k,): indices into ``features``, distinct.
@@ -156,6 +158,7 @@ def select_query(
             max_sweeps=max_sweeps,
             none_option=none_option,
             exclude=exclude,
+            scores=scores,
         )
 
 
@@ -172,8 +175,11 @@ def _select(
     max_sweeps: int,
     none_option: bool,
     exclude: np.ndarray | None,
+    scores: np.ndarray | None = None,
 ) -> np.ndarray:
-    pool = candidate_pool(belief, f, pool_size=pool_size, n_top=n_top, rng=rng, exclude=exclude)
+    pool = candidate_pool(
+        belief, f, pool_size=pool_size, n_top=n_top, rng=rng, exclude=exclude, scores=scores
+    )
     if pool.size < k:
         raise ValidationError(f"select_query: need at least k={k} candidates, got {pool.size}")
     u_all = np.asarray(belief.reward_samples(f[pool]), dtype=np.float64)  # (M, P)

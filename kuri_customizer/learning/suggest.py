@@ -391,11 +391,26 @@ class Suggester:
     def next_query(
         self, signal: Signal | str, modality: Modality | str, *, k: int = 3, pool_size: int = 500
     ) -> list[BehaviorRef]:
-        """The k options of the next quick choice, by expected information gain."""
-        st = self._synced(signal, modality)
+        """The k options of the next quick choice, by expected information gain over a pool
+        drawn from :meth:`ranking`'s ordering (before any answer: its ``pool_size`` best)."""
+        sig, mod = parse_signal(signal), parse_modality(modality)
+        st = self._synced(sig, mod)
         rng = np.random.default_rng([self.seed, st.n_evidence, len(st.seen)])
         excl = np.array([st.index[r] for r in st.rejected if r in st.index], dtype=np.int64)
-        idx = select_query(st.model, st.feats, k=k, pool_size=pool_size, rng=rng, exclude=excl)
+        scores, _, basis = self._ranking(st, sig, mod)
+        # before any answer the pool is the best of the ordering (the signal's prior, tries or
+        # the population); after, its 50 best plus a uniform rest
+        n_top = pool_size if st.n_evidence == 0 and basis != "prior" else 50
+        idx = select_query(
+            st.model,
+            st.feats,
+            k=k,
+            pool_size=pool_size,
+            rng=rng,
+            exclude=excl,
+            scores=scores,
+            n_top=n_top,
+        )
         return [st.refs[i] for i in idx]
 
     def _exemplars(

@@ -303,3 +303,23 @@ def test_the_study_designers_finals_join_the_population(lib_home, study_dir, fak
     assert all(
         s.explanation and s.explanation.source == "finalized by a study designer" for s in top
     )
+
+
+def test_the_first_quick_choice_comes_from_the_best_of_the_ordering(lib_home, fake_store) -> None:  # type: ignore[no-untyped-def]
+    root, lib = lib_home
+    refs, feats = _features(lib, Modality.VISUAL)
+    fake_store.users += ["ann"]
+    sug = Suggester(
+        fake_store,
+        lambda m, s: (refs, feats),
+        user="ann",
+        n_particles=128,
+        prior=SignalPrior(root, lib),
+    )
+    _, scores, _, _ = sug.ranking("has_info", "visual")
+    best = {refs[int(i)] for i in np.argsort(-scores, kind="stable")[:500]}
+    opts = sug.next_query("has_info", "visual")
+    assert len(set(opts)) == 3 and set(opts) <= best
+    fake_store.log_query_answer("ann", "has_info", "visual", opts, None)
+    after = sug.next_query("has_info", "visual")  # 50 best + a uniform rest from now on
+    assert len(set(after)) == 3 and not set(after) & set(opts)
