@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs everything kuri-customizer needs into ./.venv: Debian packages (when run as root or
 # with sudo), torch 2.13.0 (the CPU build; see README for other machines), the package itself
-# (editable) with its audio, text and test extras. Safe to run again; it only adds what is missing.
+# (editable) with its audio, text, test and ros2 extras. Safe to run again; it only adds what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -22,5 +22,5 @@ PY=${PYTHON:-python3}
 .venv/bin/python -m pip install -q --upgrade pip
 # The local CPU build; an unpinned torch would pull a multi-GB CUDA build.
 .venv/bin/python -c "import torch" 2>/dev/null || .venv/bin/python -m pip install -q "torch==${TORCH_VERSION:-2.13.0}"
-.venv/bin/python -m pip install -q -e ".[audio,text,test]"
+.venv/bin/python -m pip install -q -e ".[audio,text,test,ros2]"
 echo "installed: $(.venv/bin/kuri-customizer --version 2>/dev/null || echo kuri-customizer)"

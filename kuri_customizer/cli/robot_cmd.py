@@ -5,6 +5,8 @@ kuri-customizer robot check --collection mine --json
 kuri-customizer play kinetic:83 visual:12 auditory:5 --record run.npz
 kuri-customizer play kinetic:83 --fast --record run.npz
 kuri-customizer play --config bundle.zip --signal idle --output ros --dry-run
+kuri-customizer play --config bundle.zip --signal idle --output ros2 --namespace kuri
+kuri-customizer robot serve --ros2 --namespace kuri
 kuri-customizer render kinetic:83 --time 2.5 -o mid.png
 """
 
@@ -23,17 +25,38 @@ from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.names import Modality
 
 robot_app = typer.Typer(
-    help="The simulated Kuri: tracking checks of the head controller.", no_args_is_help=True
+    help="The simulated Kuri: tracking checks of the head controller, a ROS 2 robot node.",
+    no_args_is_help=True,
 )
 
 BackendOpt = Annotated[
     str, typer.Option("--backend", "-b", help="Simulation backend: mujoco or pybullet.")
 ]
+NamespaceOpt = Annotated[
+    str, typer.Option("--namespace", help="ROS 2: the node's namespace (topics resolve under it).")
+]
+TopicOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--topic",
+        help="ROS 2: rename a topic, KEY=NAME (head, eyelids, image, chest_light, sound_start, "
+        "joint_states); repeatable.",
+    ),
+]
+NetworkOpt = Annotated[
+    str,
+    typer.Option(
+        "--ros2-network",
+        help="ROS 2: loopback (the shipped 127.0.0.1-only Fast DDS profile) or environment "
+        "(the ROS environment variables as set, for a robot on a real network).",
+    ),
+]
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``robot check``, ``play`` and ``render`` to the CLI."""
+    """Add ``robot check``, ``robot serve``, ``play`` and ``render`` to the CLI."""
     robot_app.command("check")(check)
+    robot_app.command("serve")(serve)
     app.add_typer(robot_app, name="robot")
     app.command("play")(play)
     app.command("render")(render)
@@ -184,11 +207,23 @@ def play(
         str | None, typer.Option("--signal", help="With --config: the signal to play.")
     ] = None,
     output: Annotated[
-        str | None, typer.Option("--output", help="Also send the playback to: ros.")
+        str | None,
+        typer.Option(
+            "--output", help="Also send the playback to: ros (ROS 1 goals) or ros2 (topics)."
+        ),
     ] = None,
     dry_run: Annotated[
         bool, typer.Option("--dry-run", help="With --output ros: print the goals, send nothing.")
     ] = False,
+    namespace: NamespaceOpt = "",
+    topic: TopicOpt = None,
+    ros2_network: NetworkOpt = "loopback",
+    wait_s: Annotated[
+        float,
+        typer.Option(
+            "--wait", help="With --output ros2: seconds to wait for the robot's subscribers."
+        ),
+    ] = 10.0,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -198,10 +233,14 @@ def play(
 
     if record is not None and record.suffix.lower() != ".npz":
         raise ValidationError(f"--record {record}: expected a file name ending in .npz")
-    if output not in (None, "ros"):
-        raise ValidationError(f"--output {output!r}: expected ros")
+    if output not in (None, "ros", "ros2"):
+        raise ValidationError(f"--output {output!r}: expected ros or ros2")
     if dry_run and output != "ros":
         raise ValidationError("--dry-run: only meaningful with --output ros")
+    if output != "ros2" and (namespace or topic or ros2_network != "loopback"):
+        raise ValidationError("--namespace / --topic / --ros2-network: only with --output ros2")
+    if not (math.isfinite(wait_s) and wait_s >= 0):
+        raise ValidationError(f"--wait {wait_s}: expected seconds >= 0")
     if cycles is not None and not loop:
         raise ValidationError("--cycles: only meaningful with --loop")
     if loop and not realtime and cycles is None:
@@ -222,11 +261,25 @@ def play(
         # sends one timed FollowJointTrajectory goal per controller instead of a goal per tick.
         ros.set_signal(visual=visual, auditory=auditory, kinetic=kinetic)
         outputs.append(ros)
-    player = SignalPlayer(backend, outputs, realtime=realtime)
+    ros2 = None
+    if output == "ros2":
+        ros2 = _ros2_output(visual, auditory, kinetic, namespace, topic, ros2_network, wait_s)
+        outputs.append(ros2)
+    try:
+        player = SignalPlayer(backend, outputs, realtime=realtime)
+    except BaseException:
+        if ros2 is not None:
+            ros2.close()
+        raise
     with warnings.catch_warnings():
         # A missing sound device and the like: one plain line, not a Python warning dump.
         warnings.showwarning = _one_line_warning
-        interrupted = _run_player(player, visual, auditory, kinetic, loop, cycles, labels)
+        try:
+            interrupted = _run_player(player, visual, auditory, kinetic, loop, cycles, labels)
+        finally:
+            if ros2 is not None:
+                ros2.linger(0.3)  # reliable messages still in flight reach the robot
+                ros2.close()
     timing = recorder.timing()
     timing_out = {k: (None if math.isnan(v) else round(v, 6)) for k, v in timing.items()}
     result: dict[str, Any] = {
@@ -240,6 +293,8 @@ def play(
         "timing": timing_out,
         "record": str(record) if record else None,
     }
+    if ros2 is not None:
+        result["ros2"] = {"topics": ros2.resolved_topics(), "published": dict(ros2.counts)}
     if json_out:
         print_json(result)
     else:
@@ -252,10 +307,115 @@ def play(
             f"joint rate {t['joint_rate_hz']} Hz, frame rate {t['frame_rate_hz']} Hz, "
             f"start skew {t['start_skew_s']} s"
         )
+        if ros2 is not None:
+            c = ros2.counts
+            typer.echo(
+                f"ros2: {c['trajectories']} trajectories on {ros2.resolved_topics()['head']} and "
+                f"{ros2.resolved_topics()['eyelids']}, {c['images']} images, "
+                f"{c['chest_light']} chest-light colours, {c['sound_starts']} sound starts"
+            )
         if record:
             typer.echo(f"recorded {record}")
     if player.last_reason.startswith("error"):
         raise KuriError(f"playback failed: {player.last_reason[len('error: ') :]}")
+    if interrupted:
+        raise typer.Exit(130)
+
+
+def _ros2_output(
+    visual: Any,
+    auditory: Any,
+    kinetic: Any,
+    namespace: str,
+    topic: list[str] | None,
+    network: str,
+    wait_s: float,
+) -> Any:
+    """The ROS 2 output of ``play``, connected: it returns once the robot's subscribers matched."""
+    from kuri_customizer.export.ros2_output import Ros2Output, Ros2Topics
+
+    topics = Ros2Topics.with_overrides(topic)
+    out = Ros2Output(namespace=namespace, topics=topics, network=network)
+    try:
+        out.set_signal(visual=visual, auditory=auditory, kinetic=kinetic)
+        keys = ("head", "eyelids") if kinetic is not None else ("image",) if visual else ()
+        if keys:
+            out.wait_for_subscribers(wait_s, keys=keys)
+    except BaseException:
+        out.close()
+        raise
+    return out
+
+
+def serve(
+    ros2: Annotated[
+        bool, typer.Option("--ros2", help="Serve the simulated Kuri as a ROS 2 node.")
+    ] = False,
+    backend: BackendOpt = "mujoco",
+    namespace: NamespaceOpt = "",
+    topic: TopicOpt = None,
+    ros2_network: NetworkOpt = "loopback",
+    duration: Annotated[
+        float | None,
+        typer.Option("--duration", help="Stop after this many seconds (default: until Ctrl-C)."),
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run the simulated Kuri as a robot: it executes the JointTrajectory topics in the
+    simulator (as the app) and publishes sensor_msgs/JointState at 30 Hz."""
+    import signal as signals
+    import threading
+
+    if not ros2:
+        raise ValidationError("robot serve: give --ros2 (the robot's only transport for now)")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ValidationError(f"--duration {duration}: expected seconds > 0")
+    from kuri_customizer.export.ros2_output import Ros2Topics
+    from kuri_customizer.robot.ros2_serve import SimulatedKuri
+
+    topics = Ros2Topics.with_overrides(topic)
+    sim = SimulatedKuri(backend=backend, namespace=namespace, topics=topics, network=ros2_network)
+    done = threading.Event()
+    previous = signals.signal(signals.SIGTERM, lambda *_: done.set())
+    interrupted = False
+    try:
+        sim.start()
+        names = sim.resolved_topics()
+        typer.echo(
+            f"serving the simulated Kuri ({backend}) on ROS 2: trajectories from {names['head']} "
+            f"and {names['eyelids']}, joint states on {names['joint_states']} at "
+            f"{sim.rate_hz:g} Hz (Ctrl-C to stop)",
+            err=True,
+        )
+        try:
+            done.wait(duration)
+        except KeyboardInterrupt:
+            interrupted = True
+    finally:
+        signals.signal(signals.SIGTERM, previous)
+        stats = sim.stats()
+        sim.stop()
+    summary = {
+        "backend": backend,
+        "topics": names,
+        "trajectories": stats["trajectories"],
+        "joint_states": stats["joint_states"],
+        "joint_state_rate_hz": stats["joint_state_rate_hz"],
+        "images": stats["images"],
+        "image_rate_hz": stats["image_rate_hz"],
+        "image_size": stats["image_size"],
+        "chest_light": stats["chest_light"],
+        "sound_starts": len(stats["sound_starts"]),
+        "sound_to_first_tick_s": stats["sound_to_first_tick_s"],
+    }
+    if json_out:
+        print_json(summary)
+    else:
+        typer.echo(
+            f"served: {summary['trajectories']} trajectories, {summary['joint_states']} joint "
+            f"states, {summary['images']} images, {summary['chest_light']} chest-light colours, "
+            f"{summary['sound_starts']} sound starts"
+        )
     if interrupted:
         raise typer.Exit(130)
 
