@@ -436,7 +436,14 @@ def _run_player(
     """Play and wait; True when interrupted (Ctrl-C stops the playback cleanly)."""
     interrupted = False
     try:
-        player.play(visual, auditory, kinetic, loop=loop, cycles=cycles, info={"behaviors": labels})
+        player.play(
+            visual,
+            auditory,
+            kinetic,
+            loop=loop,
+            cycles=cycles,
+            info={"behaviors": labels, "cycles": cycles if loop else 1},
+        )
         try:
             while not player.wait(0.2):
                 pass

@@ -399,6 +399,7 @@ class Ros2Output:
         self._wall0 = time.time()
         self._duration = 0.0
         self._loop = False
+        self._cycles: int | None = None
         self._next_cycle = 1
         self.counts = {"trajectories": 0, "images": 0, "chest_light": 0, "sound_starts": 0}
         self.trajectory_stamps: list[float] = []
@@ -463,6 +464,9 @@ class Ros2Output:
         self._wall0 = now_wall - (now_perf - origin) if isinstance(origin, float) else now_wall
         self._duration = float(info.get("duration_s", 0.0)) if isinstance(info, dict) else 0.0
         self._loop = bool(info.get("loop", False)) if isinstance(info, dict) else False
+        cycles = info.get("cycles") if isinstance(info, dict) else None
+        # With a known number of cycles the last one's final tick starts no new cycle.
+        self._cycles = cycles if isinstance(cycles, int) and cycles > 0 else None
         kinetic = info.get("kinetic_data") if isinstance(info, dict) else None
         if isinstance(kinetic, KineticData) and kinetic is not self._kinetic:
             self._kinetic = kinetic
@@ -483,8 +487,15 @@ class Ros2Output:
         self.trajectory_stamps.append(start)
 
     def on_joints(self, t: float, commanded: np.ndarray, executed: np.ndarray) -> None:
-        """Looping: at each new cycle's first tick, publish that cycle's trajectories."""
-        if self._loop and self._duration > 0 and t >= self._next_cycle * self._duration - 1e-3:
+        """Looping: at each new cycle's first tick, publish that cycle's trajectories (up to
+        ``info["cycles"]`` when the playback said how many)."""
+        more = self._cycles is None or self._next_cycle < self._cycles
+        if (
+            self._loop
+            and more
+            and self._duration > 0
+            and t >= self._next_cycle * self._duration - 1e-3
+        ):
             self._send_cycle(self._next_cycle)
             self._next_cycle += 1
 
@@ -530,3 +541,46 @@ class Ros2Output:
     def close(self) -> None:
         """Destroy the node (idempotent)."""
         self._ros2.close()
+
+
+# -- checking the loopback restriction ----------------------------------------------------
+
+
+def process_sockets(pid: int) -> list[tuple[str, str, int]]:
+    """Every inet socket process ``pid`` holds: ``(protocol, local address, local port)``.
+
+    Read from ``/proc/<pid>/fd`` and ``/proc/net/{udp,udp6,tcp,tcp6}`` (Linux); the protocol is
+    ``udp``, ``udp6``, ``tcp`` or ``tcp6``; IPv6 addresses are given as the kernel's hex.
+
+    Raises:
+        KuriError: the process does not exist or its descriptors cannot be read.
+    """
+    try:
+        fds = os.listdir(f"/proc/{pid}/fd")
+    except OSError as exc:
+        raise KuriError(f"/proc/{pid}/fd: cannot read the process's sockets ({exc})") from None
+    inodes = set()
+    for fd in fds:
+        try:
+            link = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:  # closed meanwhile (the listing's own descriptor among them)
+            continue
+        if link.startswith("socket:["):
+            inodes.add(link[8:-1])
+    found = []
+    for proto in ("udp", "udp6", "tcp", "tcp6"):
+        try:
+            lines = Path(f"/proc/net/{proto}").read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            cols = line.split()
+            if len(cols) < 10 or cols[9] not in inodes:
+                continue
+            addr_hex, port_hex = cols[1].split(":")
+            if proto.endswith("6"):
+                addr = addr_hex
+            else:
+                addr = ".".join(str(b) for b in bytes.fromhex(addr_hex)[::-1])
+            found.append((proto, addr, int(port_hex, 16)))
+    return found
