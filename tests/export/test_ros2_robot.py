@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import json
+import os
+import sys
 import time
 from pathlib import Path
 
@@ -76,8 +78,6 @@ def test_served_robot_follows_the_bundle(bundle: Path, tmp_path: Path, domain: i
             assert play.proc.poll() is None or play.proc.returncode == 0, play.stderr()[-2000:]
             assert time.monotonic() < deadline, "no trajectory reached the listener in 60 s"
             time.sleep(0.05)
-        import os
-
         pids = [serve.pid, play.pid, os.getpid()]
         assert non_loopback_sockets(pids) == []
         assert play.wait(60) == 0, play.stderr()[-2000:]
@@ -156,7 +156,6 @@ def test_namespace_and_loop(bundle: Path, tmp_path: Path, domain: int) -> None:
 
 def test_state_loop_example_on_ros2(bundle: Path, tmp_path: Path, domain: int) -> None:
     import subprocess
-    import sys
 
     serve = _serve(domain, tmp_path)
     try:
@@ -179,3 +178,46 @@ def test_state_loop_example_on_ros2(bundle: Path, tmp_path: Path, domain: int) -
     # the depth-1 "latest command" history may replace by has_item's before they are sent),
     # then has_item (head + eyelids).
     assert 4 <= served["trajectories"] <= 6
+
+
+def test_ros2_node_example_plays_on_state_changes(
+    bundle: Path, tmp_path: Path, domain: int
+) -> None:
+    from std_msgs.msg import String
+
+    serve = _serve(domain, tmp_path)
+    listener = None
+    example = None
+    try:
+        listener = JointStateListener(domain)
+        example = Proc(
+            [sys.executable, str(REPO / "examples/08_deployment/03_ros2_node.py"), str(bundle)]
+            + ["--duration", "60"],
+            ros2_env(domain),
+            tmp_path,
+            "example",
+        )
+        example.wait_for_stderr("listening on /robot_state", 60)
+        assert "playing idle" in example.stderr()
+        publisher = listener.node.node.create_publisher(String, "robot_state", listener.node.qos())
+        deadline = time.monotonic() + 30
+        while publisher.get_subscription_count() < 1:
+            assert time.monotonic() < deadline, "the example never subscribed to /robot_state"
+            time.sleep(0.05)
+        sent = time.time()
+        publisher.publish(String(data="has_item"))
+        example.wait_for_stderr("playing has_item", 30)
+        deadline = time.monotonic() + 30
+        while not any(s >= sent for s in listener.trajectory_stamps):
+            assert time.monotonic() < deadline, "has_item's trajectory never reached the robot"
+            time.sleep(0.05)
+        assert example.terminate() == 0, example.stderr()[-2000:]
+        assert serve.terminate() == 0
+        served = json.loads(serve.stdout())
+    finally:
+        if listener is not None:
+            listener.close()
+        if example is not None:
+            example.close()
+        serve.close()
+    assert served["trajectories"] >= 4  # idle and has_item, head + eyelids each
