@@ -33,15 +33,15 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.export.ros2_output import (
+from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL
+from kuri_customizer.robot.backends import make_backend
+from kuri_customizer.robot.ros2_middleware import (
     DEFAULT_TOPICS,
     Ros2Node,
     Ros2Topics,
     stamp,
     stamp_seconds,
 )
-from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL
-from kuri_customizer.robot.backends import make_backend
 from kuri_customizer.robot.trajectory import CONTROL_HZ
 
 

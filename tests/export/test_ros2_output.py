@@ -51,7 +51,7 @@ def test_loopback_profile_allows_only_127_0_0_1() -> None:
 def test_profile_is_package_data() -> None:
     text = (REPO / "pyproject.toml").read_text()
     assert '"**/*.xml"' in text  # the profile ships with a wheel, not only in a checkout
-    assert LOOPBACK_PROFILE.parent == REPO / "kuri_customizer" / "export"
+    assert LOOPBACK_PROFILE.parent == REPO / "kuri_customizer" / "robot"
 
 
 def test_loopback_environment_and_apply(monkeypatch: pytest.MonkeyPatch) -> None:

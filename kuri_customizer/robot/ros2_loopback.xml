@@ -5,8 +5,8 @@
   One UDPv4 transport whose interfaces are restricted to 127.0.0.1, no built-in transports (so no
   shared-memory and no unrestricted UDP transport), no multicast locators, discovery through the
   unicast initial peer 127.0.0.1. Every socket a participant binds is on 127.0.0.1.
-  kuri_customizer.export.ros2_output.loopback_environment() points FASTDDS_DEFAULT_PROFILES_FILE
-  (and the older FASTRTPS_DEFAULT_PROFILES_FILE) at this file.
+  kuri_customizer.robot.ros2_middleware (loopback_environment, apply_loopback) points
+  FASTDDS_DEFAULT_PROFILES_FILE at this file.
 -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>
