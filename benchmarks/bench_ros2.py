@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -211,6 +212,7 @@ def bench_playback(
     with lis.lock:
         n_traj, n_img = len(lis.trajectories), len(lis.images)
     t0, c0 = time.perf_counter(), time.process_time()
+    kids0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.Popen(
         [sys.executable, "-m", "kuri_customizer", "play", "--config", str(bundle)]
         + ["--signal", signal, "--output", "ros2", "--json", "--record", str(rec)],
@@ -227,6 +229,8 @@ def bench_playback(
         raise SystemExit(f"bench_ros2: play holds sockets outside 127.0.0.1: {bad}")
     out, err = proc.communicate(timeout=120)
     wall = time.perf_counter() - t0
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)  # the play process, now waited for
+    play_cpu = (kids.ru_utime - kids0.ru_utime) + (kids.ru_stime - kids0.ru_stime)
     if proc.returncode != 0:
         raise SystemExit(f"bench_ros2: play failed: {err[-2000:]}")
     played = json.loads(out)
@@ -257,6 +261,7 @@ def bench_playback(
         "images": len(images),
         "frames_played": played["frames"],
         "wall_s": wall,
+        "play_cpu_s": play_cpu,
         "bench_cpu_s": time.process_time() - c0,
     }
 
@@ -337,7 +342,8 @@ def main() -> None:
     print(f"\n2. Playbacks through ROS 2 (median of {runs} per signal)")
     print(
         f"  {'signal':<10} {'RMS vs in-process (pan tilt lids)':<34} {'RMS vs reference':<26} "
-        f"{'js Hz':>6} {'img Hz':>7} {'anim Hz':>7} {'img/anim':>8} {'wall s':>7} {'cpu s':>6}"
+        f"{'js Hz':>6} {'img Hz':>7} {'anim Hz':>7} {'img/anim':>8} {'play wall s':>11} "
+        f"{'play cpu s':>10}"
     )
     worst = np.zeros(3)
     for signal, rows in results.items():
@@ -348,16 +354,16 @@ def main() -> None:
         img = np.median([r["image_rate"] for r in rows])
         anim = rows[0]["animation_rate"]
         wall = np.median([r["wall_s"] for r in rows])
-        cpu = np.median([r["bench_cpu_s"] for r in rows])
+        cpu = np.median([r["play_cpu_s"] for r in rows])
         print(
             f"  {signal:<10} {' '.join(f'{x:.4f}' for x in inproc):<34} "
             f"{' '.join(f'{x:.4f}' for x in ref):<26} {js:6.2f} {img:7.2f} {anim:7.1f} "
-            f"{img / anim:8.3f} {wall:7.2f} {cpu:6.2f}"
+            f"{img / anim:8.3f} {wall:11.2f} {cpu:10.2f}"
         )
     print(f"  worst run RMS vs in-process: {' '.join(f'{x:.4f}' for x in worst)} (aim <= 0.03 rad)")
     print(
-        "  wall s: the play process from start to exit (imports, discovery, 5 s playback); "
-        "cpu s: this benchmark process meanwhile"
+        "  play wall / cpu s: the play process from start to exit (imports, discovery, the 5 s "
+        "playback, the MuJoCo head beside it)"
     )
     print(
         f"  serve CPU {serve_cpu_play:.2f} s over {play_wall:.1f} s wall "

@@ -107,6 +107,10 @@ CASES: list[tuple[str, str]] = [
     ("robot check --limit 0", "option"),
     ("robot check --backend nosuch --limit 1", "option"),
     (f"robot check --limit 1 --data-dir {BAD}", "datadir"),
+    # robot serve (each fails before any ROS 2 node starts)
+    ("robot serve", "option"),
+    ("robot serve --ros2 --duration 0", "option"),
+    ("robot serve --ros2 --topic nose=x", "option"),
     # signals
     ("signals set --user a --signal idle --kinetic kinetic:99999999", "id"),
     ("signals set --user a --signal idle --kinetic purple:1", "id"),
