@@ -77,10 +77,26 @@ __all__ = [
     "stamp_seconds",
     "stop_messages",
     "trajectory_messages",
+    "within_limits",
 ]
 
 
 # -- messages ------------------------------------------------------------------------------
+
+
+def within_limits(kinetic: KineticData) -> KineticData:
+    """The movement as a robot may be sent it: unchanged when no straight segment between its
+    samples is faster than Kuri's limits (positions are clipped to the ranges later); otherwise
+    its velocity-limited reference at the control ticks (30 Hz, what the simulated head
+    executes), whose every segment is within the limits.
+    """
+    from kuri_customizer.robot.trajectory import feasibility, resample, velocity_limited
+
+    if not feasibility(kinetic).speed_violation.any():
+        return kinetic
+    times, commanded = resample(kinetic)
+    ref = velocity_limited(times, commanded)
+    return KineticData(trajectory=ref, rate=1.0 / float(times[1] - times[0]), times=times)
 
 
 def trajectory_messages(
@@ -88,13 +104,14 @@ def trajectory_messages(
 ) -> list[tuple[str, Any]]:
     """``[("head", msg), ("eyelids", msg)]``: the movement as two ``JointTrajectory``.
 
-    Point i is due ``lead_in_s + (t_i - t_0)`` after ``header.stamp = start_wall_s`` (the first
-    at least 1 ms in); positions clipped to the working ranges, velocities to the limits.
+    The points are the bundle's own samples, or, for a movement over the speed limits, its
+    velocity-limited reference (:func:`within_limits`). Point i is due ``lead_in_s + (t_i -
+    t_0)`` after ``header.stamp = start_wall_s`` (the first at least 1 ms in); positions clipped
+    to the working ranges, velocities to the limits.
     """
     out = []
-    for key, goal in zip(
-        ("head", "eyelids"), build_goals(kinetic, lead_in_s=lead_in_s), strict=True
-    ):
+    goals = build_goals(within_limits(kinetic), lead_in_s=lead_in_s)
+    for key, goal in zip(("head", "eyelids"), goals, strict=True):
         msg = ros.JointTrajectory()
         msg.header.stamp = stamp(ros, start_wall_s)
         msg.joint_names = list(goal["trajectory"]["joint_names"])

@@ -104,18 +104,24 @@ def _ros() -> object:
     return import_ros2()
 
 
-def test_trajectory_messages_keep_timing_and_limits() -> None:
+def _times(msg: object) -> np.ndarray:
+    return np.array(
+        [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]  # type: ignore[attr-defined]
+    )
+
+
+def test_trajectory_messages_keep_the_movements_own_samples() -> None:
     from kuri_customizer.export.ros2_output import stamp_seconds, trajectory_messages
 
     ros = _ros()
-    kin = kinetic_data(1, fast=True)
+    kin = kinetic_data(2)  # within the limits
     msgs = trajectory_messages(ros, kin, 1_800_000_000.25)
     assert [k for k, _ in msgs] == ["head", "eyelids"]
     head, lids = msgs[0][1], msgs[1][1]
     assert list(head.joint_names) == ["head_1_joint", "head_2_joint"]
     assert list(lids.joint_names) == ["eyelids_joint"]
     assert stamp_seconds(head.header.stamp) == pytest.approx(1_800_000_000.25, abs=1e-6)
-    tfs = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in head.points])
+    tfs = _times(head)
     assert tfs[0] == pytest.approx(1e-3)  # due 1 ms in, never "now"
     np.testing.assert_allclose(tfs[1:] - tfs[0], kin.t[1:] - kin.t[0], atol=1e-6)
     goals = build_goals(kin, lead_in_s=0.0)
@@ -123,8 +129,31 @@ def test_trajectory_messages_keep_timing_and_limits() -> None:
         [list(p.positions) for p in head.points],
         [p["positions"] for p in goals[0]["trajectory"]["points"]],
     )
-    vel = np.array([list(p.velocities) for p in head.points])
-    assert np.abs(vel).max() == pytest.approx(JOINT_VELOCITY_LIMIT[0])  # clipped, saturated
+    np.testing.assert_allclose(
+        [p.positions[0] for p in lids.points], kin.trajectory[:, 2], atol=1e-6
+    )
+
+
+def test_a_movement_over_the_limits_goes_out_within_them() -> None:
+    from kuri_customizer.export.ros2_output import trajectory_messages
+    from kuri_customizer.robot.trajectory import feasibility, resample, velocity_limited
+
+    ros = _ros()
+    kin = kinetic_data(1, fast=True)
+    assert feasibility(kin).speed_violation[0]  # pan over 2 rad/s
+    (_, head), (_, lids) = trajectory_messages(ros, kin, 0.0)
+    for msg, cols in ((head, [0, 1]), (lids, [2])):
+        t = _times(msg)
+        q = np.array([list(p.positions) for p in msg.points])
+        speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+        assert np.all(speed <= JOINT_VELOCITY_LIMIT[cols] + 1e-3)
+        assert t[-1] == pytest.approx(kin.t[-1] - kin.t[0], abs=2e-3)  # same duration
+        vel = np.array([list(p.velocities) for p in msg.points])
+        assert np.all(np.abs(vel) <= JOINT_VELOCITY_LIMIT[cols] + 1e-9)
+    times, cmd = resample(kin)
+    np.testing.assert_allclose(
+        [list(p.positions) for p in head.points], velocity_limited(times, cmd)[:, :2], atol=1e-6
+    )
 
 
 def test_image_and_color_messages() -> None:
