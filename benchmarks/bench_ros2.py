@@ -375,7 +375,8 @@ def main() -> None:
     )
     if len(delays):
         print(
-            f"  median {np.median(delays):.2f} ms, max {np.abs(delays).max():.2f} ms (bound 50 ms)"
+            f"  tick time - sound start: median {np.median(delays):.2f} ms, largest "
+            f"|delay| {np.abs(delays).max():.2f} ms (bound 50 ms; negative: the tick came first)"
         )
     played_frames = sum(r["frames_played"] for rows in results.values() for r in rows)
     print(

@@ -239,6 +239,8 @@ def play(
         raise ValidationError("--dry-run: only meaningful with --output ros")
     if output != "ros2" and (namespace or topic or ros2_network != "loopback"):
         raise ValidationError("--namespace / --topic / --ros2-network: only with --output ros2")
+    if output == "ros2" and not realtime:
+        raise ValidationError("--output ros2 --fast: a robot plays in real time; drop --fast")
     if not (math.isfinite(wait_s) and wait_s >= 0):
         raise ValidationError(f"--wait {wait_s}: expected seconds >= 0")
     if cycles is not None and not loop:

@@ -91,6 +91,7 @@ class SimulatedKuri:
         self._lock = threading.Lock()
         self._plans: dict[str, _JointPlan | None] = dict.fromkeys(JOINT_NAMES)
         self._target = JOINT_NEUTRAL.astype(np.float64).copy()
+        self._last_q = self._target.copy()
         self._rephase: float | None = None
         self._stop = threading.Event()
         self._wake = threading.Event()
@@ -126,8 +127,8 @@ class SimulatedKuri:
         with self._lock:
             self._stats["trajectories"] += 1
             self._stats["trajectory_stamps"].append(start)
-            if not msg.points:  # empty trajectory: stop where the joint is
-                q = self.backend.joint_positions()
+            if not msg.points:  # empty trajectory: stop where the joint is (last measured)
+                q = self._last_q
                 for name in names:
                     if name in self._plans:
                         j = JOINT_NAMES.index(name)
@@ -218,10 +219,12 @@ class SimulatedKuri:
         msg = self.ros.JointState()
         msg.header.stamp = stamp(self.ros, tick)
         msg.name = list(JOINT_NAMES)
-        msg.position = [float(x) for x in self.backend.joint_positions()]
+        q = self.backend.joint_positions()
+        msg.position = [float(x) for x in q]
         msg.velocity = [float(x) for x in self.backend.joint_velocities()]
         self._pub.publish(msg)
         with self._lock:
+            self._last_q = np.asarray(q, dtype=np.float64).copy()
             self._stats["joint_states"] += 1
             ticks = self._stats["tick_t"]
             ticks.append((tick, time.time()))

@@ -217,6 +217,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_cli_checks_ros2_options(bundle: Path) -> None:
     cfg = ["--config", str(bundle), "--signal", "idle"]
     proc = _cli("play", *cfg, "--namespace", "kuri")
@@ -225,12 +226,15 @@ def test_cli_checks_ros2_options(bundle: Path) -> None:
     assert proc.returncode == 2 and "expected ros or ros2" in proc.stderr
     proc = _cli("play", *cfg, "--output", "ros2", "--topic", "nose=x")
     assert proc.returncode == 2 and "--topic 'nose=x'" in proc.stderr
+    proc = _cli("play", *cfg, "--output", "ros2", "--fast")
+    assert proc.returncode == 2 and "drop --fast" in proc.stderr
     proc = _cli("robot", "serve")
     assert proc.returncode == 2 and "give --ros2" in proc.stderr
     proc = _cli("robot", "serve", "--ros2", "--namespace", "bad name")
     assert proc.returncode == 2 and "--namespace 'bad name'" in proc.stderr
 
 
+@pytest.mark.slow
 def test_play_without_a_robot_fails_in_one_line(bundle: Path) -> None:
     pytest.importorskip("rclpy", reason="the ros2 extra is not installed")
     proc = _cli(

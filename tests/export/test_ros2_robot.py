@@ -33,7 +33,8 @@ pytestmark = pytest.mark.slow
 def domain(monkeypatch: pytest.MonkeyPatch) -> int:
     """A private domain; this process's ROS variables are restored after the test."""
     for key in ENV_KEYS:
-        monkeypatch.delenv(key, raising=False)
+        monkeypatch.setenv(key, "")  # recorded: undone (restored or removed) after the test
+        monkeypatch.delenv(key)
     return private_domain()
 
 
@@ -221,3 +222,56 @@ def test_ros2_node_example_plays_on_state_changes(
             example.close()
         serve.close()
     assert served["trajectories"] >= 4  # idle and has_item, head + eyelids each
+
+
+def test_serve_executes_like_a_trajectory_controller(domain: int) -> None:
+    """In one process: a zero stamp starts on receipt, the last point holds, an empty
+    trajectory stops the joint where it is; JointState carries what the simulation measures."""
+    from kuri_customizer.robot.ros2_serve import SimulatedKuri
+
+    sim = SimulatedKuri(domain_id=domain).start()
+    listener = JointStateListener(domain)
+    try:
+        ros = listener.node.ros
+        pub = listener.node.node.create_publisher(
+            ros.JointTrajectory,
+            "head_controller/joint_trajectory",
+            listener.node.qos(latched=True, depth=1),
+        )
+        listener.wait_for_states(5, 30)
+
+        def send(points: list[tuple[float, float]]) -> None:
+            msg = ros.JointTrajectory()  # header.stamp 0: start on receipt
+            msg.joint_names = ["head_1_joint", "head_2_joint"]
+            msg.points = [
+                ros.JointTrajectoryPoint(
+                    positions=[pan, 0.0],
+                    velocities=[0.0, 0.0],
+                    time_from_start=ros.Duration(sec=int(t), nanosec=int((t % 1) * 1e9)),
+                )
+                for t, pan in points
+            ]
+            pub.publish(msg)
+
+        def pan_now() -> float:
+            return float(listener.arrays()[2][-1, 0])
+
+        send([(0.5, 0.4)])  # 0.4 rad in 0.5 s: within 2 rad/s
+        deadline = time.monotonic() + 10
+        while abs(pan_now() - 0.4) > 0.01:
+            assert time.monotonic() < deadline, f"pan {pan_now()} never reached 0.4"
+            time.sleep(0.05)
+        time.sleep(0.5)
+        assert abs(pan_now() - 0.4) < 0.01  # holds after the last point
+        send([(2.0, -0.4)])  # slowly back, then stopped half-way
+        time.sleep(1.0)
+        send([])
+        time.sleep(0.3)
+        stopped = pan_now()
+        time.sleep(1.0)
+        assert -0.3 < stopped < 0.3 and abs(pan_now() - stopped) < 0.01
+        stats = sim.stats()
+        assert stats["trajectories"] == 3 and stats["joint_state_rate_hz"] > 25
+    finally:
+        listener.close()
+        sim.stop()
