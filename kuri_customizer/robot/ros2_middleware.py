@@ -175,7 +175,9 @@ class Ros2Node:
         spin: bool = False,
     ) -> None:
         if network not in NETWORKS:
-            raise ValidationError(f"network {network!r}: expected one of {', '.join(NETWORKS)}")
+            raise ValidationError(
+                f"--ros2-network {network!r}: expected one of {', '.join(NETWORKS)}"
+            )
         ns = namespace.strip()
         if ns and not all(part.isidentifier() for part in ns.strip("/").split("/")):
             raise ValidationError(

@@ -34,7 +34,7 @@ import numpy as np
 
 from kuri_customizer.errors import ValidationError
 from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL
-from kuri_customizer.robot.backends import make_backend
+from kuri_customizer.robot.backends import BACKENDS, make_backend
 from kuri_customizer.robot.ros2_middleware import (
     DEFAULT_TOPICS,
     Ros2Node,
@@ -79,13 +79,21 @@ class SimulatedKuri:
     ) -> None:
         if not (rate_hz > 0 and np.isfinite(rate_hz)):
             raise ValidationError(f"rate_hz: expected a positive rate, got {rate_hz!r}")
+        if str(backend).strip().lower() not in BACKENDS:  # before any node starts
+            raise ValidationError(
+                f"backend: unknown {backend!r}; expected one of {', '.join(BACKENDS)}"
+            )
         self.rate_hz = float(rate_hz)
-        self.backend = make_backend(backend)
-        self.backend.reset()
         self.topics = topics
         self._ros2 = Ros2Node(
             "kuri_sim", namespace=namespace, domain_id=domain_id, network=network, spin=True
         )
+        try:
+            self.backend = make_backend(backend)
+            self.backend.reset()
+        except BaseException:
+            self._ros2.close()
+            raise
         ros = self.ros = self._ros2.ros
         node = self._ros2.node
         self._lock = threading.Lock()

@@ -232,6 +232,8 @@ def test_cli_checks_ros2_options(bundle: Path) -> None:
     assert proc.returncode == 2 and "give --ros2" in proc.stderr
     proc = _cli("robot", "serve", "--ros2", "--namespace", "bad name")
     assert proc.returncode == 2 and "--namespace 'bad name'" in proc.stderr
+    proc = _cli("robot", "serve", "--ros2", "--ros2-network", "lan")
+    assert proc.returncode == 2 and "--ros2-network 'lan'" in proc.stderr
 
 
 @pytest.mark.slow
