@@ -63,18 +63,44 @@ def evaluate(
     seeds: Annotated[
         int | None, typer.Option("--seeds", help="Seeded 70/30 splits per participant.")
     ] = None,
+    protocol: Annotated[
+        str,
+        typer.Option(
+            "--protocol",
+            help="default (ours), authors-code (the published pipeline's choices) or both.",
+        ),
+    ] = "default",
     epochs: Annotated[
-        int | None, typer.Option("--epochs", help="Max epochs of the triplet methods.")
+        int | None, typer.Option("--epochs", help="Epochs of the triplet methods (the budget).")
+    ] = None,
+    recon_epochs: Annotated[
+        int | None, typer.Option("--recon-epochs", help="Epochs of ae / vae (the budget).")
+    ] = None,
+    max_steps: Annotated[
+        int | None, typer.Option("--max-steps", help="Also cap optimizer steps per model.")
+    ] = None,
+    selection: Annotated[
+        str | None,
+        typer.Option(
+            "--selection",
+            help="last (weights after the budget; default) or val (best held-out designers' "
+            "triplet accuracy; a pick of the untrained state is flagged).",
+        ),
     ] = None,
     patience: Annotated[
         int | None,
-        typer.Option("--patience", help="Early-stopping patience (epochs) of the triplet methods."),
+        typer.Option("--patience", help="With --selection val: early-stopping patience (epochs)."),
     ] = None,
-    recon_epochs: Annotated[
-        int | None, typer.Option("--recon-epochs", help="Epochs of ae / vae.")
+    min_steps: Annotated[
+        int | None,
+        typer.Option("--min-steps", help="Flag a trained method with fewer optimizer steps."),
     ] = None,
     max_train_seconds: Annotated[
-        float | None, typer.Option("--max-train-seconds", help="Cap per trained model.")
+        float | None,
+        typer.Option(
+            "--max-train-seconds",
+            help="Optional cap per model in CPU seconds (results then depend on CPU speed).",
+        ),
     ] = None,
     queries: Annotated[
         int | None, typer.Option("--queries", help="Queries per alignment curve.")
@@ -108,7 +134,7 @@ def evaluate(
     import torch
 
     from kuri_customizer.evaluation.features import ALL_METHODS
-    from kuri_customizer.evaluation.report import merge_results, write_report
+    from kuri_customizer.evaluation.report import merge_results, side_by_side, write_report
     from kuri_customizer.evaluation.runner import EvalSettings, quick_settings, run_evaluation
 
     torch.set_num_threads(threads)
@@ -119,15 +145,24 @@ def evaluate(
     if merge:
         merged = merge_results(list(merge))
         files = write_report(merged, out, command=_command())
+        typer.echo(side_by_side(merged))
         typer.echo(f"merged {len(merge)} runs: wrote {len(files)} files to {out}")
         return
+    protos = {"default": ("default",), "authors-code": ("authors-code",),
+              "both": ("default", "authors-code")}  # fmt: skip
+    if protocol not in protos:
+        raise ValidationError(
+            f"--protocol: expected default, authors-code or both, got {protocol!r}"
+        )
+    if selection is not None and selection not in ("last", "val"):
+        raise ValidationError(f"--selection: expected last or val, got {selection!r}")
     pops = {"both": ("study", "simulated"), "study": ("study",), "simulated": ("simulated",)}
     if population not in pops:
         raise ValidationError(
             f"--population: expected simulated, study or both, got {population!r}"
         )
     base = quick_settings() if quick else EvalSettings()
-    changes: dict = {}
+    changes: dict = {"protocols": protos[protocol]}
     if quick and population != "both" or not quick:
         changes["populations"] = pops[population]
     if modality is not None:
@@ -167,6 +202,9 @@ def evaluate(
             ("recon_epochs", recon_epochs),
             ("patience", patience),
             ("max_seconds", max_train_seconds),
+            ("max_steps", max_steps),
+            ("selection", selection),
+            ("min_steps", min_steps),
         )
         if v is not None
     }
@@ -194,8 +232,10 @@ def evaluate(
     files = write_report(results, out, command=_command())
     for skipped in results.skipped:
         typer.echo(f"skipped: {skipped}", err=True)
+    typer.echo(side_by_side(results))
     typer.echo(
-        f"wrote {len(files)} files to {out} ({results.seconds / 60:.1f} min); see {out / 'report.md'}"
+        f"wrote {len(files)} files to {out} ({results.seconds / 60:.1f} min wall, "
+        f"{results.cpu_seconds / 60:.1f} min CPU); see {out / 'report.md'}"
     )
 
 

@@ -62,14 +62,33 @@ def train_cmd(
     user: Annotated[
         str | None, typer.Option("--user", help="Local sets of this user only.")
     ] = None,
-    epochs: Annotated[int, typer.Option("--epochs", help="Maximum epochs.")] = 100,
+    epochs: Annotated[
+        int, typer.Option("--epochs", help="Training budget in epochs (load-independent).")
+    ] = 100,
+    max_steps: Annotated[
+        int | None,
+        typer.Option("--max-steps", help="Also stop after this many optimizer steps in all."),
+    ] = None,
+    selection: Annotated[
+        str,
+        typer.Option(
+            "--selection",
+            help="Weights kept: last (after the whole budget) or val (best held-out triplet "
+            "accuracy; can keep the untrained state, which is then reported).",
+        ),
+    ] = "last",
+    max_cpu_seconds: Annotated[
+        float | None,
+        typer.Option("--max-cpu-seconds", help="Optional cap per model in CPU seconds."),
+    ] = None,
     nproc: Annotated[int, typer.Option("--nproc", help="Processes (DDP, gloo, CPU).")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
     queries: Annotated[
         bool, typer.Option("--queries/--no-queries", help="Train on 3-option query sets too.")
     ] = True,
     patience: Annotated[
-        int, typer.Option("--patience", help="Early-stopping patience (0 = off).")
+        int,
+        typer.Option("--patience", help="With --selection val: early-stopping patience (0 = off)."),
     ] = 30,
     threads: Annotated[int, typer.Option("--threads", help="Torch threads per process.")] = 2,
     data_dir: DataDirOpt = None,
@@ -83,6 +102,8 @@ def train_cmd(
     from kuri_customizer.library import open_library
 
     torch.set_num_threads(max(1, threads))
+    if selection not in ("last", "val"):
+        raise ValidationError(f"--selection: expected last or val, got {selection!r}")
     if source not in ("study", "local", "both"):
         raise ValidationError(f"--source: unknown {source!r}; expected study, local or both")
     if source in ("study", "both") and study is None:
@@ -110,6 +131,8 @@ def train_cmd(
                 root, lib, modality=m, method=method, dim=dim, signal=s, source=source,
                 study_dir=study, user=user, include_queries=queries, collection=collection,
                 epochs=epochs, nproc=nproc, seed=seed, patience=patience, progress=progress,
+                selection=selection, max_steps=max_steps, max_seconds=max_cpu_seconds,
+                table=_needed_inputs(root, lib, m, source, collection, quiet=json_out),
             )  # fmt: skip
         except KuriError as exc:
             if len(combos) == 1:
@@ -132,10 +155,35 @@ def train_cmd(
                 f"{'-' if acc is None else f'{acc:.3f}'} (untrained "
                 f"{'-' if mt['initial_val_acc'] is None else format(mt['initial_val_acc'], '.3f')}),"
                 f" {summary['sets']['train']} train / {summary['sets']['val']} val sets,"
-                f" {mt['seconds']:.1f} s"
+                f" {mt['steps']} steps, {mt['cpu_seconds']:.1f} CPU s ({mt['wall_seconds']:.1f} s wall)"
             )
+            if mt.get("selected_untrained"):
+                typer.echo(
+                    f"warning: {label}: the kept weights are the untrained ones (epoch 0 had the "
+                    "best validation accuracy); this model equals `random`",
+                    err=True,
+                )
     if json_out:
         print_json(results)
+
+
+def _needed_inputs(
+    root: Path, lib: Any, modality: Modality, source: str, collection: str | None, *, quiet: bool
+) -> Any:
+    """Encoder inputs of the items a run can use, computed with a progress bar.
+
+    A ``study`` run needs only the collection its ids resolve in (the built-in kinetic items, or
+    the imported ``study`` collection); other sources need the whole modality. A cached table of
+    the whole modality is reused when present.
+    """
+    from kuri_customizer.evaluation.features import subset_inputs
+    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
+
+    if source == "study":
+        refs = lib.refs(modality, collection=collection or DEFAULT_COLLECTIONS[modality])
+    else:
+        refs = lib.refs(modality)
+    return subset_inputs(root, lib, modality, list(refs), progress=not quiet)
 
 
 def embed_cmd(

@@ -208,3 +208,76 @@ def paired_tests(
             )
         )
     return out
+
+
+def rm_anova(cells: Mapping[tuple[str, int], Mapping[str, float]]) -> list[dict[str, float | str]]:
+    """Two-way repeated-measures ANOVA, algorithm × dimension (``statsmodels`` ``AnovaRM``).
+
+    Args:
+        cells: (method, dim) → participant → score. Only participants scored in every cell and
+            methods scored at every dim enter (a balanced design); with one dim it is a one-way
+            ANOVA over methods.
+
+    Returns:
+        One row per effect (``method``, ``dim``, ``method:dim``): ``effect``, ``F``, ``df_num``,
+        ``df_den``, ``p``, ``n`` (participants). Empty when fewer than 2 methods or 2
+        participants remain.
+    """
+    import pandas as pd
+    from statsmodels.stats.anova import AnovaRM
+
+    dims = sorted({d for _, d in cells})
+    methods = [m for m in dict.fromkeys(m for m, _ in cells) if all((m, d) in cells for d in dims)]
+    if len(methods) < 2:
+        return []
+    pids = sorted(set.intersection(*(set(cells[(m, d)]) for m in methods for d in dims)))
+    if len(pids) < 2:
+        return []
+    rows = [
+        {"pid": p, "method": m, "dim": str(d), "value": float(cells[(m, d)][p])}
+        for m in methods
+        for d in dims
+        for p in pids
+    ]
+    within = ["method", "dim"] if len(dims) > 1 else ["method"]
+    table = AnovaRM(pd.DataFrame(rows), depvar="value", subject="pid", within=within).fit()
+    out: list[dict[str, float | str]] = []
+    for effect, r in table.anova_table.iterrows():
+        out.append(
+            {
+                "effect": str(effect),
+                "F": float(r["F Value"]),
+                "df_num": float(r["Num DF"]),
+                "df_den": float(r["Den DF"]),
+                "p": float(r["Pr > F"]),
+                "n": len(pids),
+            }
+        )
+    return out
+
+
+def posthoc_tests(
+    cells: Mapping[tuple[str, int], Mapping[str, float]],
+) -> list[tuple[int, PairedTest]]:
+    """After :func:`rm_anova`: at every dim, the best method by mean against every other, paired
+    t-tests over the common participants, Bonferroni-corrected by the number of tests in all.
+
+    Returns:
+        (dim, test) pairs; ``p_bonferroni`` = p × (all tests, every dim), capped at 1.
+    """
+    out: list[tuple[int, PairedTest]] = []
+    for dim in sorted({d for _, d in cells}):
+        scores = {m: v for (m, d), v in cells.items() if d == dim and v}
+        if len(scores) < 2:
+            continue
+        common = sorted(set.intersection(*(set(v) for v in scores.values())))
+        if len(common) < 2:
+            continue
+        arrays = {m: [float(v[p]) for p in common] for m, v in scores.items()}
+        best = max(arrays, key=lambda m: float(np.mean(arrays[m])))
+        out += [(dim, t) for t in paired_tests(arrays, against=best)]
+    m = len(out)
+    return [
+        (d, PairedTest(t.a, t.b, t.mean_a, t.mean_b, t.t, t.p, float(min(1.0, t.p * m)), t.n))
+        for d, t in out
+    ]

@@ -3,8 +3,11 @@
     parts = [EvalParticipant(...)]                      # pairs/favorite/exemplars as rows of F
     res = score_features(F, parts, seeds=3, dims_label=8, do_completeness=False)
 
-Every participant's 100 pairs are split 70/30 per seed (:func:`ranking.split_pairs`); the
-linear reward (``learning.rewards.linear.LinearBayesReward``) answers 100 queries cycled from
+Every participant's 100 pairs are split 70/30 per seed (:func:`ranking.split_pairs`). Pairs that
+contain the favorite are then removed from the *training evidence* (:func:`split_evidence`):
+w_true is built from the favorite, so a learner told "the favorite beats x" is told about w_true
+itself. Test pairs keep them. The linear
+reward (``learning.rewards.linear.LinearBayesReward``) answers 100 queries cycled from
 the 70 training pairs (:func:`metrics.query_order`); the neural reward
 (``learning.rewards.neural.NeuralReward``) is fitted on the 70 and scored on the 30 held-out
 pairs and, labelled ``train``, on the 70 (what the paper published).
@@ -70,6 +73,31 @@ class ParticipantScore:
     """Mean paper-alignment curve over seeds, shape (Q + 1,)."""
     curve_mean: np.ndarray
     """Mean authors'-variant curve over seeds, shape (Q + 1,)."""
+    favorite_pairs_removed: float = 0.0
+    """Training pairs containing the favorite, removed from the evidence (mean over seeds)."""
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One seed's split of a participant's pairs into training evidence and test pairs."""
+
+    train: np.ndarray
+    """[loser, winner] rows the learners see, shape (P, 2)."""
+    test: np.ndarray
+    """Held-out rows, shape (30, 2) for 100 pairs (favorite pairs kept)."""
+    removed: int
+    """Training rows that contained the favorite (left out of ``train``)."""
+
+
+def split_evidence(part: EvalParticipant, seed: int, *, drop_favorite: bool = True) -> Evidence:
+    """The 70/30 split of seed ``seed`` (the same rows in every protocol), and the training
+    evidence without the pairs that contain the favorite (when ``drop_favorite``)."""
+    split = split_pairs(part.pairs, rng=np.random.default_rng([seed, _pid_key(part.pid)]))
+    tr, te = part.pairs[split.train], part.pairs[split.test]
+    if not drop_favorite:
+        return Evidence(tr, te, 0)
+    keep = ~(tr == part.favorite).any(axis=1)
+    return Evidence(tr[keep], te, int((~keep).sum()))
 
 
 def scale_features(features: np.ndarray) -> np.ndarray:
@@ -128,15 +156,22 @@ def score_participant(
     fit: RewardFitter | None,
     n_queries: int = 100,
     n_particles: int = 768,
+    drop_favorite: bool = True,
 ) -> ParticipantScore:
-    """Score one participant: completeness (if ``fit``), alignment AUCs, explainability."""
+    """Score one participant: completeness (if ``fit``), alignment AUCs, explainability.
+
+    The learners see :func:`split_evidence`'s training evidence (no favorite pair when
+    ``drop_favorite``); held-out accuracy is on the seed's test pairs.
+    """
     F = scale_features(features)
     w_true = F[part.favorite]
-    test, train, curves, curves_m = [], [], [], []
+    test, train, curves, curves_m, removed = [], [], [], [], []
     for seed in seeds:
         rng = np.random.default_rng([seed, _pid_key(part.pid)])
-        split = split_pairs(part.pairs, rng=rng)
-        tr, te = part.pairs[split.train], part.pairs[split.test]
+        ev = split_evidence(part, seed, drop_favorite=drop_favorite)
+        rng.permutation(len(part.pairs))  # the split's draw: query orders as before
+        tr, te = ev.train, ev.test
+        removed.append(ev.removed)
         if fit is not None:
             r = fit(F, tr, seed)
             test.append(metrics.preference_accuracy(r, te))
@@ -173,6 +208,7 @@ def score_participant(
         explainability_centered=expl_c,
         curve=curve,
         curve_mean=curve_m,
+        favorite_pairs_removed=float(np.mean(removed)) if removed else 0.0,
     )
 
 
@@ -184,6 +220,7 @@ def noise_final_alignment(
     seeds: Sequence[int],
     n_queries: int = 100,
     n_particles: int = 768,
+    drop_favorite: bool = True,
 ) -> float:
     """Mean final alignment (paper's definition) when the learner sees Φ + ε·N(0, 1).
 
@@ -195,10 +232,9 @@ def noise_final_alignment(
     for seed in seeds:
         rng = np.random.default_rng([seed, _pid_key(part.pid), int(round(eps * 1000))])
         noisy = metrics.add_feature_noise(F, eps, rng=rng)
-        split = split_pairs(part.pairs, rng=np.random.default_rng([seed, _pid_key(part.pid)]))
         c, _ = alignment_curves(
             noisy,
-            part.pairs[split.train],
+            split_evidence(part, seed, drop_favorite=drop_favorite).train,
             F[part.favorite],
             rng=rng,
             n_queries=n_queries,

@@ -2,15 +2,17 @@
 
 Files in the output folder::
 
-    results.csv     population, modality, method, dim, pid, signal, metric, value
-    summary.csv     population, modality, method, dim, metric, mean, sem, n
-    curves.csv      population, modality, method, dim, variant, query, alignment, sem
-    noise.csv       population, modality, method, eps, pid, final_alignment
-    weighting.csv   population, modality, method, dim, pid, auc_unweighted, auc_weighted
-    training.csv    population, modality, method, dim, epochs_run, ..., config
-    tests.csv       paired t-tests (Bonferroni) behind the summary
-    settings.json   every setting, the skipped parts and the run time
-    report.md       the tables (methods × dims per modality) and the summary
+    results.csv     population, modality, protocol, method, dim, pid, signal, metric, value
+    summary.csv     population, modality, protocol, method, dim, metric, mean, sem, n, flag
+    curves.csv      population, modality, protocol, method, dim, variant, query, alignment, sem
+    noise.csv       population, modality, protocol, method, eps, pid, final_alignment
+    weighting.csv   population, modality, protocol, method, dim, pid, auc_unweighted, auc_weighted
+    training.csv    population, modality, protocol, method, dim, epochs_run, ..., flag, config
+    evidence.csv    population, modality, pid, favorite pairs removed from training, with_favorite
+    tests.csv       paired t-tests (Bonferroni) behind the summary and after the ANOVA
+    anova.csv       two-way repeated-measures ANOVA (algorithm × dimension) of the AUC
+    settings.json   every setting, the skipped parts, wall and CPU time
+    report.md       the tables (methods × dims per modality and protocol) and the summary
     eval_<population>_<modality>_{completeness,alignment,noise}.png
 """
 
@@ -26,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer import paths
-from kuri_customizer.evaluation.metrics import paired_tests
+from kuri_customizer.evaluation.metrics import paired_tests, posthoc_tests, rm_anova
 from kuri_customizer.evaluation.runner import EvalResults, ModalityResult
 
 METRIC_LABELS = {
@@ -38,6 +40,69 @@ METRIC_LABELS = {
     "explainability_centered": "explainability, centered features (extra): max cos after subtracting the library mean",
     "final_alignment": "alignment after the last query",
 }
+AUTHORS_LABELS = {
+    **METRIC_LABELS,
+    "auc": "AUC of alignment, authors' code: cos of posterior mean, q=0 set to 0, cut at its peak, "
+    "trapz dx=.01 over the 70 replayed pairs",
+    "tpa_test": "held-out preference accuracy (30 test pairs; favorite kept in training)",
+}
+
+
+def _title(part: ModalityResult) -> str:
+    return f"{part.population} / {part.modality.value} — {part.protocol} protocol"
+
+
+def runtime_line(results: EvalResults) -> str:
+    """The run's true wall time (a merge: first start to last end, never a sum) and CPU time."""
+    cpu = f"; CPU time {results.cpu_seconds / 60:.1f} min" if results.cpu_seconds else ""
+    if not results.merged_from:
+        return f"Run time: {results.seconds / 60:.1f} min wall{cpu}."
+    parts = ", ".join(f"{r['wall_seconds'] / 60:.1f}" for r in results.merged_from)
+    if np.isnan(results.seconds):
+        return (
+            f"Run time: merged from {len(results.merged_from)} runs of {parts} min wall each; "
+            f"their overall wall time is unknown (a run without start/end times){cpu}."
+        )
+    return (
+        f"Run time: {results.seconds / 60:.1f} min wall, from the first run's start to the last "
+        f"one's end ({len(results.merged_from)} runs merged, of {parts} min each){cpu}."
+    )
+
+
+def side_by_side(results: EvalResults, *, dim: int | None = None) -> str:
+    """Markdown: AUC at d (default: the smallest) per method under every protocol run, with the
+    paper's Table I value where it has one."""
+    from kuri_customizer.evaluation.authors_code import PAPER_TABLE_I
+
+    out = []
+    groups: dict[tuple[str, str], list[ModalityResult]] = defaultdict(list)
+    for part in results.parts:
+        groups[(part.population, part.modality.value)].append(part)
+    for (pop, mod), parts in groups.items():
+        d = dim if dim is not None else min(_dims(parts[0]) or [8])
+        cols: list[tuple[str, ModalityResult, str]] = []
+        for part in parts:
+            if part.protocol == "default":
+                cols += [("default: AUC (mean posterior cos)", part, "auc"),
+                         ("default: AUC (cos of mean)", part, "auc_mean")]  # fmt: skip
+            else:
+                cols.append(("authors-code: AUC (cut at peak)", part, "auc"))
+        methods = list(dict.fromkeys(m for p in parts for m in _methods(p)))
+        lines = [f"#### {pop} / {mod}: AUC of alignment at d={d}, protocols side by side", "",
+                 "| method | " + " | ".join(c[0] for c in cols) + " | paper (Table I) |",
+                 "|---" * (len(cols) + 2) + "|"]  # fmt: skip
+        for m in methods:
+            cells = []
+            for _, part, metric in cols:
+                mean, sem, n = _stat(list(_by(part).get((m, d, metric), {}).values()))
+                flag = " ⚑" if (m, d) in part.flags() else ""
+                cells.append("" if n == 0 else f"{mean:.3f} ± {sem:.3f}{flag}")
+            paper = PAPER_TABLE_I.get((mod, m)) if d == 8 else None
+            lines.append(f"| {m} | " + " | ".join(cells) + f" | {'' if paper is None else paper} |")
+        if any(p.flags() for p in parts):
+            lines += ["", "⚑ = flagged (not a trained encoder; see the flags of that section)."]
+        out += lines + [""]
+    return "\n".join(out)
 
 
 def _csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
@@ -74,6 +139,7 @@ def _dims(part: ModalityResult) -> list[int]:
 
 
 def _table(part: ModalityResult, metric: str, by: dict) -> str:
+    flags = part.flags()
     dims = [d for d in _dims(part) if any((m, d, metric) in by for m in _methods(part))]
     if not dims:
         return ""
@@ -85,7 +151,8 @@ def _table(part: ModalityResult, metric: str, by: dict) -> str:
         cells = []
         for d in dims:
             mean, sem, n = _stat(list(by.get((m, d, metric), {}).values()))
-            cells.append("" if n == 0 else f"{mean:.3f} ± {sem:.3f}")
+            flag = " ⚑" if (m, d) in flags else ""
+            cells.append("" if n == 0 else f"{mean:.3f} ± {sem:.3f}{flag}")
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -112,7 +179,9 @@ def _plots(part: ModalityResult, by: dict, out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    stem = f"eval_{part.population}_{part.modality.value}"
+    stem = f"eval_{part.population}_{part.modality.value}" + (
+        "" if part.protocol == "default" else f"_{part.protocol}"
+    )
     names = []
     methods = _methods(part)
     # completeness bars
@@ -148,14 +217,17 @@ def _plots(part: ModalityResult, by: dict, out: Path) -> list[str]:
     dmin = min(_dims(part))
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for m in methods:
+        variant = "paper" if part.protocol == "default" else part.protocol
         pts = sorted((c["query"], c["alignment"], c["sem"]) for c in part.curves
-                     if c["method"] == m and c["dim"] == dmin and c["variant"] == "paper")  # fmt: skip
+                     if c["method"] == m and c["dim"] == dmin and c["variant"] == variant)  # fmt: skip
         if pts:
             q, a, e = map(np.array, zip(*pts, strict=True))
             ax.plot(q, a, label=m)
             ax.fill_between(q, a - e, a + e, alpha=0.15)
     ax.set_xlabel("queries")
-    ax.set_ylabel("alignment (mean posterior cos)")
+    ax.set_ylabel(
+        "alignment (mean posterior cos)" if part.protocol == "default" else "cos of posterior mean"
+    )
     ax.set_title(f"Alignment curves, {part.population} {part.modality.value}, d={dmin}")
     ax.legend(fontsize=7, ncol=3)
     fig.tight_layout()
@@ -192,32 +264,58 @@ def write_report(results: EvalResults, out: Path, *, command: str = "") -> dict[
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rows, curves, noise, weighting, training, summary, tests_rows = [], [], [], [], [], [], []
+    rows, curves, noise, weighting, training, summary = [], [], [], [], [], []
+    tests_rows: list[dict[str, Any]] = []
+    anova_rows: list[dict[str, Any]] = []
+    evidence: list[dict[str, Any]] = []
     head = ["# Evaluation results", ""]
     if command:
         head += ["Reproduce with:", "", f"    {command}", ""]
-    head += [f"Run time: {results.seconds / 60:.1f} min. Settings: `settings.json`.", ""]
+    head += [runtime_line(results) + " Settings: `settings.json`.", ""]
     if results.skipped:
         head += ["## Skipped", ""] + [f"- {s}" for s in results.skipped] + [""]
+    all_flags = [
+        f"- **{_title(p)}**, {m} d={d}: {why}"
+        for p in results.parts
+        for (m, d), why in sorted(p.flags().items())
+    ]
+    if all_flags:
+        head += [
+            "## Flagged methods (not a trained encoder)",
+            "",
+            "Their numbers are in the tables (marked ⚑) but do not measure the method:",
+            "",
+        ]
+        head += all_flags + [""]  # fmt: skip
     md: list[str] = []
     md_summary = ["## Summary", ""]
     for part in results.parts:
-        key = {"population": part.population, "modality": part.modality.value}
+        key = {"population": part.population, "modality": part.modality.value,
+               "protocol": part.protocol}  # fmt: skip
+        flags = part.flags()
+        labels = METRIC_LABELS if part.protocol == "default" else AUTHORS_LABELS
         rows += [{**key, **r} for r in part.rows]
         curves += [{**key, **r} for r in part.curves]
         noise += [{**key, **r} for r in part.noise]
         weighting += [{**key, **r} for r in part.weighting]
-        training += [{**key, **{k: v for k, v in r.items()}} for r in part.training]
+        training += [{**key, "flag": "", **r} for r in part.training]
+        evidence += [{"population": part.population, "modality": part.modality.value, "pid": pid,
+                      "favorite_pairs_removed": v["removed"], "pairs_with_favorite": v["with_favorite"]}
+                     for pid, v in part.favorite_pairs.items()]  # fmt: skip
         by = _by(part)
         for (m, d, metric), vals in sorted(
             by.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[0][1])
         ):
             mean, sem, n = _stat(list(vals.values()))
-            summary.append(
-                {**key, "method": m, "dim": d, "metric": metric, "mean": mean, "sem": sem, "n": n}
-            )
-        title = f"{part.population} / {part.modality.value}"
+            summary.append({**key, "method": m, "dim": d, "metric": metric, "mean": mean,
+                            "sem": sem, "n": n, "flag": flags.get((m, d), "")})  # fmt: skip
+        title = _title(part)
         md += [f"## {title}", ""] + [f"- {n}" for n in part.notes] + [""]
+        if flags:
+            md += ["Flagged (⚑):", ""] + [
+                f"- {m} d={d}: {w}" for (m, d), w in sorted(flags.items())
+            ]
+            md.append("")
         for metric in (
             "auc",
             "auc_mean",
@@ -228,7 +326,7 @@ def write_report(results: EvalResults, out: Path, *, command: str = "") -> dict[
         ):
             t = _table(part, metric, by)
             if t:
-                md += [f"### {METRIC_LABELS[metric]}", "", t, ""]
+                md += [f"### {labels[metric]}", "", t, ""]
         if part.noise:
             eps = sorted({r["eps"] for r in part.noise})
             md += ["### Final alignment under feature noise Φ + ε·N(0,1)", "",
@@ -249,69 +347,52 @@ def write_report(results: EvalResults, out: Path, *, command: str = "") -> dict[
             md += ["### Time-weighted training (clea, w(i) = i/N)", "",
                    f"AUC unweighted {a0.mean():.3f}, weighted {a1.mean():.3f}; weighted wins {wins}/{len(a0)} "
                    f"(binomial p = {binom:.3g}); paired t = {tt.t:.2f}, p = {tt.p:.3g}.", ""]  # fmt: skip
+        md += _anova_md(part, by, key, anova_rows, tests_rows)
         for metric, dim, label in (("auc", min(_dims(part)), "simplicity/minimality (AUC)"),
                                    ("tpa_test", part.completeness_dim, "completeness (held-out)")):  # fmt: skip
             best, tests = _tests(part, by, metric, dim)
             if best is None:
                 continue
             for t in tests:
-                tests_rows.append({**key, "metric": metric, "dim": dim, **t.__dict__})
+                tests_rows.append({**key, "family": "best-vs-each", "metric": metric, "dim": dim,
+                                   **t.__dict__})  # fmt: skip
             worse = [f"{t.a} (p_bonf = {t.p_bonferroni:.3g})" for t in tests]
-            md_summary.append(f"- **{title}**, {label} at d={dim}: best **{best}** "
+            md_summary.append(f"- **{title}**, {label} at d={dim}: best **{best}**"
+                              f"{' ⚑' if (best, dim) in flags else ''} "
                               f"({tests[0].mean_b:.3f}); vs " + ", ".join(worse))  # fmt: skip
         for img in _plots(part, by, out):
             md += [f"![{img}]({img})", ""]
+    sbs = side_by_side(results)
+    if any(p.protocol != "default" for p in results.parts) and sbs:
+        md_summary += ["", "### Protocols side by side", "", sbs]
     md = head + md_summary + [""] + md
-    _csv(
-        out / "results.csv",
-        rows,
-        ["population", "modality", "method", "dim", "pid", "signal", "metric", "value"],
-    )
-    _csv(
-        out / "summary.csv",
-        summary,
-        ["population", "modality", "method", "dim", "metric", "mean", "sem", "n"],
-    )
-    _csv(
-        out / "curves.csv",
-        curves,
-        ["population", "modality", "method", "dim", "variant", "query", "alignment", "sem"],
-    )
-    _csv(
-        out / "noise.csv",
-        noise,
-        ["population", "modality", "method", "eps", "pid", "final_alignment"],
-    )
-    _csv(
-        out / "weighting.csv",
-        weighting,
-        ["population", "modality", "method", "dim", "pid", "auc_unweighted", "auc_weighted"],
-    )
-    tcols = ["population", "modality", "method", "dim", "epochs_run", "best_epoch", "val_triplet_acc",
-             "initial_val_triplet_acc", "train_seconds", "steps", "n_train_sets", "config"]  # fmt: skip
+    base = ["population", "modality", "protocol"]
+    _csv(out / "results.csv", rows, base + ["method", "dim", "pid", "signal", "metric", "value"])
+    _csv(out / "summary.csv", summary,
+         base + ["method", "dim", "metric", "mean", "sem", "n", "flag"])  # fmt: skip
+    _csv(out / "curves.csv", curves,
+         base + ["method", "dim", "variant", "query", "alignment", "sem"])  # fmt: skip
+    _csv(out / "noise.csv", noise, base + ["method", "eps", "pid", "final_alignment"])
+    _csv(out / "weighting.csv", weighting,
+         base + ["method", "dim", "pid", "auc_unweighted", "auc_weighted"])  # fmt: skip
+    tcols = base + ["method", "dim", "epochs_run", "best_epoch", "val_triplet_acc",
+                    "initial_val_triplet_acc", "steps", "train_seconds", "train_wall_seconds",
+                    "n_train_sets", "flag", "config"]  # fmt: skip
     _csv(out / "training.csv", training, tcols)
-    _csv(
-        out / "tests.csv",
-        tests_rows,
-        [
-            "population",
-            "modality",
-            "metric",
-            "dim",
-            "a",
-            "b",
-            "mean_a",
-            "mean_b",
-            "t",
-            "p",
-            "p_bonferroni",
-            "n",
-        ],
-    )
+    _csv(out / "evidence.csv", evidence,
+         ["population", "modality", "pid", "favorite_pairs_removed", "pairs_with_favorite"])  # fmt: skip
+    _csv(out / "tests.csv", tests_rows,
+         base + ["family", "metric", "dim", "a", "b", "mean_a", "mean_b", "t", "p", "p_bonferroni", "n"])  # fmt: skip
+    _csv(out / "anova.csv", anova_rows,
+         base + ["metric", "effect", "F", "df_num", "df_den", "p", "n"])  # fmt: skip
     meta = {
         "settings": results.settings.to_json(),
         "skipped": results.skipped,
         "seconds": results.seconds,
+        "cpu_seconds": results.cpu_seconds,
+        "started": results.started,
+        "finished": results.finished,
+        "merged_from": results.merged_from,
         "command": command,
     }
     paths.atomic_write_text(out / "settings.json", json.dumps(meta, indent=2, default=str))
@@ -322,17 +403,57 @@ def write_report(results: EvalResults, out: Path, *, command: str = "") -> dict[
     return {p.name: p for p in out.iterdir() if p.is_file()}
 
 
+def _anova_md(
+    part: ModalityResult, by: dict, key: dict[str, str], anova_rows: list, tests_rows: list
+) -> list[str]:
+    """The AUC's two-way repeated-measures ANOVA and its Bonferroni post-hoc tests (Markdown)."""
+    cells = {(m, d): v for (m, d, metric), v in by.items() if metric == "auc"}
+    try:
+        table = rm_anova(cells)
+    except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a degenerate (constant) design
+        return [f"Repeated-measures ANOVA not computed ({exc}).", ""]
+    if not table:
+        return []
+    anova_rows += [{**key, "metric": "auc", **r} for r in table]
+    post = posthoc_tests(cells)
+    tests_rows += [{**key, "family": "posthoc", "metric": "auc", "dim": d, **t.__dict__}
+                   for d, t in post]  # fmt: skip
+    n = int(table[0]["n"])
+    lines = [f"### AUC: repeated-measures ANOVA (algorithm × dimension, {n} participants)", "",
+             "| effect | F | df | p |", "|---|---|---|---|"]  # fmt: skip
+    for r in table:
+        lines.append(f"| {r['effect']} | {float(r['F']):.2f} | {float(r['df_num']):.0f}, "
+                     f"{float(r['df_den']):.0f} | {float(r['p']):.3g} |")  # fmt: skip
+    lines.append("")
+    by_dim: dict[int, list] = defaultdict(list)
+    for d, t in post:
+        by_dim[d].append(t)
+    lines.append(f"Post-hoc (paired t-tests of the best method at each d against each other, "
+                 f"Bonferroni × {len(post)}):")  # fmt: skip
+    lines.append("")
+    for d, ts in sorted(by_dim.items()):
+        sig = [f"{t.a} ({t.p_bonferroni:.2g})" for t in ts if t.p_bonferroni < 0.05]
+        lines.append(f"- d={d}: best **{ts[0].b}** ({ts[0].mean_b:.3f}); significantly above: "
+                     + (", ".join(sig) if sig else "none"))  # fmt: skip
+    return lines + [""]
+
+
 def results_to_json(results: EvalResults) -> dict[str, Any]:
     """Every number of a run as plain JSON (``--merge`` reads it back)."""
     return {
         "settings": results.settings.to_json(),
         "skipped": results.skipped,
         "seconds": results.seconds,
+        "cpu_seconds": results.cpu_seconds,
+        "started": results.started,
+        "finished": results.finished,
+        "merged_from": results.merged_from,
         "parts": [
             {
                 "population": p.population, "modality": p.modality.value, "rows": p.rows, "curves": p.curves,
                 "noise": p.noise, "training": p.training, "weighting": p.weighting, "notes": p.notes,
-                "completeness_dim": p.completeness_dim,
+                "completeness_dim": p.completeness_dim, "protocol": p.protocol,
+                "favorite_pairs": p.favorite_pairs,
             }
             for p in results.parts
         ],
@@ -341,7 +462,11 @@ def results_to_json(results: EvalResults) -> dict[str, Any]:
 
 def merge_results(folders: list[Path]) -> EvalResults:
     """Join runs (e.g. method subsets run in parallel) into one; settings of the first, with the
-    union of methods and dims. Participants and seeds must match across runs (same settings).
+    union of methods, dims and protocols. Participants and seeds must match across runs (same
+    settings).
+
+    The merged wall time is the span from the earliest start to the latest end (runs side by
+    side overlap; never their sum), NaN when a run lacks its times; CPU time is the sum.
 
     Raises:
         KuriError: a folder without ``results.json``.
@@ -358,27 +483,53 @@ def merge_results(folders: list[Path]) -> EvalResults:
         path = Path(f) / "results.json"
         if not path.is_file():
             raise KuriError(f"--merge {f}: no results.json (not an evaluate output folder)")
-        loaded.append(json.loads(path.read_text()))
+        try:
+            loaded.append(json.loads(path.read_text()))
+        except (OSError, ValueError) as exc:
+            raise KuriError(f"--merge {path}: not readable JSON ({exc})") from None
     s0 = dict(loaded[0]["settings"])
     s0["modalities"] = tuple(parse_modality(m) for m in s0["modalities"])
-    s0["train"] = TrainSettings(**s0["train"])
-    for k in ("populations", "methods", "dims", "noise_eps"):
-        s0[k] = tuple(s0[k])
+    known = {f.name for f in dataclasses.fields(TrainSettings)}
+    s0["train"] = TrainSettings(**{k: v for k, v in s0["train"].items() if k in known})
+    for k in ("populations", "methods", "dims", "noise_eps", "protocols"):
+        if k in s0:
+            s0[k] = tuple(s0[k])
     methods = tuple(dict.fromkeys(m for d in loaded for m in d["settings"]["methods"]))
     dims = tuple(sorted({x for d in loaded for x in d["settings"]["dims"]}))
-    settings = dataclasses.replace(EvalSettings(**s0), methods=methods, dims=dims)
-    out = EvalResults(settings, seconds=sum(d["seconds"] for d in loaded))
-    by_key: dict[tuple[str, str], ModalityResult] = {}
+    protos = tuple(
+        dict.fromkeys(p for d in loaded for p in d["settings"].get("protocols", ["default"]))
+    )
+    settings = dataclasses.replace(EvalSettings(**s0), methods=methods, dims=dims, protocols=protos)
+    starts = [d.get("started") for d in loaded]
+    ends = [d.get("finished") for d in loaded]
+    span = (
+        float(max(ends) - min(starts))  # type: ignore[type-var, operator]
+        if all(x is not None for x in starts + ends)
+        else float("nan")
+    )
+    out = EvalResults(
+        settings,
+        seconds=span,
+        cpu_seconds=float(sum(d.get("cpu_seconds") or 0.0 for d in loaded)),
+        started=min(starts) if all(x is not None for x in starts) else None,  # type: ignore[type-var]
+        finished=max(ends) if all(x is not None for x in ends) else None,  # type: ignore[type-var]
+        merged_from=[{"folder": str(f), "wall_seconds": d["seconds"],
+                      "cpu_seconds": d.get("cpu_seconds")} for f, d in zip(folders, loaded, strict=True)],
+    )  # fmt: skip
+    by_key: dict[tuple[str, str, str], ModalityResult] = {}
     for d in loaded:
         out.skipped += [s for s in d["skipped"] if s not in out.skipped]
         for p in d["parts"]:
-            key = (p["population"], p["modality"])
+            proto = p.get("protocol", "default")
+            key = (p["population"], p["modality"], proto)
             if key not in by_key:
                 by_key[key] = ModalityResult(p["population"], parse_modality(p["modality"]),
-                                             notes=list(p["notes"]), completeness_dim=p["completeness_dim"])  # fmt: skip
+                                             notes=list(p["notes"]), completeness_dim=p["completeness_dim"],
+                                             protocol=proto)  # fmt: skip
                 out.parts.append(by_key[key])
             mr = by_key[key]
             for name in ("rows", "curves", "noise", "training", "weighting"):
                 getattr(mr, name).extend(p[name])
+            mr.favorite_pairs.update(p.get("favorite_pairs", {}))
             mr.notes += [n for n in p["notes"] if n not in mr.notes]
     return out

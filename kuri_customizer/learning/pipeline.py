@@ -41,6 +41,8 @@ def train_model(
     val_fraction: float = 0.25,
     patience: int = 30,
     max_seconds: float | None = None,
+    selection: str = "last",
+    max_steps: int | None = None,
     scope: str | None = None,
     init: FeatureModel | None = None,
     table: InputTable | None = None,
@@ -59,7 +61,9 @@ def train_model(
             personal model.
         include_queries: train on 3-option query sets too.
         collection: where the study's visual/auditory ids resolve (default ``study``).
-        epochs, nproc, seed, val_fraction, patience, max_seconds: training settings.
+        epochs, nproc, seed, val_fraction, patience, max_seconds, selection, max_steps:
+            training settings (``learning.train.TrainConfig``; budgets in epochs/steps, the
+            optional time cap in CPU seconds).
         scope: model scope (default ``user-<user>`` for a one-user local run, else
             ``population``).
         init: a model to start from (fine-tuning; same modality and size).
@@ -83,7 +87,8 @@ def train_model(
     train_sets, val_sets, held = split_by_user(indexed.sets, val_fraction=val_fraction, seed=seed)
     config = TrainConfig(
         modality=modality, method=method, dim=dim, signal=signal, epochs=epochs, seed=seed,
-        nproc=nproc, patience=patience, max_seconds=max_seconds,
+        nproc=nproc, patience=patience, max_seconds=max_seconds, selection=selection,
+        max_steps=max_steps,
     )  # fmt: skip
     if config.method.startswith("clea") and not train_sets:
         where = f"{source} data" + (f" of user {user}" if user else "")
@@ -113,6 +118,9 @@ def train_model(
         "epochs_run": len(result.history) - 1,
         "steps": result.steps,
         "seconds": result.seconds,
+        "cpu_seconds": result.cpu_seconds,
+        "wall_seconds": result.wall_seconds,
+        "selected_untrained": result.selected_untrained,
         "history": [
             {k: clean(v) if k != "epoch" else v for k, v in h.items()} for h in result.history
         ],

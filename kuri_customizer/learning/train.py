@@ -11,9 +11,18 @@ Epochs: for triplet methods one pass over the (de-duplicated) training sets, dra
 for ``ae`` / ``vae`` one pass over the library's items. Batches are always full: the last one
 wraps around into a fresh permutation.
 
-Validation: triplet accuracy of a fixed seeded sample of triplets from the held-out sets, after
-every epoch (epoch 0 = before training). Triplet methods stop early after ``patience`` epochs
-without improvement and keep the best epoch's weights.
+Budgets are counted in work, never in time, so the same config and seeds give the same network
+on a quiet and on a busy machine (at a fixed torch thread count): ``epochs`` and, optionally,
+``max_steps`` (optimizer steps in all). ``max_seconds`` is an optional extra cap, measured in this
+process's CPU time by default (``clock``); a capped run depends on the machine's speed.
+
+Validation: triplet accuracy of a fixed seeded sample of triplets from the held-out sets
+(epoch 0 = before training; then every ``val_every`` epochs and after the last one).
+``selection`` decides which weights are kept: ``last`` (the default: the state after the whole
+budget) or ``val`` (triplet methods: the epoch of best validation accuracy, validated every epoch,
+stopping after ``patience`` epochs without improvement). Validation triplet accuracy of an
+untrained encoder can be below chance (docs/evaluation.md), so ``val`` can keep epoch 0 — the
+untrained network; :attr:`TrainResult.selected_untrained` says so.
 """
 
 from __future__ import annotations
@@ -66,6 +75,13 @@ class TrainConfig:
     """Train on this signal's sets only; None = one model for all signals."""
     epochs: int = 100
     """Maximum epochs."""
+    max_steps: int | None = None
+    """Stop after this many optimizer steps in all (None = ``epochs`` decides)."""
+    selection: str = "last"
+    """Which weights are kept: ``last`` (after the whole budget) or ``val`` (triplet methods:
+    best validation triplet accuracy, with early stopping after ``patience`` epochs)."""
+    val_every: int = 1
+    """With ``selection="last"``: validate every this many epochs (and after the last)."""
     batch_size: int = 128
     """Global batch (triplets, or items for ae/vae), split over processes."""
     lr: float = 1e-3
@@ -79,17 +95,17 @@ class TrainConfig:
     triplets_per_set: int = 1
     """Triplets drawn from each training set per epoch."""
     patience: int = 30
-    """Early stopping: epochs without a better validation accuracy (0 = never stop)."""
+    """With ``selection="val"``: epochs without a better validation accuracy before stopping
+    (0 = never stop)."""
     val_triplets_per_set: int = 20
     """Fixed validation triplets per held-out set."""
     seed: int = 0
     """Seeds the initial weights, the triplet draws and the VAE noise."""
     max_seconds: float | None = None
-    """Stop after this much training time (None = no limit)."""
-    clock: str = "wall"
-    """What ``max_seconds`` and the history's ``seconds`` measure: ``wall`` time or this
-    process's ``cpu`` time (equal on an idle machine with one torch thread; ``cpu`` keeps a
-    benchmark's budget fair on a shared machine)."""
+    """Optional cap on training time (None = no limit, the default: budgets are epochs/steps)."""
+    clock: str = "cpu"
+    """What ``max_seconds`` and the history's ``seconds`` measure: this process's ``cpu`` time
+    (the default; nearly independent of other load on the machine) or ``wall`` time."""
     nproc: int = 1
     """Processes for DDP (gloo, CPU); 1 = this process."""
 
@@ -100,6 +116,12 @@ class TrainConfig:
             raise ValidationError(
                 "train: epochs ≥ 0, batch_size ≥ 1, nproc ≥ 1, triplets_per_set ≥ 1"
             )
+        if self.max_steps is not None and self.max_steps < 0:
+            raise ValidationError(f"train: max_steps must be ≥ 0, got {self.max_steps}")
+        if self.selection not in ("last", "val"):
+            raise ValidationError(f"train: selection must be last or val, got {self.selection!r}")
+        if self.val_every < 1:
+            raise ValidationError(f"train: val_every must be ≥ 1, got {self.val_every}")
         if self.clock not in ("wall", "cpu"):
             raise ValidationError(f"train: clock must be wall or cpu, got {self.clock!r}")
         if self.lr <= 0:
@@ -139,9 +161,20 @@ class TrainResult:
     initial_val_acc: float = float("nan")
     """Validation triplet accuracy before training."""
     seconds: float = 0.0
-    """Wall time of the training loop."""
+    """Time of the training loop on ``config.clock``."""
     steps: int = 0
     """Optimizer steps taken."""
+    cpu_seconds: float = 0.0
+    """This process's CPU time in the training loop."""
+    wall_seconds: float = 0.0
+    """Wall time of the training loop."""
+    method: str = ""
+    """The method trained."""
+
+    @property
+    def selected_untrained(self) -> bool:
+        """The kept weights are the initial ones although the method trains (epoch 0 kept)."""
+        return self.method not in ("", "random") and self.best_epoch == 0
 
 
 def _epoch_order(n: int, per: int, batch: int, rng: np.random.Generator) -> np.ndarray:
@@ -175,6 +208,7 @@ def fit(
     progress: ProgressFn | None = None,
     rank: int = 0,
     world: int = 1,
+    net: FeatureNet | None = None,
 ) -> TrainResult:
     """Train in this process (one of ``world`` DDP processes when ``world > 1``).
 
@@ -185,12 +219,15 @@ def fit(
         val_sets: held-out sets for validation (may be empty).
         init_state: weights to start from (fine-tuning); entries whose name and shape match
             the new network are loaded, the rest keep their seeded initialization.
+        net: train this network instead of ``make_net(config...)`` (another architecture with
+            the same interface, e.g. the evaluation's rebuild of the reference encoder).
         progress: per-epoch callback (rank 0).
         rank: this process's rank.
         world: number of processes (a process group must already be initialized if > 1).
     """
     spec = method_spec(config.method)
-    net = make_net(config.modality, config.dim, config.method, seed=config.seed)
+    if net is None:
+        net = make_net(config.modality, config.dim, config.method, seed=config.seed)
     if init_state:
         own = net.state_dict()
         own.update({k: v for k, v in init_state.items() if k in own and own[k].shape == v.shape})
@@ -207,7 +244,7 @@ def fit(
     def validate() -> float:
         return triplet_accuracy(_embed_rows(net, x, vrows), vtrip) if len(vtrip) else float("nan")
 
-    result = TrainResult(net=net)
+    result = TrainResult(net=net, method=config.method)
     result.initial_val_acc = result.val_acc = validate()
     result.history.append(
         {"epoch": 0, "loss": float("nan"), "val_acc": result.val_acc, "seconds": 0.0}
@@ -216,7 +253,7 @@ def fit(
         progress(0, config.epochs, result.history[-1])
     triplet_mode = spec.triplet
     n_units = len(sets) if triplet_mode else len(x)
-    if config.method == "random" or config.epochs == 0 or n_units == 0:
+    if config.method == "random" or config.epochs == 0 or n_units == 0 or config.max_steps == 0:
         return result
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     rng = np.random.default_rng(config.seed + 1)
@@ -225,10 +262,11 @@ def fit(
     per = config.triplets_per_set if triplet_mode else 1
     local = batch // world
     lo, hi = rank * local, (rank + 1) * local
-    best_state = {k: v.clone() for k, v in net.state_dict().items()}
+    select_val = config.selection == "val" and triplet_mode
+    best_state = {k: v.clone() for k, v in net.state_dict().items()} if select_val else None
     best, best_epoch, stale = result.val_acc, 0, 0
     now = time.perf_counter if config.clock == "wall" else time.process_time
-    start = now()
+    start, cpu0, wall0 = now(), time.process_time(), time.perf_counter()
     stop = False
     for epoch in range(1, config.epochs + 1):
         order = _epoch_order(n_units, per, batch, rng)
@@ -264,33 +302,39 @@ def fit(
             result.steps += 1
             total += float(per_item.detach().sum())
             count += local
+            if config.max_steps is not None and result.steps >= config.max_steps:
+                stop = True
+                break
             if config.max_seconds is not None:
                 stop = _agree(now() - start >= config.max_seconds, world)
                 if stop:
                     break
         total, count = _sum_all(total, count, world)
-        acc = validate()
+        last = stop or epoch == config.epochs
+        acc = validate() if select_val or last or epoch % config.val_every == 0 else float("nan")
         elapsed = now() - start
         result.history.append(
             {"epoch": epoch, "loss": total / max(count, 1), "val_acc": acc, "seconds": elapsed}
         )
         if progress is not None and rank == 0:
             progress(epoch, config.epochs, result.history[-1])
-        if not math.isnan(acc) and (acc > best or math.isnan(best)):
+        if not select_val:
+            best, best_epoch = acc, epoch
+        elif math.isnan(acc):
+            best_epoch, best_state, best = epoch, None, acc
+        elif acc > best or math.isnan(best):
             best, best_epoch, stale = acc, epoch, 0
             best_state = {k: v.clone() for k, v in net.state_dict().items()}
-        elif not math.isnan(acc):
+        else:
             stale += 1
-        if math.isnan(acc) or not triplet_mode:
-            best_epoch, best_state = epoch, None  # type: ignore[assignment]
-        if stop or (triplet_mode and config.patience and stale >= config.patience):
+        if stop or (select_val and config.patience and stale >= config.patience):
             break
     if best_state is not None:
         net.load_state_dict(best_state)
-    else:
-        best = validate()
     result.best_epoch, result.val_acc = best_epoch, best
     result.seconds = now() - start
+    result.cpu_seconds = time.process_time() - cpu0
+    result.wall_seconds = time.perf_counter() - wall0
     net.eval()
     return result
 
@@ -325,6 +369,7 @@ def train(
     *,
     init_state: dict[str, torch.Tensor] | None = None,
     progress: ProgressFn | None = None,
+    net: FeatureNet | None = None,
 ) -> TrainResult:
     """Train a feature network; ``config.nproc > 1`` runs DDP in that many processes.
 
@@ -335,6 +380,7 @@ def train(
         val_sets: held-out sets (validation + early stopping).
         init_state: weights to fine-tune from.
         progress: per-epoch callback.
+        net: a network to train instead of the config's (one process only).
 
     Returns:
         The result; with DDP the network and history come from rank 0.
@@ -345,7 +391,11 @@ def train(
         else x.float()
     )
     if config.nproc == 1:
-        return fit(config, xt, train_sets, val_sets, init_state=init_state, progress=progress)
+        return fit(
+            config, xt, train_sets, val_sets, init_state=init_state, progress=progress, net=net
+        )
+    if net is not None:
+        raise ValidationError("train: a given network trains in one process only (nproc = 1)")
     return _train_ddp(config, xt, train_sets, val_sets, init_state=init_state, progress=progress)
 
 

@@ -214,7 +214,7 @@ class BackgroundTrainer:
             )
         config = TrainConfig(
             modality=modality, method=self.method, dim=current.dim, epochs=self.epochs, seed=seed,
-            patience=max(5, self.epochs // 4), batch_size=64,
+            patience=max(5, self.epochs // 4), batch_size=64, selection="val",
             triplets_per_set=self.triplets_per_set,
         )  # fmt: skip
         # the trainer scores the starting weights (epoch 0) and every epoch on the same fixed

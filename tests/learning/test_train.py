@@ -76,8 +76,9 @@ def test_clea_learns_and_early_stopping_keeps_best() -> None:
     table = tiny_table(Modality.KINETIC, n=60)
     sets = preference_sets(table, 60, users=6)
     cfg = TrainConfig(
-        Modality.KINETIC, method="clea", dim=8, epochs=40, batch_size=32, seed=0, patience=5
-    )
+        Modality.KINETIC, method="clea", dim=8, epochs=40, batch_size=32, seed=0, patience=5,
+        selection="val",
+    )  # fmt: skip
     res = train(cfg, table.x, sets[:45], sets[45:])
     accs = [h["val_acc"] for h in res.history]
     assert res.val_acc == max(accs) and res.val_acc > res.initial_val_acc + 0.1
