@@ -1,0 +1,117 @@
+"""The two protocols: the default one keeps favorite pairs out of the training evidence; the
+authors-code one rebuilds the published pipeline's choices."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from kuri_customizer.evaluation import authors_code, protocol
+from kuri_customizer.evaluation.protocol import EvalParticipant
+from kuri_customizer.evaluation.ranking import load_rankings, participant_pairs
+from kuri_customizer.names import Modality, Signal
+
+
+def _study_participants(study_dir: Path) -> list[EvalParticipant]:
+    """Every study-2 participant, items as their study ids (rows of an id-indexed matrix)."""
+    return [
+        EvalParticipant(f"study:{p.pid}", p.signal, p.modality, participant_pairs(p), p.favorite, ())
+        for p in load_rankings(study_dir)
+    ]
+
+
+def test_no_favorite_pair_in_the_default_evidence(study_dir: Path) -> None:
+    parts = _study_participants(study_dir)
+    assert len(parts) == 42
+    removed = []
+    for part in parts:
+        for seed in range(3):
+            ev = protocol.split_evidence(part, seed)
+            assert not (ev.train == part.favorite).any()  # no favorite pair is evidence
+            assert len(ev.train) + ev.removed == 70 and len(ev.test) == 30
+            kept = protocol.split_evidence(part, seed, drop_favorite=False)
+            assert np.array_equal(kept.test, ev.test)  # the same split; test pairs untouched
+            assert (kept.train == part.favorite).any(axis=1).sum() == ev.removed
+            removed.append(ev.removed)
+    # the favorite wins every trial-9 pair and the pairs of the trials it won before
+    assert min(removed) >= 1 and 5 < np.mean(removed) < 15
+    assert any((protocol.split_evidence(p, 0).test == p.favorite).any() for p in parts)
+
+
+def test_learners_are_given_only_the_evidence() -> None:
+    rng = np.random.default_rng(0)
+    trials = [list(rng.permutation(40)[:5]) for _ in range(10)]
+    pairs = participant_pairs(trials)
+    fav = int(trials[-1][-1])
+    part = EvalParticipant("sim:1", Signal.IDLE, Modality.KINETIC, pairs, fav, (0, 1))
+    seen: list[np.ndarray] = []
+
+    def wins_fitter(F: np.ndarray, train: np.ndarray, seed: int) -> np.ndarray:
+        """A real (if simple) reward: how often each item won in the pairs it is given."""
+        seen.append(train)
+        return np.bincount(train[:, 1], minlength=len(F)).astype(float)
+
+    F = rng.standard_normal((40, 4))
+    sc = protocol.score_participant(F, part, seeds=[0, 1], fit=wins_fitter, n_queries=5,
+                                    n_particles=32)  # fmt: skip
+    assert len(seen) == 2 and all(not (s == fav).any() for s in seen)
+    assert sc.favorite_pairs_removed > 0
+    old = protocol.score_participant(F, part, seeds=[0, 1], fit=wins_fitter, n_queries=5,
+                                     n_particles=32, drop_favorite=False)  # fmt: skip
+    assert (seen[-1] == fav).any() and old.favorite_pairs_removed == 0
+
+
+def test_cut_auc_is_trapz_up_to_the_peak() -> None:
+    m = np.array([0.0, 0.2, 0.5, 0.4, 0.9, 0.1])
+    assert authors_code.cut_auc(m) == pytest.approx(np.trapezoid(m[:5], dx=0.01))
+    assert authors_code.cut_auc(np.array([0.0, -0.1, -0.2])) == 0.0
+    assert authors_code.cut_auc(np.linspace(0, 1, 71)) == pytest.approx(0.35)
+    # argmax takes the first maximum: a curve flat at its peak is cut there
+    assert authors_code.cut_auc(np.r_[0.0, np.ones(70)]) == pytest.approx(0.005)
+
+
+def test_unit_ball_samples_fill_the_ball() -> None:
+    s = authors_code.unit_ball(10_000, 8)
+    r = np.linalg.norm(s, axis=1)
+    assert s.shape == (10_000, 8) and r.max() <= 1.0
+    # uniform in the ball: P(r ≤ t) = t^d
+    assert np.mean(r <= 0.9) == pytest.approx(0.9**8, abs=0.02)
+    assert np.array_equal(s, authors_code.unit_ball(10_000, 8))  # fixed
+
+
+def test_authors_alignment_curve_learns_a_consistent_user() -> None:
+    rng = np.random.default_rng(1)
+    F = rng.standard_normal((30, 8))
+    w = F[0]
+    pairs = []
+    for _ in range(70):  # answers of a noiseless user whose taste is Φ(item 0)
+        i, j = rng.choice(30, 2, replace=False)
+        pairs.append([i, j] if F[j] @ w > F[i] @ w else [j, i])
+    curve = authors_code.alignment_curve(F, np.array(pairs), w, authors_code.unit_ball(10_000, 8))
+    assert curve.shape == (71,) and curve[0] == 0.0
+    assert curve[-1] > 0.8 and authors_code.cut_auc(curve) > 0.4
+    # the learner reads raw features: scaling Φ changes the posterior (β = 1, no normalization)
+    scaled = authors_code.alignment_curve(
+        0.1 * F, np.array(pairs), w, authors_code.unit_ball(10_000, 8)
+    )
+    assert scaled[-1] < curve[-1]
+
+
+def test_reference_kinetic_encoder() -> None:
+    net = authors_code.authors_net(Modality.KINETIC, 8, "clea", seed=0)
+    assert net is not None
+    x = torch.rand(5, 50, 3)
+    a, b = net.embed(x), net.embed(x)
+    assert a.shape == (5, 8) and a.abs().max() < 1.0  # the GRU's tanh-bounded final states
+    assert not torch.equal(a, b)  # a random initial hidden state at every call
+    trunk = net.trunk
+    assert isinstance(trunk, authors_code.AuthorsGRUTrunk)
+    assert trunk.gru.hidden_size == 2 and trunk.gru.dropout == pytest.approx(0.2)
+    again = authors_code.authors_net(Modality.KINETIC, 8, "clea", seed=0)
+    assert again is not None and torch.equal(again.embed(x), a)  # seeded: a run repeats
+    assert authors_code.authors_net(Modality.VISUAL, 8, "clea", seed=0) is None
+    vae = authors_code.authors_net(Modality.KINETIC, 16, "clea+vae", seed=0)
+    assert vae is not None and vae(x, decode=True)[2] is not None
