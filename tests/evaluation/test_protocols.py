@@ -18,7 +18,9 @@ from kuri_customizer.names import Modality, Signal
 def _study_participants(study_dir: Path) -> list[EvalParticipant]:
     """Every study-2 participant, items as their study ids (rows of an id-indexed matrix)."""
     return [
-        EvalParticipant(f"study:{p.pid}", p.signal, p.modality, participant_pairs(p), p.favorite, ())
+        EvalParticipant(
+            f"study:{p.pid}", p.signal, p.modality, participant_pairs(p), p.favorite, ()
+        )
         for p in load_rankings(study_dir)
     ]
 

@@ -117,7 +117,10 @@ def test_budget_is_steps_and_last_selection_keeps_the_final_state() -> None:
     skipped = [h["epoch"] for h in res.history[1:-1] if math.isnan(h["val_acc"])]
     assert skipped and all(e % 3 for e in skipped)
     assert res.cpu_seconds > 0 and res.wall_seconds > 0 and not res.selected_untrained
-    assert TrainConfig(Modality.KINETIC).clock == "cpu" and TrainConfig(Modality.KINETIC).max_seconds is None
+    assert (
+        TrainConfig(Modality.KINETIC).clock == "cpu"
+        and TrainConfig(Modality.KINETIC).max_seconds is None
+    )
 
 
 def _sets_the_untrained_net_gets_right(net: torch.nn.Module, x: np.ndarray) -> list[IndexedSet]:
