@@ -73,10 +73,10 @@ def train_cmd(
         str,
         typer.Option(
             "--selection",
-            help="Weights kept: last (after the whole budget) or val (best held-out triplet "
-            "accuracy; can keep the untrained state, which is then reported).",
+            help="Weights kept: val (best held-out triplet accuracy, early stopping after "
+            "--patience; warns when that is the untrained state) or last (after the budget).",
         ),
-    ] = "last",
+    ] = "val",
     max_cpu_seconds: Annotated[
         float | None,
         typer.Option("--max-cpu-seconds", help="Optional cap per model in CPU seconds."),

@@ -41,7 +41,7 @@ def train_model(
     val_fraction: float = 0.25,
     patience: int = 30,
     max_seconds: float | None = None,
-    selection: str = "last",
+    selection: str = "val",
     max_steps: int | None = None,
     scope: str | None = None,
     init: FeatureModel | None = None,
