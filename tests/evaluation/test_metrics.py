@@ -110,3 +110,40 @@ def test_paired_tests_identical_scores() -> None:
     assert t.p == 1.0 and t.t == 0.0
     with pytest.raises(KuriError, match="one score per participant"):
         m.paired_tests({"a": [1.0], "b": [1.0, 2.0]})
+
+
+def test_rm_anova_matches_the_one_way_formula_and_finds_an_effect() -> None:
+    from kuri_customizer.evaluation.metrics import rm_anova
+
+    rng = np.random.default_rng(3)
+    n, methods = 12, ["a", "b", "c"]
+    subject = rng.normal(0, 1, n)
+    y = {m: subject + rng.normal(0, 0.5, n) + (0.8 if m == "b" else 0.0) for m in methods}
+    cells = {(m, 8): {f"p{i}": float(y[m][i]) for i in range(n)} for m in methods}
+    (row,) = rm_anova(cells)
+    Y = np.stack([y[m] for m in methods], axis=1)  # (n, k)
+    g = Y.mean()
+    ss_m = n * ((Y.mean(0) - g) ** 2).sum()
+    ss_s = len(methods) * ((Y.mean(1) - g) ** 2).sum()
+    ss_e = ((Y - g) ** 2).sum() - ss_m - ss_s
+    f = (ss_m / 2) / (ss_e / (2 * (n - 1)))
+    assert row["effect"] == "method" and row["F"] == pytest.approx(f)
+    assert (row["df_num"], row["df_den"]) == (2, 22) and row["p"] < 1e-3
+    # two-way: a method effect, no dimension effect; participants missing a cell are left out
+    cells2 = {(m, d): {f"p{i}": float(y[m][i] + rng.normal(0, 0.5)) for i in range(n)}
+              for m in methods for d in (8, 16)}  # fmt: skip
+    del cells2[("a", 16)]["p0"]
+    rows = {r["effect"]: r for r in rm_anova(cells2)}
+    assert set(rows) == {"method", "dim", "method:dim"} and rows["method"]["n"] == n - 1
+    assert rows["method"]["p"] < 0.01 and rows["dim"]["p"] > 0.01
+
+
+def test_posthoc_tests_are_bonferroni_over_every_dim() -> None:
+    from kuri_customizer.evaluation.metrics import posthoc_tests
+
+    rng = np.random.default_rng(4)
+    cells = {(m, d): {f"p{i}": float(rng.normal(1.0 if m == "b" else 0.0, 0.3)) for i in range(8)}
+             for m in "abc" for d in (8, 32)}  # fmt: skip
+    post = posthoc_tests(cells)
+    assert len(post) == 4 and {d for d, _ in post} == {8, 32}
+    assert all(t.b == "b" and t.p_bonferroni == pytest.approx(min(1.0, 4 * t.p)) for _, t in post)
