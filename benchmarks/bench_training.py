@@ -69,7 +69,8 @@ def section_budgets(table: InputTable, tr: list, va: list) -> None:
     tot = {"new": 0.0, "previous": 0.0}
     for method in ("ae", "vae", "clea", "clea+ae", "clea+vae"):
         triplet = method.startswith("clea")
-        for name in ("new", "previous"):
+        # ae/vae: the same 8 epochs before and now (only the wall cap is gone): run once
+        for name in ("new", "previous") if triplet else ("new",):
             c0, w0 = time.process_time(), time.perf_counter()
             if name == "new":
                 _, info = learned_features(Modality.KINETIC, table.x, tr, va, method=method, dim=8,
@@ -86,7 +87,8 @@ def section_budgets(table: InputTable, tr: list, va: list) -> None:
             tot[name] += cpu
             print(f"| {method} | {name} | {steps} | {kept} | {acc:.3f} ({acc0:.3f}) | "
                   f"{cpu:.1f} | {wall:.1f} |", flush=True)  # fmt: skip
-    print(f"\nCPU in all: new {tot['new']:.0f} s, previous {tot['previous']:.0f} s")
+    print(f"\nCPU in all (triplet methods' previous runs; ae/vae once): new {tot['new']:.0f} s, "
+          f"previous {tot['previous']:.0f} s")  # fmt: skip
 
 
 def _pair_stats(f: np.ndarray, sets: list[IndexedSet]) -> tuple[float, float, float]:

@@ -363,7 +363,7 @@ def _time_weighting(ds: Dataset, parts: Sequence[protocol.EvalParticipant], s: E
         weights[idx] = time_weights(np.asarray(ds.train_times)[idx])
     F0, _ = _method_features(ds, "clea", dim, s, {})
     F1, info = _method_features(ds, "clea", dim, s, {}, weights=weights)
-    res.training.append({"method": "clea (time-weighted)", "dim": dim, **info})
+    res.training.append({**info, "method": "clea (time-weighted)", "dim": dim})
     for part in parts:
         a0 = protocol.score_participant(F0, part, seeds=list(range(s.seeds)), fit=None, n_queries=s.n_queries,
                                         n_particles=s.n_particles).auc  # fmt: skip

@@ -117,3 +117,37 @@ def test_reference_kinetic_encoder() -> None:
     assert authors_code.authors_net(Modality.VISUAL, 8, "clea", seed=0) is None
     vae = authors_code.authors_net(Modality.KINETIC, 16, "clea+vae", seed=0)
     assert vae is not None and vae(x, decode=True)[2] is not None
+
+
+def test_both_protocols_in_one_run_and_report(tmp_path: Path, kinetic_home: Path) -> None:
+    from dataclasses import replace
+
+    from kuri_customizer.evaluation.report import side_by_side, write_report
+    from kuri_customizer.evaluation.runner import run_evaluation
+
+    from .test_budgets import TINY
+
+    s = replace(TINY, methods=("random", "tags"), protocols=("default", "authors-code"))
+    res = run_evaluation(s, data_dir=kinetic_home, study_dir=None, progress=False)
+    assert [p.protocol for p in res.parts] == ["default", "authors-code"]
+    default, authors = res.parts
+    assert default.favorite_pairs and not authors.favorite_pairs
+    curve_len = {len([c for c in p.curves if c["method"] == "random"]) for p in (authors,)}
+    assert curve_len == {71}  # 70 replayed training pairs + the q = 0 point
+    write_report(res, tmp_path)
+    md = (tmp_path / "report.md").read_text()
+    assert "default protocol" in md and "authors-code protocol" in md
+    assert "### Protocols side by side" in md and "cut at its peak" in md
+    table = side_by_side(res)
+    assert "| random |" in table and "authors-code: AUC" in table and "default: AUC" in table
+    evidence = (tmp_path / "evidence.csv").read_text().splitlines()
+    assert len(evidence) == 1 + len(default.favorite_pairs)
+
+
+def test_cli_rejects_an_unknown_protocol(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from kuri_customizer.cli import main
+
+    assert main(["evaluate", "--out", str(tmp_path), "--protocol", "paper"]) == 2
+    assert "--protocol" in capsys.readouterr().err
