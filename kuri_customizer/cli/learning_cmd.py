@@ -180,7 +180,14 @@ def _needed_inputs(
     from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
 
     if source == "study":
-        refs = lib.refs(modality, collection=collection or DEFAULT_COLLECTIONS[modality])
+        where = collection or DEFAULT_COLLECTIONS[modality]
+        refs = lib.refs(modality, collection=where)
+        if not refs:
+            raise KuriError(
+                f"--source study: the study's {modality.value} ids resolve in collection {where!r}, "
+                "which is empty; import the study's assets with their ids (`kuri-customizer library "
+                "import DIR --collection study --ids ...`) or pass --collection"
+            )
     else:
         refs = lib.refs(modality)
     return subset_inputs(root, lib, modality, list(refs), progress=not quiet)
