@@ -428,12 +428,12 @@ def _anova_md(
     by_dim: dict[int, list] = defaultdict(list)
     for d, t in post:
         by_dim[d].append(t)
-    lines.append(f"Post-hoc (paired t-tests of the best method at each d against each other, "
+    lines.append(f"Post-hoc (paired t-tests of the best method at each d against every other, "
                  f"Bonferroni × {len(post)}):")  # fmt: skip
     lines.append("")
     for d, ts in sorted(by_dim.items()):
         sig = [f"{t.a} ({t.p_bonferroni:.2g})" for t in ts if t.p_bonferroni < 0.05]
-        lines.append(f"- d={d}: best **{ts[0].b}** ({ts[0].mean_b:.3f}); significantly above: "
+        lines.append(f"- d={d}: best **{ts[0].b}** ({ts[0].mean_b:.3f}); p_bonf < .05 against: "
                      + (", ".join(sig) if sig else "none"))  # fmt: skip
     return lines + [""]
 
