@@ -85,3 +85,23 @@ def kl_loss(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
         Shape (B,), ≥ 0, zero only at μ = 0, σ = 1.
     """
     return 0.5 * (torch.exp(logvar) + mu**2 - 1.0 - logvar).mean(dim=-1)
+
+
+def listwise_nce_loss(scores: torch.Tensor, valid: torch.Tensor | None = None) -> torch.Tensor:
+    """Listwise InfoNCE of an explored item against the items shown beside it, shape (B,).
+
+    Column 0 of ``scores`` is the explored item's score, columns 1.. the ignored items' of the
+    same presented set: the loss is −log softmax(scores)[0], the cross-entropy of "which of
+    these was tried". Unlike the triplet loss it asks nothing of two explored items (that
+    they be alike), only that what was tried outscores what was passed over.
+
+    Args:
+        scores: shape (B, 1 + M), e.g. cos(z_item, q_signal) / τ.
+        valid: optional (B, 1 + M) bool; False columns (padding) are left out of the softmax.
+
+    Returns:
+        Shape (B,), ≥ 0.
+    """
+    if valid is not None:
+        scores = scores.masked_fill(~valid, float("-inf"))
+    return -torch.log_softmax(scores, dim=1)[:, 0]

@@ -1,0 +1,699 @@
+"""Find-rank: where a person's final behavior lands in the suggestion ordering of the whole modality.
+
+    data = study_find_data(lib, table, study_dir, Modality.KINETIC)      # real designers
+    data = simulated_find_data(lib, table, Modality.VISUAL)               # known-truth users
+    result = run_find(data, FindSettings(), lib=lib, cache_dir=cache)
+    write_find_report(result, out_dir)                                    # evaluation/find_report.py
+
+For each person × signal with a finalized behavior f of the modality:
+
+- **Population** models (CLEA and the new variants) are trained without that person: the
+  people are split into grouped folds (default 6 folds, seeded), and each fold's people are
+  evaluated with models trained on the other folds' presented sets only. Methods that need no
+  fitting on explorations (tags, text, ae / vae on the library) are not refit.
+- **Evidence** is defined by exclusion (the study's table has no timestamps): the person's
+  presented search lists for the signal that do **not** contain f (their explored items as
+  tries) and their 3-option answers for the signal whose options do not contain f. k = 0
+  (priors only), and k = 1, 3, 10 pieces drawn at random (seeded, ``draws`` draws averaged)
+  where the person had that many, and ``all``.
+- The evidence goes through the app's path: a temporary real :class:`~kuri_customizer.store.Store`
+  holds the person's evidence as one user's events and every *other* person's finals as other
+  users' final signals; :func:`make_suggester` builds the app's
+  :class:`~kuri_customizer.learning.suggest.Suggester` over the method's features, and
+  :meth:`~kuri_customizer.learning.suggest.Suggester.ranking` gives the whole ordering.
+- **Find-rank** = the mid-rank of f over ties among the allowed items (1 = first); items the
+  suggester does not allow (tried, rejected) come after every allowed one.
+
+``id`` (library order) and ``random`` (a seeded permutation per case) are orderings with no
+suggester: what a list without a model shows.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kuri_customizer.errors import KuriError
+from kuri_customizer.names import BehaviorRef, Modality, Signal
+
+ORDERINGS = ("id", "random")
+"""Baselines with no suggester: library order and a seeded random order."""
+FIXED = ("tags", "text", "ae", "vae", "default")
+"""Feature methods that are not refit per fold (``default`` = the app's [ae | tags])."""
+FOLDED = ("clea", "clea+ae", "clea+vae", "nce", "nce+tags", "nce-sig", "nce-sig+tags")
+"""Feature methods trained on the population per fold (the paper's CLEA variants and the
+listwise variants of :mod:`kuri_customizer.learning.listwise`)."""
+ORACLE = ("oracle",)
+"""Simulated populations only: the true attributes."""
+FIND_METHODS = ORDERINGS + FIXED + FOLDED + ORACLE
+DEFAULT_KS: tuple[int | str, ...] = (0, 1, 3, 10, "all")
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One piece of evidence: a presented list with its tries, or a 3-option answer."""
+
+    kind: str
+    """``try`` (a search list; ``explored`` were tried) or ``answer`` (a quick choice)."""
+    options: tuple[BehaviorRef, ...]
+    """Every option shown, in order."""
+    explored: tuple[BehaviorRef, ...] = ()
+    """Tried options (``try``)."""
+    choice: BehaviorRef | None = None
+    """The chosen option (``answer``); None = "none of these"."""
+
+
+@dataclass(frozen=True)
+class FindCase:
+    """One person × signal with a finalized behavior ``target`` in the modality."""
+
+    user: str
+    """``study:7`` or ``sim:3``."""
+    signal: Signal
+    modality: Modality
+    target: BehaviorRef
+    """The finalized behavior f."""
+    pieces: tuple[Piece, ...]
+    """The evidence pool; none of its options is ``target``."""
+    shown: bool
+    """f appeared in one of this person's lists or queries for the signal (else it was never
+    shown to them in a recorded list: found some other way)."""
+
+
+@dataclass
+class FindData:
+    """Everything one find-rank run of one (population, modality) needs."""
+
+    population: str
+    """``study`` or ``simulated``."""
+    modality: Modality
+    refs: list[BehaviorRef]
+    """The whole modality's items (row order of ``x`` and of every feature matrix)."""
+    x: np.ndarray
+    """Encoder inputs, shape (N, *input shape)."""
+    cases: list[FindCase]
+    finals: dict[str, dict[Signal, BehaviorRef]]
+    """Every person's finalized behaviors of this modality (the population's exemplars)."""
+    sets: list[Any]
+    """Every person's presented sets (``learning.study.PresentedSet``) — training data."""
+    folds: dict[str, int]
+    """person → fold."""
+    tags: list[tuple[str, ...]] = field(default_factory=list)
+    texts: list[str] = field(default_factory=list)
+    attributes: np.ndarray | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class FindSettings:
+    """Every setting of a find-rank run (recorded with the results)."""
+
+    methods: tuple[str, ...] = tuple(m for m in FIND_METHODS if m != "oracle")
+    ks: tuple[int | str, ...] = DEFAULT_KS
+    draws: int = 3
+    """Seeded random draws of k pieces per case (averaged)."""
+    folds: int = 6
+    dim: int = 16
+    """Feature size of the learned methods (the app's d)."""
+    text_dim: int = 32
+    """Projection of the 384-d text embedding."""
+    epochs: int = 100
+    """Max epochs of the population (per-fold) methods."""
+    patience: int = 30
+    recon_epochs: int = 8
+    """ae / vae epochs (the app's default kinetic autoencoder: 8)."""
+    n_particles: int = 768
+    seed: int = 0
+    max_cases: int | None = None
+    quick: bool = False
+
+    def to_json(self) -> dict[str, Any]:
+        """Plain dict."""
+        return asdict(self)
+
+
+def quick_find_settings() -> FindSettings:
+    """The ``--quick`` smoke run: few methods, small budgets."""
+    return FindSettings(
+        methods=("id", "random", "tags", "ae", "default", "clea", "nce"),
+        ks=(0, 1, 3),
+        draws=1,
+        folds=3,
+        epochs=3,
+        patience=2,
+        recon_epochs=1,
+        n_particles=128,
+        max_cases=12,
+        quick=True,
+    )
+
+
+@dataclass
+class FindResult:
+    """Rows of one (population, modality) run."""
+
+    population: str
+    modality: Modality
+    settings: FindSettings
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    """One per method × case × k × draw: rank, n, shown, basis…"""
+    training: list[dict[str, Any]] = field(default_factory=list)
+    """One per trained model: method, fold, held-out people, CPU s, val acc."""
+    notes: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+    cpu_seconds: float = 0.0
+
+
+# ------------------------------------------------------------------------------ ranks
+def mid_rank(scores: np.ndarray, allowed: np.ndarray, target: int) -> float:
+    """The rank (1 = first) of row ``target`` when sorting by ``scores``, higher first.
+
+    Ties share their mid-rank (a model that scores everything equal puts every item in the
+    middle, not in id order). Rows not ``allowed`` come after every allowed row (their own
+    order the same way).
+    """
+    s = np.asarray(scores, dtype=np.float64)
+    ok = np.asarray(allowed, dtype=bool)
+    st = s[target]
+    group = ok if ok[target] else ~ok
+    offset = 0.0 if ok[target] else float(ok.sum())
+    above = float(np.sum(group & (s > st)))
+    ties = float(np.sum(group & (s == st))) - 1.0
+    return offset + above + 1.0 + 0.5 * ties
+
+
+# ---------------------------------------------------------------------------- datasets
+def assign_folds(people: Sequence[str], n_folds: int, *, seed: int) -> dict[str, int]:
+    """Grouped folds: a seeded permutation of the people cut into ``n_folds`` near-equal groups."""
+    ppl = sorted(set(people))
+    if n_folds < 2:
+        raise KuriError(f"--folds: expected ≥ 2, got {n_folds}")
+    n = min(n_folds, len(ppl))
+    order = np.random.default_rng(seed).permutation(len(ppl))
+    return {ppl[int(j)]: int(k * n // len(ppl)) for k, j in enumerate(order)}
+
+
+def fold_training_sets(data: FindData, fold: int) -> list[Any]:
+    """The presented sets a fold's models train on: everyone's outside ``fold``."""
+    return [s for s in data.sets if data.folds.get(s.user, -1) != fold]
+
+
+def _pieces_for(
+    target: BehaviorRef,
+    lists: Sequence[tuple[tuple[BehaviorRef, ...], tuple[BehaviorRef, ...]]],
+    answers: Sequence[tuple[tuple[BehaviorRef, ...], BehaviorRef | None]],
+    known: set[BehaviorRef],
+) -> tuple[tuple[Piece, ...], bool]:
+    """Evidence pieces without ``target``; and whether ``target`` was in any list or answer."""
+    pieces: list[Piece] = []
+    shown = False
+    for explored, ignored in lists:
+        opts = tuple(dict.fromkeys(r for r in (*explored, *ignored) if r in known))
+        if target in explored or target in ignored:
+            shown = True
+            continue
+        tried = tuple(r for r in dict.fromkeys(explored) if r in known)
+        if tried:
+            pieces.append(Piece("try", opts, tried))
+    for options, choice in answers:
+        if target in options:
+            shown = True
+            continue
+        opts = tuple(dict.fromkeys(r for r in options if r in known))
+        if len(opts) == len(options) and len(opts) >= 2:
+            pieces.append(Piece("answer", opts, choice=choice))
+    return tuple(pieces), shown
+
+
+def study_find_data(
+    lib: Any, table: Any, study_dir: Path, modality: Modality, *, folds: int = 6, seed: int = 0
+) -> FindData:
+    """Study 1's designers as find-rank cases (kinetic ids are builtin ids; visual / auditory
+    ids resolve in the ``study`` collection).
+
+    Raises:
+        KuriError: when the study's items of ``modality`` are not in the library.
+    """
+    from kuri_customizer.learning.study import (
+        DEFAULT_COLLECTIONS,
+        load_explorations,
+        load_final_signals,
+        load_queries,
+    )
+
+    collection = DEFAULT_COLLECTIONS[modality]
+    refs = list(table.refs)
+    known = set(refs)
+    if not any(r.collection == collection for r in refs):
+        raise KuriError(
+            f"{modality.value}: the study's assets are not in the library (collection "
+            f"{collection!r} is empty); import them with the study's ids to run find-rank on "
+            f"real {modality.value} data"
+        )
+    sets = [s for s in load_explorations(study_dir) if s.modality is modality]
+    queries = [q for q in load_queries(study_dir) if q.modality is modality]
+    finals_rows = load_final_signals(study_dir)
+
+    def ref(i: int) -> BehaviorRef:
+        return BehaviorRef(collection, modality, int(i))
+
+    finals: dict[str, dict[Signal, BehaviorRef]] = {}
+    missing = 0
+    for f in finals_rows:
+        v = f.get(modality)
+        if v is None:
+            continue
+        if ref(v) not in known:
+            missing += 1
+            continue
+        finals.setdefault(f"study:{f.pid}", {})[f.signal] = ref(v)
+    people = sorted({f"study:{f.pid}" for f in finals_rows} | {s.user for s in sets})
+    fold_of = assign_folds(people, folds, seed=seed)
+    cases = []
+    for user, per in sorted(finals.items(), key=lambda kv: int(kv[0].split(":")[1])):
+        pid = int(user.split(":")[1])
+        for sig, target in sorted(per.items(), key=lambda kv: list(Signal).index(kv[0])):
+            lists = [
+                (s.explored, s.ignored)
+                for s in sets
+                if s.user == user and s.signal is sig and s.kind == "search"
+            ]
+            shown_in_query_sets = any(
+                target in s.options
+                for s in sets
+                if s.user == user and s.signal is sig and s.kind == "query"
+            )
+            answers = [
+                (
+                    tuple(ref(i) for i in q.options),
+                    None if q.choice is None else ref(q.options[q.choice]),
+                )
+                for q in queries
+                if q.pid == pid and q.signal is sig
+            ]
+            pieces, shown = _pieces_for(target, lists, answers, known)
+            cases.append(
+                FindCase(user, sig, modality, target, pieces, shown or shown_in_query_sets)
+            )
+    tags, texts = _texts(lib, refs)
+    notes = [
+        f"{len(cases)} designer × signal cases with a final {modality.value} behavior "
+        f"({sum(not c.pieces for c in cases)} with no evidence; {sum(not c.shown for c in cases)} "
+        f"whose final was in none of their recorded lists); {len(sets)} presented sets; "
+        f"{len(fold_of)} designers in {len(set(fold_of.values()))} folds"
+    ]
+    if missing:
+        notes.append(f"{missing} finals not in the library were left out")
+    return FindData("study", modality, refs, table.x, cases, finals, sets, fold_of, tags, texts,
+                    notes=notes)  # fmt: skip
+
+
+def simulated_find_data(
+    lib: Any,
+    table: Any,
+    modality: Modality,
+    *,
+    n_designers: int = 24,
+    folds: int = 6,
+    seed: int = 0,
+    world_seed: int = 1000,
+) -> FindData:
+    """A simulated study 1 on the builtin library (:mod:`kuri_customizer.evaluation.simulated`):
+    each designer's final for a signal is the best item, by their own utility, among those
+    they tried (as in :func:`kuri_customizer.evaluation.datasets.simulated_dataset`)."""
+    from kuri_customizer.evaluation.attributes import recipe_attributes
+    from kuri_customizer.evaluation.simulated import PopulationModel, simulate_population
+    from kuri_customizer.names import BUILTIN
+
+    refs = list(table.refs)
+    if not refs or any(r.collection != BUILTIN for r in refs):
+        raise KuriError(f"simulated {modality.value}: expects an input table of builtin items")
+    lib_refs, A, _ = recipe_attributes(lib, modality, collection=BUILTIN)
+    pos = {r: i for i, r in enumerate(lib_refs)}
+    A = A[[pos[r] for r in refs]]
+    world = PopulationModel.create(A.shape[1], seed=world_seed)
+    pop = simulate_population(
+        A, list(range(len(refs))), modality, model=world, n_users=n_designers, seed=seed + 1
+    )
+    users = {(u.pid, u.signal): u for u in pop.users}
+    best: dict[tuple[int, Signal], tuple[float, int]] = {}
+    for s in pop.sets:
+        u = users[(s.pid, s.signal)]
+        for i in s.explored:
+            val = float(u.utility(i))
+            if (s.pid, s.signal) not in best or val > best[(s.pid, s.signal)][0]:
+                best[(s.pid, s.signal)] = (val, i)
+    from kuri_customizer.learning.study import PresentedSet
+
+    sets = [
+        PresentedSet(f"sim:{s.pid}", s.signal, modality, tuple(refs[i] for i in s.explored),
+                     tuple(refs[i] for i in s.ignored), s.kind, k)
+        for k, s in enumerate(pop.sets)
+    ]  # fmt: skip
+    finals: dict[str, dict[Signal, BehaviorRef]] = {}
+    for (pid, sig), (_, i) in best.items():
+        finals.setdefault(f"sim:{pid}", {})[sig] = refs[i]
+    known = set(refs)
+    cases = []
+    for pid in sorted({p for p, _ in best}):
+        for sig in Signal:
+            if (pid, sig) not in best:
+                continue
+            target = refs[best[(pid, sig)][1]]
+            lists = [
+                (s.explored, s.ignored)
+                for s in sets
+                if s.user == f"sim:{pid}" and s.signal is sig and s.kind == "search"
+            ]
+            answers = [
+                (tuple(refs[i] for i in q.options),
+                 None if q.choice is None else refs[q.options[q.choice]])
+                for q in pop.queries if q.pid == pid and q.signal is sig
+            ]  # fmt: skip
+            pieces, shown = _pieces_for(target, lists, answers, known)
+            cases.append(FindCase(f"sim:{pid}", sig, modality, target, pieces, shown))
+    fold_of = assign_folds([f"sim:{p}" for p in range(1, n_designers + 1)], folds, seed=seed)
+    tags, texts = _texts(lib, refs)
+    notes = [f"{n_designers} simulated designers x 4 signals; {len(cases)} cases"]
+    return FindData("simulated", modality, refs, table.x, cases, finals, sets, fold_of, tags,
+                    texts, attributes=A, notes=notes)  # fmt: skip
+
+
+def _texts(lib: Any, refs: Sequence[BehaviorRef]) -> tuple[list[tuple[str, ...]], list[str]]:
+    tags, texts = [], []
+    for b in lib.get_many(refs):
+        tags.append(tuple(b.tags))
+        texts.append(f"{b.name}. {', '.join(b.tags)}")
+    return tags, texts
+
+
+# ---------------------------------------------------------------------------- features
+Features = dict[Signal | None, np.ndarray]
+"""A method's features: one matrix for every signal (key None) or one per signal."""
+
+
+def _key(*parts: object) -> str:
+    return hashlib.sha256(json.dumps([str(p) for p in parts]).encode()).hexdigest()[:20]
+
+
+class FeatureCache:
+    """Feature matrices on disk (``DIR/<key>.npz``), so reruns skip training."""
+
+    def __init__(self, root: Path | None) -> None:
+        self.root = None if root is None else Path(root)
+
+    def get(self, key: str) -> tuple[Features, dict[str, Any]] | None:
+        if self.root is None:
+            return None
+        p = self.root / f"{key}.npz"
+        if not p.is_file():
+            return None
+        with np.load(p, allow_pickle=False) as z:
+            feats: Features = {
+                (None if k == "all" else Signal(k)): z[k] for k in z.files if k != "_info"
+            }
+            info = json.loads(str(z["_info"]))
+        return feats, info
+
+    def put(self, key: str, feats: Features, info: dict[str, Any]) -> None:
+        if self.root is None:
+            return
+        import io
+
+        from kuri_customizer.paths import atomic_write_bytes
+
+        self.root.mkdir(parents=True, exist_ok=True)
+        buf = io.BytesIO()
+        arrays = {("all" if k is None else k.value): v for k, v in feats.items()}
+        np.savez(buf, _info=np.array(json.dumps(info)), **arrays)  # type: ignore[arg-type]
+        atomic_write_bytes(self.root / f"{key}.npz", buf.getvalue())
+
+
+def _train_settings(s: FindSettings) -> Any:
+    from kuri_customizer.evaluation.features import TrainSettings
+
+    return TrainSettings(
+        epochs=s.epochs, recon_epochs=s.recon_epochs, patience=s.patience, max_seconds=None,
+        seed=s.seed,
+    )  # fmt: skip
+
+
+def _indexed(data: FindData, sets: Sequence[Any], seed: int) -> tuple[list, list]:
+    from kuri_customizer.learning.data import split_by_user
+    from kuri_customizer.learning.inputs import InputTable
+
+    table = InputTable(data.modality, tuple(data.refs), data.x)
+    from kuri_customizer.learning.data import index_sets
+
+    return tuple(split_by_user(index_sets(sets, table).sets, val_fraction=0.25, seed=seed)[:2])  # type: ignore[return-value]
+
+
+def method_features(
+    data: FindData,
+    method: str,
+    fold: int | None,
+    s: FindSettings,
+    *,
+    lib: Any,
+    cache: FeatureCache,
+    memo: dict[str, Any],
+) -> tuple[Features, dict[str, Any]]:
+    """One method's features for one fold's people (``fold`` ignored by the FIXED methods)."""
+    from kuri_customizer.evaluation.features import (
+        learned_features,
+        random_projection,
+        text_embeddings,
+    )
+    from kuri_customizer.learning.tagfeatures import balanced, tag_embeddings
+
+    if method == "tags":
+        tag_refs, tag = tag_embeddings(lib, data.modality)
+        row = {r: i for i, r in enumerate(tag_refs)}
+        return {None: np.asarray(tag, dtype=np.float64)[[row[r] for r in data.refs]]}, {}
+    if method == "text":
+        if "text" not in memo:
+            memo["text"] = text_embeddings(data.texts)
+        return {None: random_projection(memo["text"], s.text_dim, seed=s.text_dim)}, {}
+    if method == "oracle":
+        if data.attributes is None:
+            raise KuriError("oracle features exist only for simulated populations")
+        return {None: np.asarray(data.attributes, dtype=np.float64)}, {}
+    if method == "default":
+        ae, _ = method_features(data, "ae", None, s, lib=lib, cache=cache, memo=memo)
+        tags, _ = method_features(data, "tags", None, s, lib=lib, cache=cache, memo=memo)
+        return {None: np.hstack([balanced(ae[None]), balanced(tags[None])])}, {}
+    if method.endswith("+tags"):
+        base, info = method_features(data, method[: -len("+tags")], fold, s, lib=lib, cache=cache,
+                                     memo=memo)  # fmt: skip
+        tags, _ = method_features(data, "tags", None, s, lib=lib, cache=cache, memo=memo)
+        return {k: np.hstack([balanced(v), balanced(tags[None])]) for k, v in base.items()}, info
+    if method in ("nce", "nce-sig"):  # one training gives both
+        both, info = method_features(data, "nce-train", fold, s, lib=lib, cache=cache, memo=memo)
+        if method == "nce":
+            return {None: both[None]}, info
+        return {k: v for k, v in both.items() if k is not None}, info
+    if method == "nce-train":
+        method = "nce"
+    folded = method in FOLDED
+    train_people = sorted(
+        p for p, f in data.folds.items() if not folded or f != fold
+    )  # who trained it
+    sets = fold_training_sets(data, fold) if folded and fold is not None else []
+    key = _key(
+        "find-v1", data.population, data.modality.value, method, s.dim, s.epochs, s.patience,
+        s.recon_epochs, s.seed, train_people if folded else "-", len(data.refs),
+        str(data.refs[0]) if data.refs else "", str(data.refs[-1]) if data.refs else "",
+        float(np.asarray(data.x[:50], dtype=np.float64).sum()),
+    )  # fmt: skip
+    mk = f"{method}:{key}"
+    if mk in memo:
+        return memo[mk]
+    hit = cache.get(key)
+    if hit is not None:
+        memo[mk] = hit
+        return hit
+    import torch
+
+    c0, w0 = time.process_time(), time.perf_counter()
+    if method in ("ae", "vae", "random-net"):
+        F, info = learned_features(data.modality, data.x, [], [],
+                                   method="random" if method == "random-net" else method,
+                                   dim=s.dim, settings=_train_settings(s))  # fmt: skip
+        feats: Features = {None: F}
+    elif method in ("clea", "clea+ae", "clea+vae"):
+        train, val = _indexed(data, sets, s.seed)
+        F, info = learned_features(data.modality, data.x, train, val, method=method, dim=s.dim,
+                                   settings=_train_settings(s))  # fmt: skip
+        feats = {None: F}
+    elif method == "nce":
+        from kuri_customizer.learning.listwise import ListwiseConfig, train_listwise
+
+        cfg = ListwiseConfig(
+            modality=data.modality, dim=s.dim, epochs=s.epochs, patience=s.patience,
+            seed=s.seed, signal_feature=True,
+        )  # fmt: skip
+        out = train_listwise(cfg, data.x, data.refs, sets)
+        feats = dict(out.features)  # None: Φ; per signal: [Φ̂ | w·Φ̂·q̂_s] (nce-sig)
+        info = out.info
+    else:
+        raise KuriError(f"--methods: unknown method {method!r}")
+    info = {
+        **info,
+        "cpu_seconds": round(time.process_time() - c0, 2),
+        "wall_seconds": round(time.perf_counter() - w0, 2),
+        "train_people": train_people if folded else ["(library)"],
+        "torch_threads": torch.get_num_threads(),
+    }
+    cache.put(key, feats, info)
+    memo[mk] = (feats, info)
+    return feats, info
+
+
+# ------------------------------------------------------------------------------ replay
+def make_suggester(store: Any, features: Any, *, user: str, seed: int, n_particles: int) -> Any:
+    """The app's suggester for one replayed person (the one place find-rank builds it, so an
+    option of the app's suggester is passed here for every method)."""
+    from kuri_customizer.learning.suggest import Suggester
+
+    return Suggester(store, features, user=user, seed=seed, n_particles=n_particles)
+
+
+def evidence_draws(
+    case: FindCase, ks: Sequence[int | str], draws: int, *, seed: int
+) -> list[tuple[str, int, tuple[Piece, ...]]]:
+    """(k label, draw, pieces) for each k the case has enough evidence for (seeded)."""
+    out: list[tuple[str, int, tuple[Piece, ...]]] = []
+    n = len(case.pieces)
+    h = int(hashlib.sha256(f"{case.user}|{case.signal.value}".encode()).hexdigest()[:8], 16)
+    for k in ks:
+        if k == "all":
+            if n:
+                out.append(("all", 0, case.pieces))
+            continue
+        k = int(k)
+        if k == 0:
+            out.append(("0", 0, ()))
+            continue
+        if n < k:
+            continue
+        reps = 1 if n == k else draws
+        for d in range(reps):
+            rng = np.random.default_rng([seed, h, k, d])
+            pick = np.sort(rng.choice(n, size=k, replace=False))
+            out.append((str(k), d, tuple(case.pieces[int(i)] for i in pick)))
+    return out
+
+
+def log_pieces(
+    store: Any, user: str, signal: Signal, modality: Modality, pieces: Sequence[Piece]
+) -> None:
+    """Log the evidence as the app would: a list shown and tried, or a quick choice answered."""
+    for p in pieces:
+        if p.kind == "try":
+            ps = store.log_presented(user, signal, modality, p.options, context="search")
+            for r in p.explored:
+                store.log_try(user, ps, r)
+        else:
+            ps = store.log_presented(user, signal, modality, p.options, context="query")
+            store.log_query_answer(user, signal, modality, p.options, p.choice, presented_id=ps)
+
+
+def _provider(refs: list[BehaviorRef], feats: Features) -> Callable[[Modality, Signal], Any]:
+    def provide(modality: Modality, signal: Signal) -> tuple[list[BehaviorRef], np.ndarray]:
+        return refs, feats.get(signal, feats.get(None))  # type: ignore[return-value]
+
+    return provide
+
+
+def run_find(
+    data: FindData,
+    s: FindSettings,
+    *,
+    lib: Any,
+    cache_dir: Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> FindResult:
+    """Replay every case through the app's suggester for every method."""
+    from kuri_customizer.store import Store
+
+    say = progress or (lambda _m: None)
+    c0, w0 = time.process_time(), time.perf_counter()
+    res = FindResult(data.population, data.modality, s, notes=list(data.notes))
+    cache = FeatureCache(cache_dir)
+    memo: dict[str, Any] = {}
+    cases = data.cases[: s.max_cases] if s.max_cases else data.cases
+    methods = [m for m in s.methods if m != "oracle" or data.attributes is not None]
+    feats_of: dict[tuple[str, int | None], Features] = {}
+    skip: set[str] = set()
+    folds_needed = sorted({data.folds.get(c.user, 0) for c in cases})
+    for m in methods:
+        if m in ORDERINGS:
+            continue
+        for fold in folds_needed if m in FOLDED else [None]:
+            try:
+                f, info = method_features(data, m, fold, s, lib=lib, cache=cache, memo=memo)
+            except KuriError as exc:
+                res.notes.append(f"{m}: skipped ({exc})")
+                skip.add(m)
+                break
+            feats_of[(m, fold)] = f
+            if info and not m.endswith("+tags"):
+                res.training.append({"method": m, "fold": fold, **{k: v for k, v in info.items()
+                                                                    if k not in ("config", "history")}})  # fmt: skip
+            say(f"{data.population}/{data.modality.value}: {m} fold {fold} ready")
+    methods = [m for m in methods if m not in skip]
+    index = {r: i for i, r in enumerate(data.refs)}
+    n = len(data.refs)
+    by_user: dict[str, list[FindCase]] = {}
+    for c in cases:
+        by_user.setdefault(c.user, []).append(c)
+    with tempfile.TemporaryDirectory(prefix="kuri-find-") as tmp:
+        for u_i, (user, ucases) in enumerate(by_user.items()):
+            fold = data.folds.get(user, 0)
+            store = Store.open(Path(tmp) / f"p{u_i}")
+            try:
+                for other, per in data.finals.items():
+                    if other == user:
+                        continue
+                    for sig, ref in per.items():
+                        store.finalize(other, sig, data.modality, ref)
+                for c in ucases:
+                    target = index[c.target]
+                    for k, d, pieces in evidence_draws(c, s.ks, s.draws, seed=s.seed):
+                        name = f"find:{c.signal.value}:k{k}:d{d}"
+                        log_pieces(store, name, c.signal, c.modality, pieces)
+                        base = {"population": data.population, "modality": data.modality.value,
+                                "user": user, "signal": c.signal.value, "k": k, "draw": d,
+                                "n_items": n, "shown": c.shown, "n_pool": len(c.pieces),
+                                "fold": fold}  # fmt: skip
+                        for m in methods:
+                            if m == "id":
+                                rank, basis = float(target + 1), "id"
+                            elif m == "random":
+                                h = int(_key(user, c.signal.value, k, d)[:8], 16)
+                                perm = np.random.default_rng([s.seed, h]).permutation(n)
+                                rank, basis = float(np.flatnonzero(perm == target)[0] + 1), "random"
+                            else:
+                                f = feats_of[(m, fold if (m, fold) in feats_of else None)]
+                                sug = make_suggester(store, _provider(data.refs, f), user=name,
+                                                     seed=s.seed, n_particles=s.n_particles)  # fmt: skip
+                                refs, scores, allowed, basis = sug.ranking(c.signal, c.modality)
+                                assert refs[target] == c.target
+                                rank = mid_rank(scores, allowed, target)
+                            res.rows.append({**base, "method": m, "rank": rank, "basis": basis})
+                say(
+                    f"{data.population}/{data.modality.value}: {user} done ({u_i + 1}/{len(by_user)})"
+                )
+            finally:
+                store.close()
+    res.seconds = time.perf_counter() - w0
+    res.cpu_seconds = time.process_time() - c0
+    return res
