@@ -99,11 +99,32 @@ def evaluate(
         int, typer.Option("--threads", help="torch threads (1 is fastest for these small models).")
     ] = 1,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")] = False,
+    task: Annotated[
+        str,
+        typer.Option(
+            "--task",
+            help="paper (the CLEA paper's metrics) or find (find-rank: where a person's final "
+            "behavior lands in the suggestions; docs/evaluation.md).",
+        ),
+    ] = "paper",
     data_dir: DataDirOpt = None,
 ) -> None:
     """Run the paper's evaluation (completeness, simplicity, minimality, explainability, noise,
-    time weighting) and write CSV / Markdown / PNG results."""
+    time weighting) and write CSV / Markdown / PNG results; ``--task find`` runs find-rank."""
     import dataclasses
+
+    if task not in ("paper", "find"):
+        raise ValidationError(f"--task: expected paper or find, got {task!r}")
+    if task == "find":
+        from kuri_customizer.cli.find_task import evaluate_find
+
+        evaluate_find(
+            out=out, study=study, population=population, modality=modality, methods=methods,
+            epochs=epochs, patience=patience, recon_epochs=recon_epochs, max_cases=participants,
+            sim_items=sim_items, quick=quick, threads=threads, data_dir=data_dir,
+            command=_command(),
+        )  # fmt: skip
+        return
 
     import torch
 

@@ -171,7 +171,7 @@ def train_listwise(
             loss.backward()
             opt.step()
             steps += 1
-            losses.append(float(loss))
+            losses.append(float(loss.detach()))
         acc = val_auc()
         history.append({"epoch": epoch, "loss": float(np.mean(losses)), "val_auc": acc})
         if val_rows is None or acc > best:
