@@ -721,16 +721,22 @@ def _study_table(data_dir: Path, lib: Any, modality: Modality) -> Any:
 
 
 def _builtin_table(data_dir: Path, lib: Any, modality: Modality, n_items: int | None) -> Any:
-    from kuri_customizer.learning.inputs import library_inputs
+    """Inputs of the builtin items: all (cached on disk), or a seeded subset of ``n_items``
+    computed now (only those items are loaded)."""
+    from kuri_customizer.learning.inputs import library_inputs, table_from_data
+    from kuri_customizer.names import BUILTIN
 
-    table = library_inputs(data_dir, lib, modality)
-    keep = [i for i, r in enumerate(table.refs) if r.is_builtin]
-    if not keep:
+    refs = list(lib.refs(modality, collection=BUILTIN))
+    if not refs:
         raise KuriError(
             f"the builtin {modality.value} library is empty; run `kuri-customizer library build`"
         )
-    if n_items and n_items < len(keep):
-        keep = sorted(int(i) for i in np.random.default_rng(0).choice(keep, n_items, replace=False))
+    if n_items and n_items < len(refs):
+        pick = np.sort(np.random.default_rng(0).choice(len(refs), n_items, replace=False))
+        chosen = [refs[int(i)] for i in pick]
+        return table_from_data(modality, chosen, [lib.load(r) for r in chosen], version=lib.version)
+    table = library_inputs(data_dir, lib, modality)
+    keep = [i for i, r in enumerate(table.refs) if r.is_builtin]
     return type(table)(modality, tuple(table.refs[i] for i in keep), table.x[keep], table.version)
 
 

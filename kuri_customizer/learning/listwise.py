@@ -73,6 +73,8 @@ class ListwiseResult:
     queries: np.ndarray
     """The learned unit signal vectors, shape (4, d), rows in ``Signal`` order."""
     info: dict[str, Any] = field(default_factory=dict)
+    state: dict[str, Any] = field(default_factory=dict)
+    """The encoder's weights and the signal vectors (``init`` of a fine-tune)."""
 
 
 @dataclass(frozen=True)
@@ -104,9 +106,19 @@ def _auc(scores: np.ndarray, lists: Sequence[_List]) -> float:
 
 
 def train_listwise(
-    config: ListwiseConfig, x: np.ndarray, refs: Sequence[BehaviorRef], sets: Sequence[Any]
+    config: ListwiseConfig,
+    x: np.ndarray,
+    refs: Sequence[BehaviorRef],
+    sets: Sequence[Any],
+    *,
+    init: ListwiseResult | None = None,
 ) -> ListwiseResult:
-    """Train the encoder and the signal vectors on ``sets``; embed every row of ``x``."""
+    """Train the encoder and the signal vectors on ``sets``; embed every row of ``x``.
+
+    ``init`` starts from an earlier result's weights (a personal fine-tune of a population
+    model); a single person's lists are then split by order (the last 25 % validate) — with
+    fewer than 4 lists there is no validation and every epoch is kept (the last one wins).
+    """
     import torch
 
     from kuri_customizer.errors import KuriError
@@ -124,11 +136,18 @@ def train_listwise(
     held = set(rng.permutation(users)[:n_val].tolist())
     train = [ls for ls in lists if ls.user not in held]
     val = [ls for ls in lists if ls.user in held]
+    if len(users) == 1 and len(lists) >= 4 and config.val_fraction > 0:
+        cut = len(lists) - max(1, int(round(config.val_fraction * len(lists))))
+        train, val = lists[:cut], lists[cut:]
     xt = torch.as_tensor(np.asarray(x, dtype=np.float32))
     net = make_net(config.modality, config.dim, "random", seed=config.seed)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(config.seed + 1)
         q = torch.nn.Parameter(torch.randn(len(SIGNALS), config.dim))
+    if init is not None:
+        net.load_state_dict(init.state["net"])
+        with torch.no_grad():
+            q.copy_(torch.as_tensor(init.state["q"]))
     opt = torch.optim.Adam([*net.parameters(), q], lr=config.lr)
     val_rows = (
         np.unique(np.concatenate([np.r_[v.explored, v.ignored] for v in val])) if val else None
@@ -206,4 +225,5 @@ def train_listwise(
         "history": history,
         "config": config.to_json(),
     }
-    return ListwiseResult(feats, qv, info)
+    state = {"net": {k: v.clone() for k, v in net.state_dict().items()}, "q": best_state[1].numpy()}
+    return ListwiseResult(feats, qv, info, state)
