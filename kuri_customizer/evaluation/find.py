@@ -646,7 +646,7 @@ def run_find(
                 skip.add(m)
                 break
             feats_of[(m, fold)] = f
-            if info and not m.endswith("+tags"):
+            if info and not m.endswith("+tags") and m != "nce-sig":  # derived: same training
                 res.training.append({**{k: v for k, v in info.items() if k not in ("config", "history")},
                                      "method": m, "fold": fold})  # fmt: skip
             say(f"{data.population}/{data.modality.value}: {m} fold {fold} ready")
