@@ -56,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
           f"wave")  # fmt: skip
     print(f"threads back to {rows[0]['threads']}: {threads_back}; last page ok: "
           f"{bool(rows[-1].get('last_page_ok'))}")  # fmt: skip
-    return 0 if growth <= 100 and threads_back else 1
+    errors = int(rows[-1].get("errors", 0))
+    print(f"failed visits: {errors}")
+    return 0 if growth <= 100 and threads_back and errors == 0 else 1
 
 
 if __name__ == "__main__":

@@ -63,12 +63,28 @@ def visit(app: Any, user: str, tries: int = 3) -> None:
         client.close()
 
 
+ERRORS: list[str] = []
+"""Failures of visits (a visit runs on its own thread, so they are collected here)."""
+
+
+def _visit(app: Any, user: str) -> None:
+    try:
+        visit(app, user)
+    except Exception as exc:  # noqa: BLE001 - counted and reported in the rows
+        ERRORS.append(f"{user}: {type(exc).__name__}: {exc}")
+
+
 def run_waves(
     home: Path, pages: int, wave: int, *, learning: bool = True
 ) -> list[dict[str, float]]:
+    """``pages`` visits in waves of ``wave`` (after a warm-up wave); one row per wave: ``rss``
+    (MiB), ``threads``, ``wall`` and ``cpu`` (s), ``errors`` (failed visits so far); the
+    first row (wave 0) also has ``start`` (threads before any page) and the last
+    ``last_page_ok``."""
     from kuri_customizer.app.server import AppServer, release_memory
     from kuri_customizer.app.services import Services
 
+    ERRORS.clear()
     app = AppServer(home, port=0, services=Services(home, learning=learning)).start()
     rows = []
     try:
@@ -76,7 +92,7 @@ def run_waves(
         threads_start = threading.active_count()
         # A warm-up wave of the same size: imports, first-use caches and the lazily grown
         # worker pools (viser's, asyncio's) are not a leak.
-        warm = [threading.Thread(target=visit, args=(app, f"warm{i}")) for i in range(wave)]
+        warm = [threading.Thread(target=_visit, args=(app, f"warm{i}")) for i in range(wave)]
         for w in warm:
             w.start()
         for w in warm:
@@ -93,7 +109,9 @@ def run_waves(
             n += 1
             k = min(wave, pages - done)
             t0, c0 = time.perf_counter(), time.process_time()
-            workers = [threading.Thread(target=visit, args=(app, f"u{done + i}")) for i in range(k)]
+            workers = [
+                threading.Thread(target=_visit, args=(app, f"u{done + i}")) for i in range(k)
+            ]
             for w in workers:
                 w.start()
             for w in workers:
@@ -111,6 +129,7 @@ def run_waves(
                     "threads": threading.active_count(),
                     "wall": time.perf_counter() - t0,
                     "cpu": time.process_time() - c0,
+                    "errors": float(len(ERRORS)),
                 }
             )
             if os.environ.get("KURI_BENCH_THREADS"):

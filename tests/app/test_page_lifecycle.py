@@ -58,3 +58,4 @@ def test_100_pages_in_waves_give_back_memory_and_threads(fresh_home: Path) -> No
     assert rows[5]["rss"] - rows[2]["rss"] <= 100, [round(r["rss"]) for r in rows]
     assert all(r["threads"] <= rows[0]["threads"] for r in rows), [r["threads"] for r in rows]
     assert rows[-1].get("last_page_ok") == 1.0
+    assert rows[-1]["errors"] == 0
