@@ -65,6 +65,17 @@ def is_damage(exc: BaseException) -> bool:
     """Whether ``exc`` says the file is damaged (not a lock, a full disk or a read-only file)."""
     if not isinstance(exc, sqlite3.DatabaseError) or is_busy(exc):
         return False
+    if isinstance(
+        exc,
+        (
+            sqlite3.IntegrityError,
+            sqlite3.ProgrammingError,
+            sqlite3.InterfaceError,
+            sqlite3.DataError,
+            sqlite3.NotSupportedError,
+        ),
+    ):
+        return False  # a constraint or a misuse, not a damaged file
     text = str(exc).lower()
     if isinstance(exc, sqlite3.OperationalError):
         return "malformed" in text or "vtable constructor failed" in text or "corrupt" in text
