@@ -181,3 +181,13 @@ def test_zero_length_database_in_unused_dir_starts_fresh(tmp_path: Path) -> None
     (root / "kuri.sqlite3").write_bytes(b"")
     with Store.open(root) as store:
         assert store.list_users() == []
+
+
+def test_sqlite_errors_are_classified_for_their_one_line() -> None:
+    assert dbhealth.is_busy(sqlite3.OperationalError("database is locked"))
+    assert dbhealth.is_damage(sqlite3.DatabaseError("database disk image is malformed"))
+    assert dbhealth.is_damage(sqlite3.OperationalError("vtable constructor failed: lib_fts"))
+    assert not dbhealth.is_damage(sqlite3.IntegrityError("UNIQUE constraint failed: users.name"))
+    assert not dbhealth.is_damage(sqlite3.OperationalError("database or disk is full"))
+    err = dbhealth.as_kuri_error(sqlite3.DatabaseError("database disk image is malformed"), "x")
+    assert isinstance(err, dbhealth.DatabaseDamagedError) and "doctor" in str(err)
