@@ -47,8 +47,9 @@ from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 ORDERINGS = ("id", "random")
 """Baselines with no suggester: library order and a seeded random order."""
-FIXED = ("tags", "text", "ae", "vae", "default")
-"""Feature methods that are not refit per fold (``default`` = the app's [ae | tags])."""
+FIXED = ("tags", "text", "ae", "vae", "default", "fresh")
+"""Feature methods that are not refit per fold (``default`` = the app's [ae | tags];
+``fresh`` = the same features as a fresh install sees them: no other users' finals)."""
 FOLDED = ("clea", "clea+ae", "clea+vae", "nce", "nce+tags", "nce-sig", "nce-sig+tags")
 """Feature methods trained on the population per fold (the paper's CLEA variants and the
 listwise variants of :mod:`kuri_customizer.learning.listwise`)."""
@@ -133,6 +134,8 @@ class FindSettings:
     """ae / vae epochs (the app's default kinetic autoencoder: 8)."""
     n_particles: int = 768
     seed: int = 0
+    prior: bool = True
+    """Give the suggester the app's signal-semantics prior (False: today's before-prior)."""
     max_cases: int | None = None
     quick: bool = False
 
@@ -487,6 +490,8 @@ def method_features(
         if data.attributes is None:
             raise KuriError("oracle features exist only for simulated populations")
         return {None: np.asarray(data.attributes, dtype=np.float64)}, {}
+    if method == "fresh":
+        return method_features(data, "default", None, s, lib=lib, cache=cache, memo=memo)
     if method == "default":
         ae, _ = method_features(data, "ae", None, s, lib=lib, cache=cache, memo=memo)
         tags, _ = method_features(data, "tags", None, s, lib=lib, cache=cache, memo=memo)
@@ -559,12 +564,26 @@ def method_features(
 
 
 # ------------------------------------------------------------------------------ replay
-def make_suggester(store: Any, features: Any, *, user: str, seed: int, n_particles: int) -> Any:
+def make_suggester(
+    store: Any, features: Any, *, user: str, seed: int, n_particles: int, prior: Any = None
+) -> Any:
     """The app's suggester for one replayed person (the one place find-rank builds it, so an
-    option of the app's suggester is passed here for every method)."""
+    option of the app's suggester is passed here for every method): the app's signal prior
+    when ``prior`` is given (see :func:`find_prior`)."""
     from kuri_customizer.learning.suggest import Suggester
 
-    return Suggester(store, features, user=user, seed=seed, n_particles=n_particles)
+    return Suggester(store, features, user=user, seed=seed, n_particles=n_particles, prior=prior)
+
+
+def find_prior(data_dir: Path | None, lib: Any, s: FindSettings) -> Any:
+    """The app's signal-semantics prior (:class:`~kuri_customizer.learning.priors.SignalPrior`)
+    with the study designers' finals left out — the held-out designer's own final would be
+    among them; the other designers' finals reach the suggester as other users' finals."""
+    if not s.prior or data_dir is None:
+        return None
+    from kuri_customizer.learning.priors import SignalPrior
+
+    return SignalPrior(data_dir, lib, designers=False)
 
 
 def evidence_draws(
@@ -607,6 +626,20 @@ def log_pieces(
             store.log_query_answer(user, signal, modality, p.options, p.choice, presented_id=ps)
 
 
+class _OwnOnly:
+    """The store as a fresh install sees it: the replayed person is its only user (no other
+    users' finals reach the suggester)."""
+
+    def __init__(self, store: Any, user: str) -> None:
+        self._store, self._user = store, user
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._store, name)
+
+    def list_users(self) -> list[Any]:
+        return [u for u in self._store.list_users() if u.name == self._user]
+
+
 def _provider(refs: list[BehaviorRef], feats: Features) -> Callable[[Modality, Signal], Any]:
     def provide(modality: Modality, signal: Signal) -> tuple[list[BehaviorRef], np.ndarray]:
         return refs, feats.get(signal, feats.get(None))  # type: ignore[return-value]
@@ -621,8 +654,10 @@ def run_find(
     lib: Any,
     cache_dir: Path | None = None,
     progress: Callable[[str], None] | None = None,
+    data_dir: Path | None = None,
 ) -> FindResult:
-    """Replay every case through the app's suggester for every method."""
+    """Replay every case through the app's suggester for every method (with the app's signal
+    prior when ``data_dir`` is given and ``s.prior``)."""
     from kuri_customizer.store import Store
 
     say = progress or (lambda _m: None)
@@ -656,6 +691,7 @@ def run_find(
     by_user: dict[str, list[FindCase]] = {}
     for c in cases:
         by_user.setdefault(c.user, []).append(c)
+    prior = find_prior(data_dir, lib, s)
     with tempfile.TemporaryDirectory(prefix="kuri-find-") as tmp:
         for u_i, (user, ucases) in enumerate(by_user.items()):
             fold = data.folds.get(user, 0)
@@ -684,8 +720,10 @@ def run_find(
                                 rank, basis = float(np.flatnonzero(perm == target)[0] + 1), "random"
                             else:
                                 f = feats_of[(m, fold if (m, fold) in feats_of else None)]
-                                sug = make_suggester(store, _provider(data.refs, f), user=name,
-                                                     seed=s.seed, n_particles=s.n_particles)  # fmt: skip
+                                seen = _OwnOnly(store, name) if m == "fresh" else store
+                                sug = make_suggester(seen, _provider(data.refs, f), user=name,
+                                                     seed=s.seed, n_particles=s.n_particles,
+                                                     prior=prior)  # fmt: skip
                                 refs, scores, allowed, basis = sug.ranking(c.signal, c.modality)
                                 assert refs[target] == c.target
                                 rank = mid_rank(scores, allowed, target)
@@ -794,7 +832,9 @@ def run_find_task(
                     ("oracle",) if pop == "simulated" and "oracle" not in settings.methods else ()
                 )
                 s = dataclasses.replace(settings, methods=methods)
-                out.append(run_find(data, s, lib=lib, cache_dir=cache_dir, progress=say))
+                out.append(
+                    run_find(data, s, lib=lib, cache_dir=cache_dir, progress=say, data_dir=data_dir)
+                )
                 say(f"{pop}/{m.value}: {len(data.cases)} cases ranked")
     finally:
         lib.close()

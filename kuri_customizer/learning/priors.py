@@ -386,6 +386,8 @@ class SignalPrior:
         text: use the text model (None: when installed).
         study_dir: the study folder whose designers' finals join the population (None: the
             one recorded by the newest population model, if any).
+        designers: False leaves the study designers' finals out (an evaluation that holds a
+            designer out must not see their own final).
     """
 
     def __init__(
@@ -395,8 +397,10 @@ class SignalPrior:
         *,
         text: bool | None = None,
         study_dir: Path | None = None,
+        designers: bool = True,
     ) -> None:
         self.data_dir = Path(data_dir)
+        self.designers = designers
         self.lib = lib
         self.text = text
         self.study_dir = study_dir
@@ -430,6 +434,8 @@ class SignalPrior:
         return Path(found) if found else None
 
     def designer_finals(self, signal: Signal | str, modality: Modality | str) -> list[BehaviorRef]:
+        if not self.designers:
+            return []
         sig, m = parse_signal(signal), parse_modality(modality)
         study = self._study(m)
         if study is None:

@@ -149,6 +149,13 @@ class SignalSuggestion:
     pair of parts other users finalized together for this signal."""
 
 
+EVIDENCE_HALF = 3.0
+"""Answers and rankings after which the evidence-free ordering (tries, population, signal
+prior) weighs half as much as at the first answer: with n of them the score is
+EVIDENCE_HALF / (EVIDENCE_HALF + n) · z(evidence-free) + z(posterior). Before, the first
+answer replaced that ordering by a posterior of one 3-way choice, and find-rank got worse
+with evidence (docs/evaluation.md, "Find-rank")."""
+
 PRIOR_BLEND = 0.1
 """Weight of the (standardized) prior added to the standardized score of tries, of the
 population, and — divided by 1 + the number of answers and rankings — of the posterior.
@@ -487,9 +494,10 @@ class Suggester:
         Without answers or rankings: the highest cosine to a tried item (``tries``), else the
         mean cosine to the population's finals (``population``), else the prior
         (``signal``), else 0 (``prior``). A prior is added to the first two with weight
-        :data:`PRIOR_BLEND` (both standardized) and to the posterior with weight
-        PRIOR_BLEND / (1 + answers and rankings): it orders what the evidence leaves tied
-        and fades as answers arrive.
+        :data:`PRIOR_BLEND` (both standardized). With n answers and rankings the score is
+        the posterior's (standardized) plus that evidence-free ordering weighted
+        :data:`EVIDENCE_HALF` / (EVIDENCE_HALF + n): answers refine it and take over as they
+        accumulate.
         """
         assert st.scores is not None
         n = len(st.refs)
@@ -497,7 +505,7 @@ class Suggester:
         basis = "posterior"
         allowed = np.ones(n, dtype=bool)
         prior = self._prior(st, signal, modality) if n else None
-        if st.n_evidence == 0 and n:
+        if n:
             unit = _unit(st.feats)
             tried = sorted({st.index[r] for rs in st.tried.values() for r in rs if r in st.index})
             pop = [
@@ -507,7 +515,8 @@ class Suggester:
             ]
             if tried:  # what resembles the user's tries (study 1: the best no-answer guess)
                 scores = (unit @ unit[tried].T).max(axis=1)
-                allowed[tried] = False  # they know those already
+                if st.n_evidence == 0:
+                    allowed[tried] = False  # they know those already
                 basis = "tries"
             elif pop:
                 scores = (unit @ unit[pop].T).mean(axis=1)
@@ -520,8 +529,10 @@ class Suggester:
                 basis = "prior"
             if prior is not None and basis in ("tries", "population"):
                 scores = _z(scores) + PRIOR_BLEND * prior
-        elif prior is not None and n:
-            scores = _z(scores) + PRIOR_BLEND / (1.0 + st.n_evidence) * prior
+            if st.n_evidence:  # answers refine the evidence-free ordering, not replace it
+                keep = EVIDENCE_HALF / (EVIDENCE_HALF + st.n_evidence)
+                scores = keep * _z(scores) + _z(st.scores)
+                basis = "posterior"
         for r in st.rejected:
             if r in st.index:
                 allowed[st.index[r]] = False
