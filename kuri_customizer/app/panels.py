@@ -25,9 +25,15 @@ MODALITY_HELP = {
 }
 
 
+def detail(b: Behavior) -> str:
+    """The description a person reads under a name, with the study's string as a detail."""
+    study = f" (study name: {b.study_name})" if b.study_name else ""
+    return f"{b.description}{study}"
+
+
 def option_button(page: Page, b: Behavior, *, label: str | None = None, order: float = 0) -> Any:
     """A button with the behavior's thumbnail at its left (``data-ref`` names it)."""
-    btn = page.gui.add_button(label or b.name, hint=b.description or None, order=order)
+    btn = page.gui.add_button(label or b.label, hint=detail(b) or None, order=order)
     uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
     btn._icon_html = media.option_icon_html(uri, ref=str(b.ref))
     return btn
@@ -37,7 +43,7 @@ def card(page: Page, b: Behavior, *, title: str, order: float = 0) -> Any:
     """A larger preview of ``b`` (thumbnail, title, description)."""
     uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
     return page.gui.add_html(
-        media.card_html(uri, title=title, subtitle=b.description, ref=str(b.ref)), order=order
+        media.card_html(uri, title=title, subtitle=detail(b), ref=str(b.ref)), order=order
     )
 
 
@@ -169,7 +175,7 @@ class QuickChoicePanel(_Panel):
         with self.page.client.atomic(), self.box:
             for i, b in enumerate(q.behaviors):
                 letter = LETTERS[i]
-                card(self.page, b, title=f"{letter} · {b.name}", order=3 * i)
+                card(self.page, b, title=f"{letter} · {b.label}", order=3 * i)
                 t = option_button(self.page, b, label=f"Try {letter}", order=3 * i + 1)
                 t.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
                 c = self.gui.add_button(f"Choose {letter}", icon="check", order=3 * i + 2)
@@ -188,7 +194,7 @@ class QuickChoicePanel(_Panel):
             if choice is None:
                 self.gui.add_markdown("Saved: **none of these**. Ask again for three more.")
             else:
-                name = self.page.services.behavior(choice).name
+                name = self.page.services.behavior(choice).label
                 self.gui.add_markdown(f"Saved: you chose **{html.escape(name)}**.")
         self.page.final.refresh()
         self.page.suggest.refresh(self.asked)
@@ -243,7 +249,7 @@ class RankPanel(_Panel):
                 self.gui.add_markdown(f"**Trial {state.trial + 1} of {n}**", order=-1)
             for i, b in enumerate(state.options.behaviors):
                 letter = LETTERS[i]
-                card(self.page, b, title=f"{letter} · {b.name}", order=3 * i)
+                card(self.page, b, title=f"{letter} · {b.label}", order=3 * i)
                 t = option_button(self.page, b, label=f"Try {letter}", order=3 * i + 1)
                 t.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
                 p = self.gui.add_button(f"Pick {letter}", icon="arrow-right", order=3 * i + 2)
@@ -277,7 +283,7 @@ class RankPanel(_Panel):
 
     def _save(self) -> None:
         order = self.page.session.submit_ranking()
-        names = [self.page.services.behavior(r).name for r in order]
+        names = [self.page.services.behavior(r).label for r in order]
         self.new_box()
         with self.box:
             self.gui.add_markdown(
@@ -332,7 +338,7 @@ class SuggestionsPanel(_Panel):
                 return
             for i, s in enumerate(result):
                 b = self.page.services.behavior(s.ref)
-                btn = option_button(self.page, b, label=f"{b.name} · {s.score:.2f}", order=2 * i)
+                btn = option_button(self.page, b, label=f"{b.label} · {s.score:.2f}", order=2 * i)
                 btn.on_click(self.page.guard(lambda ref=s.ref: self._try(ref)))
                 self.gui.add_markdown(f"*{html.escape(s.why or 'top predicted')}*", order=2 * i + 1)
 
@@ -376,7 +382,7 @@ class FinalizePanel(_Panel):
                 if ref is None:
                     final = "✗ none (left out)"
                 else:
-                    final = f"✓ **{html.escape(self.page.services.behavior(ref).name)}**"
+                    final = f"✓ **{html.escape(self.page.services.behavior(ref).label)}**"
             else:
                 final = "not decided"
             lines.append(f"- {m.value}: {final}")
@@ -385,7 +391,7 @@ class FinalizePanel(_Panel):
                 self.keep[m].label = f"Keep {m.value}: try one first"
                 self.keep[m].disabled = True
             else:
-                self.keep[m].label = f"Keep {m.value}: {self.page.services.behavior(cur).name}"
+                self.keep[m].label = f"Keep {m.value}: {self.page.services.behavior(cur).label}"
                 self.keep[m].disabled = False
         self.summary.content = "\n".join(lines)
 

@@ -534,7 +534,7 @@ class Services:
     def _name(self, ref: BehaviorRef) -> str:
         """A behavior's display name (its ref when unknown)."""
         try:
-            return self.behavior(BehaviorRef.parse(ref)).name
+            return self.behavior(BehaviorRef.parse(ref)).label
         except KuriError:
             return str(ref)
 

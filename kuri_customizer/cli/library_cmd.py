@@ -48,7 +48,8 @@ def _record(b: Any) -> dict[str, Any]:
         "collection": b.ref.collection,
         "modality": b.modality.value,
         "id": b.ref.id,
-        "name": b.name,
+        "name": b.label,
+        **({"study_name": b.study_name} if b.study_name else {}),
         "tags": list(b.tags),
         "description": b.description,
         "source": b.source,
@@ -137,7 +138,7 @@ def search_cmd(
     if not hits:
         typer.echo("no behaviors match", err=True)
     for b in hits:
-        typer.echo(f"{str(b.ref):24s} {b.name}  [{', '.join(b.tags[:8])}]")
+        typer.echo(f"{str(b.ref):24s} {b.label}  [{', '.join(b.tags[:8])}]")
 
 
 @lib_app.command("show")
@@ -160,8 +161,9 @@ def show_cmd(
     if json_out:
         print_json(out)
         return
-    for key in ("ref", "name", "description", "source", "duration_s"):
-        typer.echo(f"{key:12s} {out[key]}")
+    for key in ("ref", "name", "study_name", "description", "source", "duration_s"):
+        if key in out:
+            typer.echo(f"{key:12s} {out[key]}")
     typer.echo(f"{'tags':12s} {', '.join(out['tags'])}")
     if data:
         summary = {k: v for k, v in out["data"].items() if k != "trajectory"}

@@ -83,7 +83,7 @@ def suggest_cmd(
 
         def name(ref: Any) -> str:
             try:
-                return str(lib.get(ref).name)
+                return str(lib.get(ref).label)
             except KuriError:
                 return str(ref)
 

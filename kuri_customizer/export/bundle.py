@@ -166,7 +166,8 @@ def build_bundle_files(
                 files.update(blobs)
                 done[ref] = {
                     "ref": str(ref),
-                    "name": behavior.name,
+                    "name": behavior.label,
+                    **({"study_name": behavior.study_name} if behavior.study_name else {}),
                     "tags": list(behavior.tags),
                     "description": behavior.description,
                     **entry,

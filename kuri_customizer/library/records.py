@@ -33,6 +33,21 @@ class Behavior:
         """The behavior's modality."""
         return self.ref.modality
 
+    @property
+    def label(self) -> str:
+        """The name a person reads: for a study head movement (``None_nod_Blink_lin``) the words
+        of its keyframes and easing (``Nods · blinks · steady``), else :attr:`name`."""
+        if self.ref.modality is Modality.KINETIC:
+            from kuri_customizer.library.builtin.kinetic import readable_study_name
+
+            return readable_study_name(self.name) or self.name
+        return self.name
+
+    @property
+    def study_name(self) -> str | None:
+        """The study's string when :attr:`label` differs from :attr:`name` (a detail), else None."""
+        return self.name if self.label != self.name else None
+
 
 @dataclass(frozen=True)
 class VisualData:

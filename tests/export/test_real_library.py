@@ -44,6 +44,11 @@ def test_real_library_bundle(fresh_home: Path, tmp_path: Path, capsys) -> None:
     doc = json.loads((out / "signals.json").read_text())
     entry = doc["signals"]["searching"]
     assert entry["kinetic"]["samples"] == 50 and entry["visual"]["frame_count"] >= 1
+    assert entry["kinetic"]["name"] == (
+        "Ticks step by step to the right and nods · blinks twice · bouncy"
+    )
+    assert entry["kinetic"]["study_name"] == "nod_tick right_Double Blink_elastic"
+    assert "study_name" not in entry["visual"]
     assert doc["library_version"]
     capsys.readouterr()
     main(["validate", str(out)])

@@ -87,10 +87,22 @@ def test_reopen_is_cheap_and_changes_nothing(library_home) -> None:
     assert lib.version == before
 
 
+def test_the_study_string_and_the_readable_words_both_find_a_movement(library_home) -> None:
+    lib = open_library(library_home, build=False)
+    hits = lib.search("nod_tick right_Double Blink_elastic", modality="kinetic", limit=5)
+    assert hits[0].ref == BehaviorRef.builtin("kinetic", 1337)
+    words = lib.search("ticks right nods blinks twice bouncy", modality="kinetic", limit=5)
+    assert BehaviorRef.builtin("kinetic", 1337) in [b.ref for b in words]
+    visual = lib.get(lib.refs("visual")[0])
+    assert visual.label == visual.name and visual.study_name is None
+
+
 def test_get_refs_count(library_home) -> None:
     lib = open_library(library_home, build=False)
     b = lib.get("kinetic:1337")
     assert b.name == "nod_tick right_Double Blink_elastic"
+    assert b.label == "Ticks step by step to the right and nods · blinks twice · bouncy"
+    assert b.study_name == b.name
     assert b.source == "builtin" and b.duration_s == 5.0
     assert lib.get(BehaviorRef.builtin("kinetic", 1337)) == b
     refs = lib.refs("kinetic")

@@ -56,7 +56,8 @@ def test_show_kinetic_data_json(capsys, fresh_home) -> None:
     )
     assert code == 0
     rec = json.loads(out)
-    assert rec["name"] == "None_shake head no small_Blink_lin"
+    assert rec["name"] == "Shakes its head no, a little · blinks · steady"
+    assert rec["study_name"] == "None_shake head no small_Blink_lin"
     traj = np.array(rec["data"]["trajectory"])
     assert traj.shape == (50, 3)
     assert rec["data"]["columns"] == ["pan", "tilt", "eyelids"]

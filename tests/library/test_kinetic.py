@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.library.builtin.kinetic import KineticSource, load_keyframes
+from kuri_customizer.library.builtin.kinetic import (
+    KineticSource,
+    load_keyframes,
+    readable_study_name,
+)
 from kuri_customizer.library.records import JOINT_MAX, JOINT_MIN
 
 
@@ -53,6 +57,20 @@ def test_shape_rate_and_ranges(source: KineticSource) -> None:
     # every movement starts and ends at neutral
     np.testing.assert_allclose(allt[:, 0], [[0, 0, 0.1]] * 2125, atol=0.006)
     np.testing.assert_allclose(allt[:, -1], [[0, 0, 0.1]] * 2125, atol=1e-12)
+
+
+def test_every_movement_has_a_readable_name_and_keeps_its_study_string(
+    source: KineticSource,
+) -> None:
+    labels = [readable_study_name(e.name) for e in source.entries()]
+    assert all(lab is not None for lab in labels)
+    assert len(set(labels)) == 2125
+    assert not any("_" in str(lab) or "None" in str(lab) for lab in labels)
+    assert readable_study_name("None_shake head no small_Blink_sine") == (
+        "Shakes its head no, a little · blinks · smooth"
+    )
+    assert readable_study_name("None_None_None_lin") == "Holds its head still · steady"
+    assert readable_study_name("blueLight") is None and readable_study_name("a_b_c_d") is None
 
 
 def test_hand_checked_linear_look_left_small(source: KineticSource) -> None:

@@ -15,6 +15,7 @@ keyframes the value follows the easing (pytweening's definitions); the movement 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Callable, Sequence
@@ -307,6 +308,51 @@ class KineticSource:
             hi = np.array([lim[1] for lim in k.limits])
             out = np.clip(out, lo, hi)
         return out
+
+
+_EASING_WORDS = {"lin": "steady", "sine": "smooth", "elastic": "bouncy", "back": "overshooting",
+                 "circ": "snappy"}  # fmt: skip
+
+
+@functools.lru_cache(maxsize=1)
+def _study_table() -> dict[str, str]:
+    """Every study movement name of the built-in table → its readable name."""
+    k = load_keyframes()
+    out: dict[str, str] = {}
+    for pan in k.tables["pan"]:
+        for tilt in k.tables["tilt"]:
+            for eyes in k.tables["eyelids"]:
+                for easing in k.easings:
+                    study = "_".join(
+                        [_study_name(tilt.name), _study_name(pan.name), _study_name(eyes.name),
+                         easing.name]
+                    )  # fmt: skip
+                    out[study] = readable_name(pan, tilt, eyes, easing)
+    return out
+
+
+def readable_name(pan: Pattern, tilt: Pattern, eyes: Pattern, easing: Easing) -> str:
+    """A name a person reads, built from the keyframe patterns and the easing.
+
+    >>> from kuri_customizer.library.builtin.kinetic import readable_study_name
+    >>> readable_study_name("None_shake head no small_Blink_sine")
+    'Shakes its head no, a little · blinks · smooth'
+    """
+    motions = [p.phrase for p in (pan, tilt) if p.phrase] or ["holds its head still"]
+    parts = [" and ".join(motions)]
+    if eyes.phrase:
+        parts.append(eyes.phrase)
+    parts.append(_EASING_WORDS.get(easing.name, easing.phrase))
+    text = " · ".join(parts)
+    return text[:1].upper() + text[1:]
+
+
+def readable_study_name(name: str) -> str | None:
+    """The readable name of a study movement name (``Look up_None_sad_sine``), or None when
+    ``name`` is not one of the built-in table's 2,125 names."""
+    if "_" not in name:
+        return None
+    return _study_table().get(name)
 
 
 def _study_name(name: str) -> str:
