@@ -16,7 +16,9 @@ the first screen frame shown and the first joint tick sent, in that order, by th
   animation repeats while the signal lasts.
 - Sound: started once per cycle; each output's ``on_sound`` may report when its sink really
   started, which is passed on to outputs that have ``on_sound_started``.
-- A cycle lasts as long as the longest modality; ``loop=True`` repeats cycles until ``stop()``.
+- A cycle lasts as long as the longest modality; ``loop=True`` repeats cycles until ``stop()``
+  (or ``cycles``, or ``at_least_s``); ``fill=True`` repeats a shorter sound or movement within
+  the cycle, so every part lasts as long as the longest.
 
 ``play()`` may be called from any thread (viser GUI callbacks included); a new play stops the
 previous one first.
@@ -105,6 +107,8 @@ class SignalPlayer:
         loop: bool = False,
         info: dict | None = None,
         cycles: int | None = None,
+        fill: bool = False,
+        at_least_s: float | None = None,
     ) -> None:
         """Start playing (non-blocking); stops a playback in progress first.
 
@@ -115,13 +119,19 @@ class SignalPlayer:
             loop: Repeat the signal until :meth:`stop` (or ``cycles``).
             info: Extra fields for the outputs' ``on_start``.
             cycles: With ``loop``, stop after this many cycles (None: endless).
+            fill: Repeat a shorter sound or movement until the cycle (the longest part)
+                ends, as the screen animation always does.
+            at_least_s: With ``loop`` and no ``cycles``: stop after the first cycle that ends
+                past this many seconds, and after 2 cycles at the earliest.
 
         Raises:
             ValidationError: when nothing is given or a behavior's data is malformed.
         """
-        plan = _Plan.make(visual, auditory, kinetic, control_hz=self.control_hz)
+        plan = _Plan.make(visual, auditory, kinetic, control_hz=self.control_hz, fill=fill)
         if cycles is not None and cycles < 1:
             raise ValidationError(f"cycles: expected at least 1, got {cycles}")
+        if loop and cycles is None and at_least_s is not None:
+            cycles = max(2, int(np.ceil(at_least_s / plan.duration - 1e-9)))
         n_cycles = (cycles if loop else 1) or 0
         meta = dict(info or {})
         meta.update(plan.info(loop=loop))
@@ -206,7 +216,7 @@ class SignalPlayer:
                 base = cycle * plan.duration
                 last = n_cycles > 0 and cycle == n_cycles - 1
                 ticks = plan.joint_t if last else plan.joint_t[plan.joint_t < plan.duration - 1e-9]
-                events = [(0.0, _SOUND, 0)] if plan.auditory is not None else []
+                events = [(float(t), _SOUND, 0) for t in plan.sound_t]
                 events += [(float(t), _FRAME, i) for i, t in enumerate(plan.frame_t)]
                 events += [(float(t), _JOINT, k) for k, t in enumerate(ticks)]
                 events.sort()
@@ -281,9 +291,11 @@ class _Plan:
         kinetic: KineticData | None,
         *,
         control_hz: float,
+        fill: bool = False,
     ) -> None:
         self.visual, self.auditory, self.kinetic = visual, auditory, kinetic
         self.control_hz = control_hz
+        self.fill = fill
         durations = [0.0]
         if kinetic is not None:
             self.kin_t, self.kin_q = resample(kinetic, control_hz)
@@ -300,6 +312,12 @@ class _Plan:
             self.frame_hz = max(float(visual.fps), MIN_FRAME_HZ)
             n = max(1, int(np.ceil(self.duration * self.frame_hz - 1e-6)))
             self.frame_t = np.arange(n) / self.frame_hz
+        self.sound_t = np.zeros(0)
+        if auditory is not None:
+            self.sound_t = np.zeros(1)
+            if fill and auditory.duration_s > 0:
+                n = max(1, int(np.floor(self.duration / auditory.duration_s + 1e-6)))
+                self.sound_t = np.arange(n) * auditory.duration_s
 
     @classmethod
     def make(
@@ -309,6 +327,7 @@ class _Plan:
         kinetic: KineticData | None,
         *,
         control_hz: float,
+        fill: bool = False,
     ) -> _Plan:
         if visual is None and auditory is None and kinetic is None:
             raise ValidationError(
@@ -329,7 +348,7 @@ class _Plan:
                     f"auditory: expected a (N,) waveform and a positive sample rate, got {w.shape}, "
                     f"{auditory.sample_rate!r}"
                 )
-        return cls(visual, auditory, kinetic, control_hz=control_hz)
+        return cls(visual, auditory, kinetic, control_hz=control_hz, fill=fill)
 
     def commanded(self) -> np.ndarray:
         """(K, 3) targets at ``joint_t``: the movement (held at its end), or neutral."""
@@ -337,9 +356,11 @@ class _Plan:
 
         if self.kinetic is None:
             return np.tile(JOINT_NEUTRAL, (len(self.joint_t), 1)).astype(np.float64)
-        return np.column_stack(
-            [np.interp(self.joint_t, self.kin_t, self.kin_q[:, j]) for j in range(3)]
-        )
+        t = self.joint_t
+        span = float(self.kin_t[-1])
+        if self.fill and span > 0:
+            t = np.where(t > span + 1e-9, np.mod(t, span), t)
+        return np.column_stack([np.interp(t, self.kin_t, self.kin_q[:, j]) for j in range(3)])
 
     def info(self, *, loop: bool) -> dict:
         return {
@@ -350,4 +371,5 @@ class _Plan:
             "has_visual": self.visual is not None,
             "has_auditory": self.auditory is not None,
             "has_kinetic": self.kinetic is not None,
+            "fill": self.fill,
         }

@@ -136,6 +136,41 @@ def test_loop_cycles_in_fast_mode() -> None:
     player.close()
 
 
+def test_fill_repeats_the_shorter_sound_and_movement_to_the_longest_part() -> None:
+    rec = RecorderOutput()
+    player = SignalPlayer("pybullet", [rec], realtime=False)
+    player.play(animation(72, 24.0), sound(0.5), movement(1.0), fill=True)  # 3 s screen
+    assert player.wait(10)
+    assert rec.sound_request_t == [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]
+    q = np.array(rec.commanded)
+    t = np.array(rec.joint_t)
+    assert t[-1] == pytest.approx(3.0)
+    for k in (1, 2):  # the movement starts again at 1 s and 2 s
+        later = q[(t > k + 0.2) & (t < k + 0.6)]
+        first = q[(t > 0.2) & (t < 0.6)]
+        np.testing.assert_allclose(later, first, atol=1e-6)
+    rec2 = RecorderOutput()
+    player.remove_output(rec)
+    player.add_output(rec2)
+    player.play(animation(72, 24.0), sound(0.5), movement(1.0))  # without fill: once each
+    assert player.wait(10)
+    assert rec2.sound_request_t == [0.0]
+    np.testing.assert_allclose(np.array(rec2.commanded)[-1], movement(1.0).trajectory[-1])
+    player.close()
+
+
+def test_at_least_loops_two_cycles_and_past_the_time() -> None:
+    rec = RecorderOutput()
+    player = SignalPlayer("pybullet", [rec], realtime=False)
+    player.play(kinetic=movement(1.0), loop=True, at_least_s=3.5)
+    assert player.wait(10) and player.last_reason == "finished"
+    assert rec.joint_t[-1] == pytest.approx(4.0)
+    player.play(kinetic=movement(2.0), loop=True, at_least_s=0.5)
+    assert player.wait(10)
+    assert rec.joint_t[-1] == pytest.approx(4.0)  # two cycles at the least
+    player.close()
+
+
 def test_play_from_another_thread_replaces_the_previous_playback() -> None:
     rec = RecorderOutput()
     player = SignalPlayer("mujoco", [rec], realtime=True)
