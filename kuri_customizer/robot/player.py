@@ -312,7 +312,7 @@ class _Plan:
             self.frame_hz = max(float(visual.fps), MIN_FRAME_HZ)
             n = max(1, int(np.ceil(self.duration * self.frame_hz - 1e-6)))
             self.frame_t = np.arange(n) / self.frame_hz
-        self.sound_t = np.zeros(0)
+        self.sound_t: np.ndarray = np.zeros(0)
         if auditory is not None:
             self.sound_t = np.zeros(1)
             if fill and auditory.duration_s > 0:
