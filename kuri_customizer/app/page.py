@@ -199,10 +199,14 @@ class Page:
                 self.audio = gui.add_html("")
                 self.play_whole = gui.add_button("Play whole signal", icon="player-play")
                 self.stop_btn = gui.add_button("Stop", icon="player-stop", color="gray")
+                self.screen_btn = gui.add_button(
+                    "Look at the screen", icon="device-desktop", color="gray"
+                )
                 self.camera_btn = gui.add_button("Reset view", icon="camera", color="gray")
             self.play_whole.on_click(self.guard(self._play_whole))
             self.stop_btn.on_click(self.guard(self.session.stop))
             self.camera_btn.on_click(self.guard(self._reset_camera))
+            self.screen_btn.on_click(self.guard(self._look_at_screen))
 
             # The activities get their own panel on the left, so the options and the robot
             # are visible together.
@@ -299,12 +303,16 @@ class Page:
     # ---------------------------------------------------------------- robot
     def _play_whole(self) -> None:
         refs = self.session.play_whole_signal()
-        names = ", ".join(self.services.behavior(r).name for r in refs)
+        names = ", ".join(self.services.behavior(r).label for r in refs)
         self._set_status(f"▶ Playing the whole {self.session.signal.label} signal: {names}")
 
     def _reset_camera(self) -> None:
         if self.scene is not None:
             self.scene.reset_camera()
+
+    def _look_at_screen(self) -> None:
+        if self.scene is not None:
+            self.scene.look_at_screen()
 
     def refresh_from_store(self) -> None:
         """Another page of the same user changed something: show it."""

@@ -22,6 +22,8 @@ CAMERA_LOOK_AT = (0.0, 0.0, 0.27)
 """Point the initial camera looks at: Kuri's chest."""
 SCREEN_SIZE_M = 0.09
 """Edge of the chest screen (KURI.md) when the model does not say."""
+SCREEN_VIEW_M = 0.22
+"""Distance of the "look at the screen" camera from the screen's centre."""
 
 
 def _screen_frame(pose: Any) -> tuple[np.ndarray, np.ndarray, float]:
@@ -48,6 +50,24 @@ def _screen_frame(pose: Any) -> tuple[np.ndarray, np.ndarray, float]:
         pos = mat[:3, 3]
         wxyz = tf.SO3.from_matrix(mat[:3, :3]).wxyz
     return pos, wxyz, size
+
+
+def screen_camera(
+    position: np.ndarray, wxyz: np.ndarray, *, distance: float = SCREEN_VIEW_M
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(camera position, look-at point) square in front of a screen plane at ``position`` /
+    ``wxyz``: on the plane's normal, on the side the default camera sees it from."""
+    import viser.transforms as tf
+
+    normal = tf.SO3(np.asarray(wxyz, float)).as_matrix()[:, 2]
+    pos = np.asarray(position, float)
+    if float(np.dot(np.asarray(CAMERA_POSITION) - pos, normal)) < 0:
+        normal = -normal
+    cam = pos + distance * normal
+    return (
+        (float(cam[0]), float(cam[1]), float(cam[2])),
+        (float(pos[0]), float(pos[1]), float(pos[2])),
+    )
 
 
 def _drop_shadowed_frames(urdf: Any) -> None:
@@ -98,6 +118,7 @@ class RobotScene:
         self._index = [names.index(n) if n in names else -1 for n in JOINT_NAMES]
         self._cfg = np.zeros(len(names))
         pos, wxyz, size = _screen_frame(screen_pose)
+        self.screen_view = screen_camera(pos, wxyz)
         self.screen = scene.add_image(
             "/kuri_screen",
             media.screen_placeholder(),
@@ -121,6 +142,14 @@ class RobotScene:
         cam.up_direction = (0.0, 0.0, 1.0)
         cam.position = CAMERA_POSITION
         cam.look_at = CAMERA_LOOK_AT
+
+    def look_at_screen(self) -> None:
+        """Put this client's camera straight in front of the chest screen, close."""
+        position, look_at = self.screen_view
+        cam = self.client.camera
+        cam.up_direction = (0.0, 0.0, 1.0)
+        cam.position = position
+        cam.look_at = look_at
 
     def set_joints(self, q: np.ndarray) -> None:
         """Pose the head: ``q`` is [pan, tilt, eyelids], radians, shape (3,)."""

@@ -28,6 +28,9 @@ from kuri_customizer.names import (
 
 RANK_SIZE = 5
 """Options in one ranking."""
+PLAY_LOOP_S = 60.0
+"""A try or a whole signal repeats until another play or Stop, for about this long at most
+(at least 2 cycles), so that a forgotten page falls quiet."""
 
 
 @dataclass
@@ -270,17 +273,30 @@ class ClientSession:
             event = self.services.log_try(user, shown.presented_id, ref)
             self.candidates[self.signal][ref.modality] = ref
             self._save()
-        self.play([ref])
+        screen = [r for r in self.whole_signal() if r.modality is Modality.VISUAL]
+        if ref.modality is Modality.VISUAL or not screen:
+            self.play([ref])
+        else:  # a sound or movement is tried with the chosen visual on the chest screen
+            self.play([screen[0], ref], label=self.services.behavior(ref).label)
         return event
 
-    def play(self, refs: list[BehaviorRef]) -> None:
-        """Play ``refs`` (at most one per modality) together on the robot."""
+    def play(
+        self, refs: list[BehaviorRef], *, label: str | None = None, fill: bool = False
+    ) -> None:
+        """Play ``refs`` (at most one per modality) together on the robot, looping until
+        another play or :meth:`stop` (at least 2 cycles, at most about ``PLAY_LOOP_S``).
+
+        Args:
+            refs: What to play.
+            label: The status line's words (default: the names of ``refs``).
+            fill: Repeat a shorter part until the longest ends (a whole signal).
+        """
         if self.player is None:
             return
         data: dict[str, Any] = {}
         for ref in refs:
             data[ref.modality.value] = self.services.load(ref)
-        names = ", ".join(self.services.behavior(r).name for r in refs)
+        names = label or ", ".join(self.services.behavior(r).label for r in refs)
         self.player.stop()
         self.now_playing = list(refs)
         self.player.play(
@@ -288,6 +304,9 @@ class ClientSession:
             auditory=data.get("auditory"),
             kinetic=data.get("kinetic"),
             info={"label": names, "refs": [str(r) for r in refs]},
+            loop=True,
+            at_least_s=PLAY_LOOP_S,
+            fill=fill,
         )
 
     def whole_signal(self) -> list[BehaviorRef]:
@@ -310,7 +329,7 @@ class ClientSession:
             raise ValidationError(
                 f"play whole signal: nothing chosen for {self.signal.label} yet; try options first"
             )
-        self.play(refs)
+        self.play(refs, fill=True)
         return refs
 
     def stop(self) -> None:

@@ -113,9 +113,11 @@ class SyncPlayer:
         self.stops = 0
         self._lock = threading.Lock()
 
-    def play(self, visual=None, auditory=None, kinetic=None, loop=False, info=None) -> None:
+    def play(self, visual=None, auditory=None, kinetic=None, loop=False, info=None, **opts) -> None:
         with self._lock:
-            self.plays.append({"visual": visual, "auditory": auditory, "kinetic": kinetic})
+            self.plays.append(
+                {"visual": visual, "auditory": auditory, "kinetic": kinetic, "loop": loop, **opts}
+            )
             info = dict(info or {})
             for o in self.outputs:
                 o.on_start(info)

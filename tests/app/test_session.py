@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from kuri_customizer.app.session import ClientSession
@@ -131,6 +132,24 @@ def test_play_whole_signal_plays_each_modality_once(fake_services):
     assert all(last[m.value] is not None for m in Modality)
 
 
+def test_a_try_loops_and_keeps_the_chosen_visual_on_the_screen(fake_services):
+    s = make_session(fake_services)
+    sound = s.search(Modality.AUDITORY, "").refs[0]
+    s.try_option(sound)  # nothing on the screen chosen yet: the sound alone
+    first = s.player.plays[-1]
+    assert first["visual"] is None and first["auditory"] is not None
+    assert first["loop"] and first["at_least_s"] >= 3.0 and not first["fill"]
+    visual = s.search(Modality.VISUAL, "").refs[0]
+    s.try_option(visual)
+    s.try_option(sound)
+    s.try_option(s.search(Modality.KINETIC, "").refs[0])
+    for play in s.player.plays[-2:]:
+        assert play["visual"] is not None and play["loop"]
+    assert s.candidates[Signal.IDLE][Modality.VISUAL] == visual
+    s.play_whole_signal()
+    assert s.player.plays[-1]["fill"] and s.player.plays[-1]["loop"]
+
+
 def test_export_writes_json_of_the_choices(fake_services, monkeypatch):
     import builtins
 
@@ -170,3 +189,17 @@ def test_launch_user_skips_a_finished_remembered_signal(fake_services):
     launched = ClientSession(fake_services)
     launched.select_user("gil", unfinished=True)
     assert launched.signal == Signal.IDLE  # --user: the first unfinished signal
+
+
+def test_the_screen_camera_faces_the_screen_from_the_default_side():
+    from kuri_customizer.app.scene import CAMERA_POSITION, SCREEN_VIEW_M, screen_camera
+
+    centre = np.array([0.1, 0.0, 0.3])
+    tilted = np.array([np.cos(0.3), 0.0, np.sin(0.3), 0.0])  # rotated about +y
+    position, look_at = screen_camera(centre, tilted)
+    assert np.allclose(look_at, centre)
+    offset = np.asarray(position) - centre
+    assert np.linalg.norm(offset) == pytest.approx(SCREEN_VIEW_M)
+    assert np.dot(offset, np.asarray(CAMERA_POSITION) - centre) > 0
+    flipped, _ = screen_camera(centre, np.array([0.0, 1.0, 0.0, 0.0]))  # normal −z → +z side
+    assert np.dot(np.asarray(flipped) - centre, np.asarray(CAMERA_POSITION) - centre) > 0
