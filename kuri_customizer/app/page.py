@@ -19,7 +19,7 @@ from kuri_customizer.app.scene import RobotScene, SceneOutput
 from kuri_customizer.app.services import LibraryStatus, Services
 from kuri_customizer.app.session import ClientSession
 from kuri_customizer.errors import KuriError
-from kuri_customizer.names import MODALITIES, SIGNALS, parse_signal
+from kuri_customizer.names import MODALITIES, SIGNALS, Modality, Signal, parse_signal
 
 NEW_PROFILE = "(new profile)"
 
@@ -121,7 +121,10 @@ class Page:
             return
         self.scene = RobotScene(self.client, urdf=urdf, screen_pose=pose)
         self.output = SceneOutput(
-            self.scene, set_audio_html=self._set_audio, on_status=self._set_status
+            self.scene,
+            set_audio_html=self._set_audio,
+            on_status=self._set_status,
+            on_joints_text=self._set_joints_text,
         )
 
     def start_player(self) -> None:
@@ -145,6 +148,10 @@ class Page:
     def _set_audio(self, content: str) -> None:
         if self.built:
             self.audio.content = content
+
+    def _set_joints_text(self, text: str) -> None:
+        if self.built:
+            self.joints_md.content = html.escape(text)
 
     def _set_status(self, text: str) -> None:
         if self.built:
@@ -189,12 +196,16 @@ class Page:
 
             self.signal_folder = gui.add_folder("Which signal", order=2)
             with self.signal_folder:
-                self.signal_bg = gui.add_button_group("Signal", [s.label for s in SIGNALS])
+                self.signal_btns = {
+                    s: gui.add_button(s.label, color=panels.IDLE_COLOR) for s in SIGNALS
+                }
                 self.signal_md = gui.add_markdown("")
-            self.signal_bg.on_click(self.guard(self._signal_clicked))
+            for s, btn in self.signal_btns.items():
+                btn.on_click(self.guard(lambda s=s: self._signal_clicked(s)))
 
             self.robot_folder = gui.add_folder("Robot", order=3)
             with self.robot_folder:
+                self.card = gui.add_markdown("")
                 self.status = gui.add_markdown("The robot is ready.")
                 self.audio = gui.add_html("")
                 self.play_whole = gui.add_button("Play whole signal", icon="player-play")
@@ -206,6 +217,8 @@ class Page:
             self.play_whole.on_click(self.guard(self._play_whole))
             self.stop_btn.on_click(self.guard(self.session.stop))
             self.camera_btn.on_click(self.guard(self._reset_camera))
+            with self.robot_folder, gui.add_folder("Advanced", expand_by_default=False):
+                self.joints_md = gui.add_markdown("Head joints: not moving.")
             self.screen_btn.on_click(self.guard(self._look_at_screen))
 
             # The activities get their own panel on the left, so the options and the robot
@@ -261,9 +274,8 @@ class Page:
         self.suggest.clear()
 
     # --------------------------------------------------------------- signal
-    def _signal_clicked(self) -> None:
-        by_label = {s.label: s for s in SIGNALS}
-        signal = by_label.get(self.signal_bg.value) or parse_signal(self.signal_bg.value)
+    def _signal_clicked(self, signal: Signal | str) -> None:
+        signal = parse_signal(signal) if isinstance(signal, str) else signal
         if signal == self.session.signal:
             return
         self.session.select_signal(signal)
@@ -277,8 +289,7 @@ class Page:
     def refresh_signal(self) -> None:
         """Show the current signal, its description and which modalities are chosen."""
         s = self.session.signal
-        if self.signal_bg.value != s.label:
-            self.signal_bg.value = s.label
+        panels.mark(self.signal_btns, s)
         finals = self.session.progress()
         rows = []
         for sig in SIGNALS:
@@ -298,6 +309,31 @@ class Page:
             f"*{s.description}*\n\n| signal | decided | modalities |\n|---|---|---|\n"
             + "\n".join(rows)
             + "\n\n✓ chosen · ✗ left out · · not decided yet"
+        )
+        self.refresh_card()
+
+    def refresh_card(self) -> None:
+        """The "current signal" card: the choice per modality, kept (✓), left out (✗) or
+        being tried."""
+        if not self.built or self.session.user is None:
+            return
+        sig = self.session.signal
+        finals = self.session.progress().get(sig, {})
+        current = self.session.candidates[sig]
+        rows = []
+        for m in MODALITIES:
+            if m in finals and finals[m] is None:
+                rows.append(f"| {CARD_PART[m]} | ✗ left out |")
+                continue
+            ref = finals.get(m) or current.get(m)
+            if ref is None:
+                rows.append(f"| {CARD_PART[m]} | · nothing tried yet |")
+                continue
+            name = html.escape(self.services.behavior(ref).label)
+            state = "✓ kept" if m in finals else "trying"
+            rows.append(f"| {CARD_PART[m]} | **{name}** ({state}) |")
+        self.card.content = (
+            f"**Current signal: {sig.label}**\n\n| part | choice |\n|---|---|\n" + "\n".join(rows)
         )
 
     # ---------------------------------------------------------------- robot
@@ -336,3 +372,6 @@ class Page:
                 with contextlib.suppress(Exception):
                     close()
         self.session.close()
+
+
+CARD_PART = {Modality.VISUAL: "Screen", Modality.AUDITORY: "Sound", Modality.KINETIC: "Head"}

@@ -17,6 +17,20 @@ if TYPE_CHECKING:
     from kuri_customizer.app.page import Page
 
 ANY_TAG = "(any tag)"
+IDLE_COLOR = "gray"
+"""Colour of a signal or modality button that is not the one chosen."""
+ACTIVE_COLOR = "blue"
+"""Colour of the chosen signal or modality (its button stays clickable)."""
+
+
+def mark(buttons: dict, active: Any) -> None:
+    """Colour the button of ``active`` as chosen and the others as not."""
+    for key, btn in buttons.items():
+        color = ACTIVE_COLOR if key == active else IDLE_COLOR
+        if btn.color != color:
+            btn.color = color
+
+
 LETTERS = "ABCDE"
 MODALITY_HELP = {
     Modality.VISUAL: "animations for the chest screen",
@@ -85,28 +99,25 @@ class ExplorePanel(_Panel):
 
     def build(self) -> None:
         gui = self.gui
-        self.modality_bg = gui.add_button_group("Modality", [m.value for m in MODALITIES])
+        self.modality_btns = {m: gui.add_button(m.value, color=IDLE_COLOR) for m in MODALITIES}
         self.help = gui.add_markdown("")
         self.query = gui.add_text("Search words", "", hint="e.g. heart, beep, nod")
         self.tag = gui.add_dropdown("Tag", [ANY_TAG], initial_value=ANY_TAG)
         self.search_btn = gui.add_button("Search", icon="search")
         self.count = gui.add_markdown("")
-        self.modality_bg.on_click(self.page.guard(self._modality_clicked))
+        for m, btn in self.modality_btns.items():
+            btn.on_click(self.page.guard(lambda m=m: self.show_modality(m, search=True)))
         self.search_btn.on_click(self.page.guard(self._search))
         self.tag.on_update(self.page.guard(self._tag_changed))
         self.buttons: dict[str, Any] = {}
         self._showing: Modality | None = None
-
-    def _modality_clicked(self) -> None:
-        self.show_modality(parse_modality(self.modality_bg.value), search=True)
 
     def show_modality(self, modality: Modality, *, search: bool) -> None:
         """Switch to ``modality``: its tags, its remembered search, and (re)list the options."""
         session = self.page.session
         session.select_modality(modality)
         self._showing = modality
-        if self.modality_bg.value != modality.value:
-            self.modality_bg.value = modality.value
+        mark(self.modality_btns, modality)
         query, tags = session.queries[modality]
         self.help.content = (
             f"Options for **{session.signal.label}**: {MODALITY_HELP[modality]}. "
@@ -123,7 +134,7 @@ class ExplorePanel(_Panel):
             self._search()
 
     def _search(self) -> None:
-        m = parse_modality(self.modality_bg.value)
+        m = self._showing or self.page.session.modality
         tags = () if self.tag.value == ANY_TAG else (self.tag.value,)
         self.render(self.page.session.search(m, self.query.value, tags))
 
@@ -394,6 +405,7 @@ class FinalizePanel(_Panel):
                 self.keep[m].label = f"Keep {m.value}: {self.page.services.behavior(cur).label}"
                 self.keep[m].disabled = False
         self.summary.content = "\n".join(lines)
+        self.page.refresh_card()
 
     def _keep(self, m: Modality) -> None:
         session = self.page.session
@@ -416,4 +428,4 @@ class FinalizePanel(_Panel):
     def _export(self) -> None:
         name, content, path = self.page.session.export()
         self.page.client.send_file_download(name, content)
-        self.export_md.content = f"Exported to `{html.escape(str(path))}`."
+        self.export_md.content = f"Your browser downloads **{html.escape(name)}**."

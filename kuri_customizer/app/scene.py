@@ -180,6 +180,7 @@ class SceneOutput:
         scene: The page's robot scene.
         set_audio_html: Puts an HTML snippet into the page's sound slot.
         on_status: Receives a one-line playback status (at most 5 times a second).
+        on_joints_text: Receives the joint readout (for the "Advanced" fold), as often.
     """
 
     def __init__(
@@ -188,10 +189,12 @@ class SceneOutput:
         *,
         set_audio_html: Callable[[str], None],
         on_status: Callable[[str], None],
+        on_joints_text: Callable[[str], None] | None = None,
     ) -> None:
         self.scene = scene
         self._set_audio_html = set_audio_html
         self._on_status = on_status
+        self._on_joints_text = on_joints_text
         self._label = ""
         self._last_status = 0.0
         self._play_id = 0
@@ -218,10 +221,12 @@ class SceneOutput:
         if now - self._last_status >= 0.2:
             self._last_status = now
             pan, tilt, lids = (float(v) for v in executed)
-            self._on_status(
-                f"▶ {self._label} · {t:4.1f} s · pan {pan:+.2f} · tilt {tilt:+.2f} · "
-                f"eyelids {lids:+.2f} rad"
-            )
+            self._on_status(f"▶ {self._label} · {t:4.1f} s")
+            if self._on_joints_text is not None:
+                self._on_joints_text(
+                    f"Head joints at {t:4.1f} s: pan {pan:+.2f} · tilt {tilt:+.2f} · "
+                    f"eyelids {lids:+.2f} rad"
+                )
 
     def on_frame(self, t: float, index: int, frame: np.ndarray) -> None:
         """Show a screen frame."""

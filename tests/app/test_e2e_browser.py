@@ -211,19 +211,42 @@ def run_e2e(home: Path) -> None:
             visual_ref = expected[0]
             page.locator(f'button:visible:has(img[data-ref="{visual_ref}"])').click()
             wait_until(lambda: server_page.scene.frames_shown > 3, what="screen frames")
-            frames = [crop(page.screenshot(), box) for _ in range(3)]
-            diffs = [float(np.abs(f - before).mean()) for f in frames]
-            diffs += [float(np.abs(frames[i + 1] - frames[i]).mean()) for i in range(2)]
-            assert max(diffs) > 3.0, f"screen region did not change: {diffs}"
+            # The try loops, so a loaded machine's browser has time to show it.
+            wait_until(
+                lambda: float(np.abs(crop(page.screenshot(), box) - before).mean()) > 3.0,
+                timeout=40.0,
+                what="the screen region to change",
+            )
             shots.save("visual_try", doc=True)
+            # The try loops: the screen still animates after 3 s.
+            time.sleep(3.2)
+            n_frames = server_page.scene.frames_shown
+            wait_until(lambda: server_page.scene.frames_shown > n_frames + 5, what="a loop")
+            # "Look at the screen" brings the camera square in front of it.
+            button(page, "Look at the screen").click()
+            wait_until(
+                lambda: np.allclose(
+                    server_page.client.camera.position, server_page.scene.screen_view[0], atol=0.02
+                ),
+                what="the screen camera",
+            )
+            shots.save("screen_view", doc=True)
+            button(page, "Reset view").click()
+            time.sleep(0.5)
             row = store.presented_sets(user=user, signal=Signal.HAS_ITEM)[-1]
             assert [str(r) for r in row.shown] == expected
             assert [str(r) for r in row.explored] == [visual_ref]
             assert [str(r) for r in row.ignored] == [r for r in expected if r != visual_ref]
 
             # Auditory: an <audio> with a sound of the behavior's duration.
+            def bg(name: str) -> str:
+                return button(page, name).evaluate("e => getComputedStyle(e).backgroundColor")
+
+            assert bg("visual") != bg("auditory")  # the chosen modality is marked
+            assert bg("has item") != bg("idle")  # and so is the chosen signal
             button(page, "auditory").click()
             wait_until(lambda: server_page.session.modality == Modality.AUDITORY, what="auditory")
+            wait_until(lambda: bg("auditory") != bg("visual"), what="auditory marked")
             aud_expected = latest_search(store, user, Modality.AUDITORY)
             wait_until(lambda: shown_refs(page) == aud_expected, what="auditory options")
             sound_ref = aud_expected[0]
@@ -237,6 +260,11 @@ def run_e2e(home: Path) -> None:
             expected_s = app.services.load(BehaviorRef.parse(sound_ref)).duration_s
             assert abs(float(duration) - expected_s) < 0.05, (duration, expected_s)
             assert audio.get_attribute("data-ref")
+            # The chosen visual stays on the screen while the sound is tried.
+            box = screen_box(server_page, canvas)
+            time.sleep(1.0)
+            lit = [crop(page.screenshot(), box) for _ in range(2)]
+            assert max(float(np.abs(x - before).mean()) for x in lit) > 3.0, "screen went blank"
 
             # Kinetic: the robot's joints move (executed by the physics backend).
             button(page, "kinetic").click()
@@ -251,7 +279,14 @@ def run_e2e(home: Path) -> None:
             )
             page.locator(f'button:visible:has(img[data-ref="{moving}"])').click()
             wait_until(lambda: server_page.output.max_joint_change > 0.1, what="the head to move")
-            wait_until(lambda: "pan" in page.content(), what="joint readout")
+            wait_until(lambda: "pan" in server_page.joints_md.content, what="joint readout")
+            assert "pan" not in server_page.status.content  # internals live in "Advanced"
+            # Names a person reads: no visible option label is a raw study string.
+            labels = page.locator("button:visible").all_inner_texts()
+            raw = [t for t in labels if re.search(r"\w_\w", t)]
+            assert not raw, raw[:3]
+            kin_name = app.services.behavior(BehaviorRef.parse(moving)).label
+            assert kin_name in " ".join(labels) and "_" not in kin_name
             shots.save("kinetic_try", doc=True)
 
             # Quick choice: three options, try A, choose B.
@@ -304,6 +339,20 @@ def run_e2e(home: Path) -> None:
             button(page, "Play whole signal").click()
             time.sleep(0.5)
             shots.save("finalize", doc=True)
+            text = page.locator("body").inner_text()
+            assert "Current signal: has item" in text and "✓ kept" in text
+            assert "✗ left out" in text
+            n_frames = server_page.scene.frames_shown
+            time.sleep(3.0)  # the screen keeps the visual as long as the head moves
+            assert server_page.scene.frames_shown > n_frames + 20
+            assert server_page.session.player.is_playing
+            button(page, "Stop").click()
+            # Export: the browser receives a file; no server path on the page.
+            with page.expect_download(timeout=TIMEOUT_MS) as download:
+                button(page, "Export my signals").click()
+            assert download.value.suggested_filename.endswith((".zip", ".json"))
+            wait_until(lambda: "downloads" in page.locator("body").inner_text(), what="note")
+            assert str(home) not in page.locator("body").inner_text()
             page.close()
 
             # Restart the server: the same user finds the signal, modality and choices again.

@@ -121,8 +121,7 @@ def test_no_refresh_for_another_modality_or_after_a_signal_switch(learning_app) 
     page.quick._answer(0)
     assert len(_suggestion_sets(services, "hal")) == 1  # the auditory list stays as it was
     page.explore.show_modality(Modality.AUDITORY, search=True)
-    page.signal_bg.value = Signal.HAS_INFO.label
-    page._signal_clicked()  # a new signal clears the panel
+    page._signal_clicked(Signal.HAS_INFO)  # a new signal clears the panel
     assert page.suggest.showing is None
     page.quick._ask()
     page.quick._answer(None)
