@@ -22,6 +22,8 @@ CAMERA_LOOK_AT = (0.0, 0.0, 0.27)
 """Point the initial camera looks at: Kuri's chest."""
 SCREEN_SIZE_M = 0.09
 """Edge of the chest screen (KURI.md) when the model does not say."""
+SCREEN_MAX_HZ = 8.0
+"""Chest-screen image updates per second sent to a page, at most."""
 SCREEN_VIEW_M = 0.22
 """Distance of the "look at the screen" camera from the screen's centre."""
 
@@ -197,6 +199,7 @@ class SceneOutput:
         self._on_joints_text = on_joints_text
         self._label = ""
         self._last_status = 0.0
+        self._last_frame = 0.0
         self._play_id = 0
         self._lock = threading.Lock()
         self.max_joint_change = 0.0
@@ -229,7 +232,12 @@ class SceneOutput:
                 )
 
     def on_frame(self, t: float, index: int, frame: np.ndarray) -> None:
-        """Show a screen frame."""
+        """Show a screen frame (at most ``SCREEN_MAX_HZ`` a second: a browser that decodes
+        each image slower than they come would otherwise show none while a try loops)."""
+        now = time.monotonic()
+        if now - self._last_frame < 1.0 / SCREEN_MAX_HZ:
+            return
+        self._last_frame = now
         self.scene.show_frame(frame)
 
     def on_sound(self, t: float, sound: AuditoryData) -> float | None:
