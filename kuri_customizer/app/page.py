@@ -185,12 +185,18 @@ class Page:
             gui = self.gui
             with gui.add_folder("Who", order=1):
                 names = self.services.users()
+                last = self.services.last_user()
+                last = last if last in names else None
                 self.who_dd = gui.add_dropdown(
-                    "Profile", [NEW_PROFILE, *names], initial_value=NEW_PROFILE
+                    "Profile", [NEW_PROFILE, *names], initial_value=last or NEW_PROFILE
                 )
                 self.who_name = gui.add_text("New profile name", "")
                 self.who_open = gui.add_button("Open profile", icon="user")
-                self.who_md = gui.add_markdown("Choose your profile or type a new name.")
+                self.who_md = gui.add_markdown(
+                    f"Welcome back: press **Open profile** to go on as **{html.escape(last)}**."
+                    if last
+                    else "Choose your profile or type a new name."
+                )
             self.who_open.on_click(self.guard(self._open_profile))
             self.who_dd.on_update(self.guard(self._profile_picked))
 

@@ -196,6 +196,10 @@ class Services:
         """Every profile name."""
         return [u.name if hasattr(u, "name") else str(u) for u in self.store.list_users()]
 
+    def last_user(self) -> str | None:
+        """The profile opened last on this data directory (survives reloads and restarts)."""
+        return self.store.last_user()
+
     def ui_state(self, user: str) -> dict:
         """Where ``user`` was on the page."""
         return dict(self.store.ui_state(user) or {})

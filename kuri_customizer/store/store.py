@@ -278,6 +278,18 @@ class Store(queries.StoreReads):
             )
         return int(cur.lastrowid or 0)
 
+    def last_user(self) -> str | None:
+        """The profile whose page session started last (None before any)."""
+        row = (
+            self._conn()
+            .execute(
+                "SELECT users.name FROM sessions JOIN users ON users.id = sessions.user_id"
+                " ORDER BY sessions.id DESC LIMIT 1"
+            )
+            .fetchone()
+        )
+        return str(row[0]) if row else None
+
     def end_session(self, session_id: int) -> None:
         """Record the end of a session (idempotent)."""
         with self._write() as conn:
