@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app import media
 from kuri_customizer.library.records import Behavior
-from kuri_customizer.names import MODALITIES, Modality, parse_modality
+from kuri_customizer.names import MODALITIES, Modality
 
 if TYPE_CHECKING:
     from kuri_customizer.app.page import Page
@@ -179,11 +179,14 @@ class QuickChoicePanel(_Panel):
         self.asked: Modality = self.page.session.modality
         """The modality of the last three options asked."""
 
-    def _ask(self) -> None:
+    def _ask(self, note: str = "") -> None:
+        """Show the next three options (under ``note``, what the last answer saved)."""
         q = self.page.session.new_quick_choice()
         self.asked = q.behaviors[0].modality
         self.new_box()
         with self.page.client.atomic(), self.box:
+            if note:
+                self.gui.add_markdown(f"{note} Here are three more.", order=-1)
             for i, b in enumerate(q.behaviors):
                 letter = LETTERS[i]
                 card(self.page, b, title=f"{letter} · {b.label}", order=3 * i)
@@ -200,16 +203,15 @@ class QuickChoicePanel(_Panel):
 
     def _answer(self, index: int | None) -> None:
         choice = self.page.session.answer_quick_choice(index)
-        self.new_box()
-        with self.box:
-            if choice is None:
-                self.gui.add_markdown("Saved: **none of these**. Ask again for three more.")
-            else:
-                name = self.page.services.behavior(choice).label
-                self.gui.add_markdown(f"Saved: you chose **{html.escape(name)}**.")
+        if choice is None:
+            note = "Saved: **none of these**."
+        else:
+            name = self.page.services.behavior(choice).label
+            note = f"Saved: you chose **{html.escape(name)}**."
         self.page.final.refresh()
         self.page.suggest.refresh(self.asked)
         self.page.changed()
+        self._ask(note)  # the next question at once
 
 
 class RankPanel(_Panel):

@@ -132,14 +132,18 @@ def reading(pretrained_copier, tmp_path_factory) -> Reading:  # type: ignore[no-
             # 15 quick choices, answered like the bell lover; the panel follows each answer.
             page.get_by_role("tab", name="Quick choice").click()
             for i in range(N_ANSWERS):
-                n_query = len([p for p in store.presented_sets(user=USER) if p.context == "query"])
-                e2e.button(page, "Show me three options").click()
+                if i == 0:  # after an answer the next question comes by itself
+                    e2e.button(page, "Show me three options").click()
                 q_set = e2e.wait_until(
-                    lambda n=n_query: [
-                        p for p in store.presented_sets(user=USER) if p.context == "query"
-                    ][n:],
+                    lambda n=i + 1: (
+                        (q := [p for p in store.presented_sets(user=USER) if p.context == "query"])[
+                            n - 1 :
+                        ]
+                        and len(q) >= n
+                        and q[-1]
+                    ),
                     what=f"quick choice {i + 1}",
-                )[0]
+                )
                 options = [str(r) for r in q_set.shown]
                 e2e.wait_until(lambda o=options: e2e.shown_refs(page) == o, what="3 options")
                 e2e.button(page, "Choose C").wait_for()

@@ -75,6 +75,42 @@ def test_two_users_get_their_own_robot_and_state(app):
         c2.close()
 
 
+def test_a_reloaded_page_offers_the_profile_opened_last(app):
+    c1, first = connect_page(app)
+    assert first.who_dd.value == "(new profile)"
+    first.open_user("carol")
+    first.open_user("dave")
+    c1.close()  # the reload: the old page goes, a new one comes
+    c2, again = connect_page(app)
+    try:
+        assert again.session.user is None  # nothing is logged for anyone before a click
+        assert again.who_dd.value == "dave" and "dave" in again.who_md.content
+        again._open_profile()
+        assert again.session.user == "dave"
+        assert app.services.last_user() == "dave"
+    finally:
+        c2.close()
+
+
+def test_an_answered_quick_choice_brings_the_next_question(app):
+    c, page = connect_page(app)
+    try:
+        page.open_user("erin")
+        page.quick._ask()
+        first = list(page.session.quick.refs)
+        page.quick._answer(1)
+        store = app.services.store
+        (answer,) = store.query_answers(user="erin")
+        assert [str(r) for r in answer.options] == [str(r) for r in first]
+        queries = [p for p in store.presented_sets(user="erin") if p.context == "query"]
+        assert len(queries) == 2 and page.session.quick is not None  # asked at once
+        assert list(page.session.quick.refs) == list(queries[-1].shown)
+        page.quick._answer(None)  # and again after "none of these"
+        assert len(store.query_answers(user="erin")) == 2 and page.session.quick is not None
+    finally:
+        c.close()
+
+
 def test_the_page_lists_exactly_the_presented_set(app):
     c, page = connect_page(app)
     try:
