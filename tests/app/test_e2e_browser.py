@@ -304,8 +304,19 @@ def run_e2e(home: Path) -> None:
             )[0]
             assert [str(r) for r in answer.options] == q_refs
             assert str(answer.choice) == q_refs[1]
-            q_set = [p for p in store.presented_sets(user=user) if p.context == "query"][-1]
-            assert [str(r) for r in q_set.explored] == [q_refs[0]]
+            # The next question comes at once (intended change: the answered set is [-2]).
+            queries = wait_until(
+                lambda: (
+                    (q := [p for p in store.presented_sets(user=user) if p.context == "query"])
+                    and len(q) >= 2
+                    and q
+                ),
+                what="the next question",
+            )
+            assert [str(r) for r in queries[-2].explored] == [q_refs[0]]
+            nxt = [str(r) for r in queries[-1].shown]
+            wait_until(lambda: shown_refs(page) == nxt, what="the next three on the page")
+            assert "Here are three more" in page.locator("body").inner_text()
 
             # Rank: five options, picked worst (E) to best (A).
             page.get_by_role("tab", name="Rank").click()
@@ -344,7 +355,7 @@ def run_e2e(home: Path) -> None:
             assert "✗ left out" in text
             n_frames = server_page.scene.frames_shown
             time.sleep(3.0)  # the screen keeps the visual as long as the head moves
-            assert server_page.scene.frames_shown > n_frames + 20
+            assert server_page.scene.frames_shown > n_frames + 10  # at most 8 a second
             assert server_page.session.player.is_playing
             button(page, "Stop").click()
             # Export: the browser receives a file; no server path on the page.
