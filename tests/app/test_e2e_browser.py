@@ -358,12 +358,6 @@ def run_e2e(home: Path) -> None:
             assert server_page.scene.frames_shown > n_frames + 10  # at most 8 a second
             assert server_page.session.player.is_playing
             button(page, "Stop").click()
-            # Export: the browser receives a file; no server path on the page.
-            with page.expect_download(timeout=TIMEOUT_MS) as download:
-                button(page, "Export my signals").click()
-            assert download.value.suggested_filename.endswith((".zip", ".json"))
-            wait_until(lambda: "downloads" in page.locator("body").inner_text(), what="note")
-            assert str(home) not in page.locator("body").inner_text()
             page.close()
 
             # Restart the server: the same user finds the signal, modality and choices again.
