@@ -11,12 +11,26 @@ from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app import media
 from kuri_customizer.library.records import Behavior
-from kuri_customizer.names import MODALITIES, Modality, parse_modality
+from kuri_customizer.names import MODALITIES, Modality
 
 if TYPE_CHECKING:
     from kuri_customizer.app.page import Page
 
 ANY_TAG = "(any tag)"
+IDLE_COLOR = "gray"
+"""Colour of a signal or modality button that is not the one chosen."""
+ACTIVE_COLOR = "blue"
+"""Colour of the chosen signal or modality (its button stays clickable)."""
+
+
+def mark(buttons: dict, active: Any) -> None:
+    """Colour the button of ``active`` as chosen and the others as not."""
+    for key, btn in buttons.items():
+        color = ACTIVE_COLOR if key == active else IDLE_COLOR
+        if btn.color != color:
+            btn.color = color
+
+
 LETTERS = "ABCDE"
 MODALITY_HELP = {
     Modality.VISUAL: "animations for the chest screen",
@@ -25,9 +39,15 @@ MODALITY_HELP = {
 }
 
 
+def detail(b: Behavior) -> str:
+    """The description a person reads under a name, with the study's string as a detail."""
+    study = f" (study name: {b.study_name})" if b.study_name else ""
+    return f"{b.description}{study}"
+
+
 def option_button(page: Page, b: Behavior, *, label: str | None = None, order: float = 0) -> Any:
     """A button with the behavior's thumbnail at its left (``data-ref`` names it)."""
-    btn = page.gui.add_button(label or b.name, hint=b.description or None, order=order)
+    btn = page.gui.add_button(label or b.label, hint=detail(b) or None, order=order)
     uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
     btn._icon_html = media.option_icon_html(uri, ref=str(b.ref))
     return btn
@@ -37,7 +57,7 @@ def card(page: Page, b: Behavior, *, title: str, order: float = 0) -> Any:
     """A larger preview of ``b`` (thumbnail, title, description)."""
     uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
     return page.gui.add_html(
-        media.card_html(uri, title=title, subtitle=b.description, ref=str(b.ref)), order=order
+        media.card_html(uri, title=title, subtitle=detail(b), ref=str(b.ref)), order=order
     )
 
 
@@ -79,28 +99,25 @@ class ExplorePanel(_Panel):
 
     def build(self) -> None:
         gui = self.gui
-        self.modality_bg = gui.add_button_group("Modality", [m.value for m in MODALITIES])
+        self.modality_btns = {m: gui.add_button(m.value, color=IDLE_COLOR) for m in MODALITIES}
         self.help = gui.add_markdown("")
         self.query = gui.add_text("Search words", "", hint="e.g. heart, beep, nod")
         self.tag = gui.add_dropdown("Tag", [ANY_TAG], initial_value=ANY_TAG)
         self.search_btn = gui.add_button("Search", icon="search")
         self.count = gui.add_markdown("")
-        self.modality_bg.on_click(self.page.guard(self._modality_clicked))
+        for m, btn in self.modality_btns.items():
+            btn.on_click(self.page.guard(lambda m=m: self.show_modality(m, search=True)))
         self.search_btn.on_click(self.page.guard(self._search))
         self.tag.on_update(self.page.guard(self._tag_changed))
         self.buttons: dict[str, Any] = {}
         self._showing: Modality | None = None
-
-    def _modality_clicked(self) -> None:
-        self.show_modality(parse_modality(self.modality_bg.value), search=True)
 
     def show_modality(self, modality: Modality, *, search: bool) -> None:
         """Switch to ``modality``: its tags, its remembered search, and (re)list the options."""
         session = self.page.session
         session.select_modality(modality)
         self._showing = modality
-        if self.modality_bg.value != modality.value:
-            self.modality_bg.value = modality.value
+        mark(self.modality_btns, modality)
         query, tags = session.queries[modality]
         self.help.content = (
             f"Options for **{session.signal.label}**: {MODALITY_HELP[modality]}. "
@@ -117,7 +134,7 @@ class ExplorePanel(_Panel):
             self._search()
 
     def _search(self) -> None:
-        m = parse_modality(self.modality_bg.value)
+        m = self._showing or self.page.session.modality
         tags = () if self.tag.value == ANY_TAG else (self.tag.value,)
         self.render(self.page.session.search(m, self.query.value, tags))
 
@@ -162,14 +179,17 @@ class QuickChoicePanel(_Panel):
         self.asked: Modality = self.page.session.modality
         """The modality of the last three options asked."""
 
-    def _ask(self) -> None:
+    def _ask(self, note: str = "") -> None:
+        """Show the next three options (under ``note``, what the last answer saved)."""
         q = self.page.session.new_quick_choice()
         self.asked = q.behaviors[0].modality
         self.new_box()
         with self.page.client.atomic(), self.box:
+            if note:
+                self.gui.add_markdown(f"{note} Here are three more.", order=-1)
             for i, b in enumerate(q.behaviors):
                 letter = LETTERS[i]
-                card(self.page, b, title=f"{letter} · {b.name}", order=3 * i)
+                card(self.page, b, title=f"{letter} · {b.label}", order=3 * i)
                 t = option_button(self.page, b, label=f"Try {letter}", order=3 * i + 1)
                 t.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
                 c = self.gui.add_button(f"Choose {letter}", icon="check", order=3 * i + 2)
@@ -183,16 +203,15 @@ class QuickChoicePanel(_Panel):
 
     def _answer(self, index: int | None) -> None:
         choice = self.page.session.answer_quick_choice(index)
-        self.new_box()
-        with self.box:
-            if choice is None:
-                self.gui.add_markdown("Saved: **none of these**. Ask again for three more.")
-            else:
-                name = self.page.services.behavior(choice).name
-                self.gui.add_markdown(f"Saved: you chose **{html.escape(name)}**.")
+        if choice is None:
+            note = "Saved: **none of these**."
+        else:
+            name = self.page.services.behavior(choice).label
+            note = f"Saved: you chose **{html.escape(name)}**."
         self.page.final.refresh()
         self.page.suggest.refresh(self.asked)
         self.page.changed()
+        self._ask(note)  # the next question at once
 
 
 class RankPanel(_Panel):
@@ -243,7 +262,7 @@ class RankPanel(_Panel):
                 self.gui.add_markdown(f"**Trial {state.trial + 1} of {n}**", order=-1)
             for i, b in enumerate(state.options.behaviors):
                 letter = LETTERS[i]
-                card(self.page, b, title=f"{letter} · {b.name}", order=3 * i)
+                card(self.page, b, title=f"{letter} · {b.label}", order=3 * i)
                 t = option_button(self.page, b, label=f"Try {letter}", order=3 * i + 1)
                 t.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
                 p = self.gui.add_button(f"Pick {letter}", icon="arrow-right", order=3 * i + 2)
@@ -277,7 +296,7 @@ class RankPanel(_Panel):
 
     def _save(self) -> None:
         order = self.page.session.submit_ranking()
-        names = [self.page.services.behavior(r).name for r in order]
+        names = [self.page.services.behavior(r).label for r in order]
         self.new_box()
         with self.box:
             self.gui.add_markdown(
@@ -332,7 +351,7 @@ class SuggestionsPanel(_Panel):
                 return
             for i, s in enumerate(result):
                 b = self.page.services.behavior(s.ref)
-                btn = option_button(self.page, b, label=f"{b.name} · {s.score:.2f}", order=2 * i)
+                btn = option_button(self.page, b, label=f"{b.label} · {s.score:.2f}", order=2 * i)
                 btn.on_click(self.page.guard(lambda ref=s.ref: self._try(ref)))
                 self.gui.add_markdown(f"*{html.escape(s.why or 'top predicted')}*", order=2 * i + 1)
 
@@ -376,7 +395,7 @@ class FinalizePanel(_Panel):
                 if ref is None:
                     final = "✗ none (left out)"
                 else:
-                    final = f"✓ **{html.escape(self.page.services.behavior(ref).name)}**"
+                    final = f"✓ **{html.escape(self.page.services.behavior(ref).label)}**"
             else:
                 final = "not decided"
             lines.append(f"- {m.value}: {final}")
@@ -385,9 +404,10 @@ class FinalizePanel(_Panel):
                 self.keep[m].label = f"Keep {m.value}: try one first"
                 self.keep[m].disabled = True
             else:
-                self.keep[m].label = f"Keep {m.value}: {self.page.services.behavior(cur).name}"
+                self.keep[m].label = f"Keep {m.value}: {self.page.services.behavior(cur).label}"
                 self.keep[m].disabled = False
         self.summary.content = "\n".join(lines)
+        self.page.refresh_card()
 
     def _keep(self, m: Modality) -> None:
         session = self.page.session
@@ -410,4 +430,4 @@ class FinalizePanel(_Panel):
     def _export(self) -> None:
         name, content, path = self.page.session.export()
         self.page.client.send_file_download(name, content)
-        self.export_md.content = f"Exported to `{html.escape(str(path))}`."
+        self.export_md.content = f"Your browser downloads **{html.escape(name)}**."

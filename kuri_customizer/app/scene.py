@@ -22,6 +22,10 @@ CAMERA_LOOK_AT = (0.0, 0.0, 0.27)
 """Point the initial camera looks at: Kuri's chest."""
 SCREEN_SIZE_M = 0.09
 """Edge of the chest screen (KURI.md) when the model does not say."""
+SCREEN_MAX_HZ = 8.0
+"""Chest-screen image updates per second sent to a page, at most."""
+SCREEN_VIEW_M = 0.22
+"""Distance of the "look at the screen" camera from the screen's centre."""
 
 
 def _screen_frame(pose: Any) -> tuple[np.ndarray, np.ndarray, float]:
@@ -48,6 +52,24 @@ def _screen_frame(pose: Any) -> tuple[np.ndarray, np.ndarray, float]:
         pos = mat[:3, 3]
         wxyz = tf.SO3.from_matrix(mat[:3, :3]).wxyz
     return pos, wxyz, size
+
+
+def screen_camera(
+    position: np.ndarray, wxyz: np.ndarray, *, distance: float = SCREEN_VIEW_M
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(camera position, look-at point) square in front of a screen plane at ``position`` /
+    ``wxyz``: on the plane's normal, on the side the default camera sees it from."""
+    import viser.transforms as tf
+
+    normal = tf.SO3(np.asarray(wxyz, float)).as_matrix()[:, 2]
+    pos = np.asarray(position, float)
+    if float(np.dot(np.asarray(CAMERA_POSITION) - pos, normal)) < 0:
+        normal = -normal
+    cam = pos + distance * normal
+    return (
+        (float(cam[0]), float(cam[1]), float(cam[2])),
+        (float(pos[0]), float(pos[1]), float(pos[2])),
+    )
 
 
 def _drop_shadowed_frames(urdf: Any) -> None:
@@ -98,6 +120,7 @@ class RobotScene:
         self._index = [names.index(n) if n in names else -1 for n in JOINT_NAMES]
         self._cfg = np.zeros(len(names))
         pos, wxyz, size = _screen_frame(screen_pose)
+        self.screen_view = screen_camera(pos, wxyz)
         self.screen = scene.add_image(
             "/kuri_screen",
             media.screen_placeholder(),
@@ -121,6 +144,14 @@ class RobotScene:
         cam.up_direction = (0.0, 0.0, 1.0)
         cam.position = CAMERA_POSITION
         cam.look_at = CAMERA_LOOK_AT
+
+    def look_at_screen(self) -> None:
+        """Put this client's camera straight in front of the chest screen, close."""
+        position, look_at = self.screen_view
+        cam = self.client.camera
+        cam.up_direction = (0.0, 0.0, 1.0)
+        cam.position = position
+        cam.look_at = look_at
 
     def set_joints(self, q: np.ndarray) -> None:
         """Pose the head: ``q`` is [pan, tilt, eyelids], radians, shape (3,)."""
@@ -151,6 +182,7 @@ class SceneOutput:
         scene: The page's robot scene.
         set_audio_html: Puts an HTML snippet into the page's sound slot.
         on_status: Receives a one-line playback status (at most 5 times a second).
+        on_joints_text: Receives the joint readout (for the "Advanced" fold), as often.
     """
 
     def __init__(
@@ -159,12 +191,15 @@ class SceneOutput:
         *,
         set_audio_html: Callable[[str], None],
         on_status: Callable[[str], None],
+        on_joints_text: Callable[[str], None] | None = None,
     ) -> None:
         self.scene = scene
         self._set_audio_html = set_audio_html
         self._on_status = on_status
+        self._on_joints_text = on_joints_text
         self._label = ""
         self._last_status = 0.0
+        self._last_frame = 0.0
         self._play_id = 0
         self._lock = threading.Lock()
         self.max_joint_change = 0.0
@@ -189,13 +224,20 @@ class SceneOutput:
         if now - self._last_status >= 0.2:
             self._last_status = now
             pan, tilt, lids = (float(v) for v in executed)
-            self._on_status(
-                f"▶ {self._label} · {t:4.1f} s · pan {pan:+.2f} · tilt {tilt:+.2f} · "
-                f"eyelids {lids:+.2f} rad"
-            )
+            self._on_status(f"▶ {self._label} · {t:4.1f} s")
+            if self._on_joints_text is not None:
+                self._on_joints_text(
+                    f"Head joints at {t:4.1f} s: pan {pan:+.2f} · tilt {tilt:+.2f} · "
+                    f"eyelids {lids:+.2f} rad"
+                )
 
     def on_frame(self, t: float, index: int, frame: np.ndarray) -> None:
-        """Show a screen frame."""
+        """Show a screen frame (at most ``SCREEN_MAX_HZ`` a second: a browser that decodes
+        each image slower than they come would otherwise show none while a try loops)."""
+        now = time.monotonic()
+        if now - self._last_frame < 1.0 / SCREEN_MAX_HZ:
+            return
+        self._last_frame = now
         self.scene.show_frame(frame)
 
     def on_sound(self, t: float, sound: AuditoryData) -> float | None:
