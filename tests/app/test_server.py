@@ -155,7 +155,9 @@ def test_visual_try_updates_the_screen_and_sound_makes_an_audio_element(app):
         page.open_user("erin")
         page.explore.show_modality(Modality.VISUAL, search=True)
         page.explore._try(page.session.results[Modality.VISUAL].refs[0])
-        assert page.scene is not None and page.scene.frames_shown == 8
+        # 8 frames arrive at once from the test player; the screen takes at most
+        # SCREEN_MAX_HZ a second, so a slow browser is never flooded
+        assert page.scene is not None and 1 <= page.scene.frames_shown < 8
         page.explore.show_modality(Modality.AUDITORY, search=True)
         page.explore._try(page.session.results[Modality.AUDITORY].refs[0])
         assert "<audio" in page.audio.content and 'data-duration="0.5000"' in page.audio.content

@@ -19,7 +19,7 @@ from kuri_customizer.learning.priors import (
     library_priors,
     signal_scores,
 )
-from kuri_customizer.learning.suggest import PRIOR_BLEND, Suggester
+from kuri_customizer.learning.suggest import EVIDENCE_HALF, PRIOR_BLEND, Suggester
 from kuri_customizer.learning.whole_signal import whole_signal_triples
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
 
@@ -152,7 +152,10 @@ def test_the_prior_is_blended_in_and_fades_with_answers(lib_home, fake_store) ->
     raw = sug.scores("idle", "kinetic")[1]
     zr = (raw - raw.mean()) / raw.std()
     assert basis == "posterior"
-    assert np.allclose(post, zr + PRIOR_BLEND / 5 * p.scores, atol=1e-4)
+    before = z + PRIOR_BLEND * p.scores  # the evidence-free ordering, refined by 4 answers
+    zb = (before - before.mean()) / before.std()
+    keep = EVIDENCE_HALF / (EVIDENCE_HALF + 4)
+    assert np.allclose(post, keep * zb + zr, atol=1e-4)
 
 
 def test_no_prior_keeps_todays_behaviour(lib_home, fake_store) -> None:  # type: ignore[no-untyped-def]

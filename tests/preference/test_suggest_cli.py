@@ -69,7 +69,7 @@ def test_json_keeps_refs_and_text_prints_names(fresh_home, capsys) -> None:  # t
     text = capsys.readouterr().out
     lib = open_library(fresh_home, build=False)
     try:
-        name = lib.get(BehaviorRef.parse(kin[0]["ref"])).name
+        name = lib.get(BehaviorRef.parse(kin[0]["ref"])).label
     finally:
         lib.close()
     assert code == 0 and "kinetic (evidence: 1)" in text and f"1. {name}" in text
