@@ -2,6 +2,7 @@
 
     check_database(db_path)          # once per process and file: KuriError if unusable
     begin_immediate(conn, path=...)  # bounded retries while another process writes
+    enable_wal(conn, path=...)       # WAL mode, retried while another opener converts the file
     raise as_kuri_error(exc, db_path)
 
 - A **zero-length** database in a data directory that shows earlier use (trained models,
@@ -182,3 +183,37 @@ def begin_immediate(conn: sqlite3.Connection, *, path: Path | str) -> None:
             if attempt + 1 < BUSY_ATTEMPTS:
                 time.sleep(0.05 * (attempt + 1))
     raise DatabaseBusyError(busy_message(path))
+
+
+WAL_DEADLINE_S = BUSY_TIMEOUT_S
+"""How long :func:`enable_wal` keeps retrying a journal-mode change that another opener blocks."""
+
+
+def enable_wal(conn: sqlite3.Connection, *, path: Path | str) -> None:
+    """Put ``conn``'s database in WAL mode, retrying while another connection converts it.
+
+    Changing the journal mode of a new file needs an exclusive lock, and SQLite answers
+    "database is locked" at once (its busy handler is not called) when two openers race on
+    it. A file already in WAL mode needs no lock, so the retries only run on first use.
+
+    Raises:
+        DatabaseBusyError: still locked after :data:`WAL_DEADLINE_S`.
+        DatabaseDamagedError / KuriError: any other SQLite error, as one line.
+    """
+    deadline = time.monotonic() + WAL_DEADLINE_S
+    delay = 0.005
+    while True:
+        try:
+            row = conn.execute("PRAGMA journal_mode=WAL").fetchone()
+        except sqlite3.Error as exc:
+            if not is_busy(exc):
+                raise as_kuri_error(exc, path) from exc
+            if time.monotonic() + delay > deadline:
+                raise DatabaseBusyError(busy_message(path)) from exc
+            time.sleep(delay)
+            delay = min(delay * 2, 0.1)
+            continue
+        if row is None or str(row[0]).lower() != "wal":
+            mode = None if row is None else row[0]
+            raise KuriError(f"database {path}: cannot switch it to WAL mode (journal mode {mode})")
+        return

@@ -92,7 +92,7 @@ def connect(db_path: Path, *, timeout_s: float = 20.0) -> sqlite3.Connection:
         conn = sqlite3.connect(
             str(db_path), timeout=timeout_s, isolation_level=None, check_same_thread=False
         )
-        conn.execute("PRAGMA journal_mode=WAL")
+        dbhealth.enable_wal(conn, path=db_path)
         conn.execute("PRAGMA synchronous=NORMAL")
         conn.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
         has_fts = conn.execute("SELECT 1 FROM sqlite_master WHERE name='lib_fts'").fetchone()

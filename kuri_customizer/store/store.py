@@ -119,7 +119,7 @@ class Store(queries.StoreReads):
                     isolation_level=None,
                     check_same_thread=False,
                 )
-                conn.execute("PRAGMA journal_mode=WAL")
+                health.enable_wal(conn, path=self.path)
                 conn.execute("PRAGMA synchronous=FULL")
                 conn.execute("PRAGMA foreign_keys=ON")
                 conn.execute(f"PRAGMA busy_timeout={int(self._timeout_s * 1000)}")

@@ -191,3 +191,58 @@ def test_sqlite_errors_are_classified_for_their_one_line() -> None:
     assert not dbhealth.is_damage(sqlite3.OperationalError("database or disk is full"))
     err = dbhealth.as_kuri_error(sqlite3.DatabaseError("database disk image is malformed"), "x")
     assert isinstance(err, dbhealth.DatabaseDamagedError) and "doctor" in str(err)
+
+
+def test_openers_racing_on_a_new_data_directory_all_get_wal(tmp_path: Path) -> None:
+    """Turning a new file to WAL needs an exclusive lock that SQLite refuses at once (no busy
+    wait) when openers race; every opener must still succeed."""
+    import threading
+
+    for round_ in range(6):
+        root = tmp_path / f"home{round_}"
+        root.mkdir()
+        errors: list[BaseException] = []
+        barrier = threading.Barrier(4)
+
+        def open_both(root: Path = root) -> None:
+            try:
+                barrier.wait()
+                conn = libdb.connect(root / "kuri.sqlite3")
+                store = Store.open(root)
+                store.finalize("ann", "idle", "kinetic", "kinetic:1")
+                store.close()
+                conn.close()
+            except BaseException as exc:  # reported below
+                errors.append(exc)
+
+        threads = [threading.Thread(target=open_both) for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert not errors, errors
+        check = sqlite3.connect(root / "kuri.sqlite3")
+        assert check.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        check.close()
+
+
+def test_a_journal_mode_change_held_off_forever_is_one_busy_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    db_path = tmp_path / "kuri.sqlite3"
+    holder = sqlite3.connect(db_path, isolation_level=None)
+    holder.execute("CREATE TABLE t (x)")
+    holder.execute("BEGIN EXCLUSIVE")
+    monkeypatch.setattr(dbhealth, "WAL_DEADLINE_S", 0.3)
+    conn = sqlite3.connect(db_path, timeout=0.05, isolation_level=None)
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(dbhealth.DatabaseBusyError, match="data directory is busy"):
+            dbhealth.enable_wal(conn, path=db_path)
+        assert time.monotonic() - t0 < 2.0
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+    dbhealth.enable_wal(conn, path=db_path)  # the lock is gone: it switches
+    assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    conn.close()
