@@ -204,7 +204,11 @@ def test_openers_racing_on_a_new_data_directory_all_get_wal(tmp_path: Path) -> N
         errors: list[BaseException] = []
         barrier = threading.Barrier(4)
 
-        def open_both(root: Path = root) -> None:
+        def open_both(
+            root: Path = root,
+            barrier: threading.Barrier = barrier,
+            errors: list[BaseException] = errors,
+        ) -> None:
             try:
                 barrier.wait()
                 conn = libdb.connect(root / "kuri.sqlite3")
