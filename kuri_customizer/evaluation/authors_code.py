@@ -8,14 +8,17 @@ Facts about the authors' evaluation code (interaction-lab/CLEA, ``evaluation_scr
   replayed training pairs (it wins every trial-9 pair);
 - the linear learner: 10,000 fixed samples from the unit ball, Luce–Shepard choice with β = 1,
   no feature normalization (weights updated in log space here — the same numbers, no overflow);
-- the "100 queries" are the 70 training pairs replayed once, in a seeded random order: a
-  71-point curve;
+- the "100 queries" are the 70 training pairs replayed once, in a random order: a 71-point
+  curve; the reference repeats this for **100 random orderings** (its ``NUM_TRIALS``) and
+  averages the curves — :data:`ORDERINGS`, spread over the seeds' splits here;
 - alignment = cos(w_true, posterior mean), the value at q = 0 set to 0, and the curve (mean over
-  the seeds' orderings) cut at its maximum before integrating: ``trapz(m[:argmax(m)+1], dx=.01)``;
+  the orderings) cut at its maximum before integrating: ``trapz(m[:argmax(m)+1], dx=.01)``;
 - the reference kinetic encoder: a bidirectional 2-layer GRU with hidden size d/4 per direction,
   dropout .2 between layers, a random initial hidden state at every call (features included),
   and the 4 final hidden states (2 layers × 2 directions) concatenated as the d features
-  (tanh-bounded; norm ≈ 2 at d = 8). Our visual and auditory encoders are used as they are.
+  (tanh-bounded; norm ≈ 2 at d = 8); its input is the joint trajectory in radians × 25
+  (:data:`INPUT_SCALE`; the reference's loaders multiply ``behaviors.npy`` by 25). Our visual and
+  auditory encoders are used as they are.
 
 Completeness under this protocol fits the same neural reward on the 70 training pairs with the
 favorite kept and reports held-out and training-pair accuracy like the default protocol.
@@ -42,6 +45,11 @@ BETA = 1.0
 """Luce–Shepard rationality."""
 DX = 0.01
 """Step of the trapezoid rule over queries."""
+ORDERINGS = 100
+"""Random orderings of the replayed training pairs per participant whose curves are averaged
+before the cut (the reference: 100 per participant, one split); spread over the seeds' splits."""
+INPUT_SCALE = 25.0
+"""The reference kinetic encoder's input: joint angles in radians times this factor."""
 PAPER_TABLE_I: dict[tuple[str, str], float] = {
     ("kinetic", "clea"): 0.284,
     ("kinetic", "random"): 0.003,
@@ -59,9 +67,11 @@ class AuthorsGRUTrunk(nn.Module):
         dim: feature size d (a multiple of 4).
         seed: seeds the generator of the initial states (so a run repeats; each call still
             draws new states, as the reference does).
+        input_scale: our inputs (joints scaled to [−1, 1]) are mapped back to radians and
+            multiplied by this (the reference's × 25); None feeds them as they are.
     """
 
-    def __init__(self, dim: int, *, seed: int = 0) -> None:
+    def __init__(self, dim: int, *, seed: int = 0, input_scale: float | None = INPUT_SCALE) -> None:
         super().__init__()
         if dim % 4:
             raise ValueError(f"authors-code kinetic encoder: d must be a multiple of 4, got {dim}")
@@ -72,8 +82,15 @@ class AuthorsGRUTrunk(nn.Module):
         )  # fmt: skip
         self.out_features = dim
         self._gen = torch.Generator().manual_seed(int(seed) + 11)
+        self.input_scale = input_scale
+        from kuri_customizer.learning.inputs import JOINT_MAX, JOINT_MIN
+
+        self._lo = torch.as_tensor(np.asarray(JOINT_MIN, dtype=np.float32))
+        self._span = torch.as_tensor(np.asarray(JOINT_MAX, dtype=np.float32)) - self._lo
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.input_scale is not None:  # [−1, 1] → radians → × 25
+            x = ((x + 1.0) * 0.5 * self._span + self._lo) * self.input_scale
         h0 = torch.randn(4, x.shape[0], self.hidden, generator=self._gen, dtype=x.dtype)
         _, h = self.gru(x, h0)  # (4, B, d/4)
         return h.permute(1, 0, 2).reshape(x.shape[0], -1)
@@ -128,6 +145,32 @@ def alignment_curve(
     return out
 
 
+def alignment_curves(
+    features: np.ndarray, pairs: np.ndarray, w_true: np.ndarray, samples: np.ndarray,
+    orders: Sequence[np.ndarray],
+) -> np.ndarray:  # fmt: skip
+    """:func:`alignment_curve` for several orderings of the same pairs: shape (K, P + 1).
+
+    The per-pair log-likelihoods of every sample are computed once; each ordering is a
+    cumulative sum of their rows (the same numbers as replaying the pairs one by one).
+    """
+    F = np.asarray(features, dtype=np.float64)
+    P = np.asarray(pairs)
+    margin = BETA * (samples @ (F[P[:, 1]] - F[P[:, 0]]).T).T  # (P, S)
+    loglik = -np.logaddexp(0.0, -margin)
+    wn = np.asarray(w_true, dtype=np.float64)
+    wn = wn / max(float(np.linalg.norm(wn)), 1e-300)
+    out = np.zeros((len(orders), len(P) + 1))
+    for k, order in enumerate(orders):
+        c = np.cumsum(loglik[np.asarray(order)], axis=0)
+        c -= c.max(axis=1, keepdims=True)
+        p = np.exp(c)
+        mean = (p @ samples) / p.sum(axis=1, keepdims=True)
+        norm = np.linalg.norm(mean, axis=1)
+        out[k, 1:] = np.where(norm > 0, (mean @ wn) / np.maximum(norm, 1e-300), 0.0)
+    return out
+
+
 def cut_auc(curve: np.ndarray) -> float:
     """``trapz(m[:argmax(m)+1], dx=.01)`` (0 for a curve whose maximum is its first point)."""
     m = np.asarray(curve, dtype=np.float64)
@@ -141,7 +184,7 @@ class AuthorsScore:
 
     pid: str
     auc: float
-    """:func:`cut_auc` of the mean curve over seeds."""
+    """:func:`cut_auc` of the mean curve over the seeds' orderings."""
     final_alignment: float
     """The mean curve's last point (after every training pair)."""
     tpa_test: float
@@ -149,7 +192,7 @@ class AuthorsScore:
     explainability: float
     explainability_centered: float
     curve: np.ndarray
-    """Mean curve over seeds, shape (71,) for 70 training pairs."""
+    """Mean curve over the orderings, shape (71,) for 70 training pairs."""
 
 
 def score_participant(
@@ -159,11 +202,17 @@ def score_participant(
     seeds: Sequence[int],
     fit: RewardFitter | None,
     samples: np.ndarray,
+    orderings: int = ORDERINGS,
 ) -> AuthorsScore:
-    """Score one participant: the same 70/30 split per seed as the default protocol."""
+    """Score one participant: the same 70/30 split per seed as the default protocol.
+
+    ``orderings`` random orders of each split's training pairs in all (``ceil(orderings /
+    len(seeds))`` per seed); the AUC is :func:`cut_auc` of their mean curve.
+    """
     F = np.asarray(features, dtype=np.float64)
     w_true = F[part.favorite]
     curves, test, train = [], [], []
+    per_seed = max(1, -(-int(orderings) // max(1, len(seeds))))
     for seed in seeds:
         rng = np.random.default_rng([seed, zlib.crc32(part.pid.encode("utf-8"))])
         split = split_pairs(part.pairs, rng=rng)
@@ -172,8 +221,9 @@ def score_participant(
             r = fit(F, tr, seed)
             test.append(metrics.preference_accuracy(r, te))
             train.append(metrics.preference_accuracy(r, tr))
-        curves.append(alignment_curve(F, tr[rng.permutation(len(tr))], w_true, samples))
-    curve = np.mean(curves, axis=0)
+        orders = [rng.permutation(len(tr)) for _ in range(per_seed)]
+        curves.append(alignment_curves(F, tr, w_true, samples, orders))
+    curve = np.concatenate(curves).mean(axis=0)
     ex = list(part.exemplars)
     centered = F - F.mean(axis=0, keepdims=True)
     nan = float("nan")

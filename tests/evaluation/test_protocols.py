@@ -102,6 +102,26 @@ def test_authors_alignment_curve_learns_a_consistent_user() -> None:
     assert scaled[-1] < curve[-1]
 
 
+def test_orderings_replay_the_same_pairs_and_are_averaged() -> None:
+    rng = np.random.default_rng(3)
+    F = rng.standard_normal((20, 8))
+    pairs = np.array([rng.choice(20, 2, replace=False) for _ in range(12)])
+    samples = authors_code.unit_ball(2_000, 8)
+    orders = [rng.permutation(12) for _ in range(3)]
+    many = authors_code.alignment_curves(F, pairs, F[0], samples, orders)
+    for k, o in enumerate(orders):  # one cumulative pass per ordering = replaying one by one
+        one = authors_code.alignment_curve(F, pairs[o], F[0], samples)
+        np.testing.assert_allclose(many[k], one, atol=1e-9)
+    np.testing.assert_allclose(many[:, -1], many[0, -1])  # every order ends at one posterior
+    part = EvalParticipant(pid="study:1", signal=Signal.IDLE, modality=Modality.KINETIC,
+                           pairs=np.array([[i, (i + 1) % 20] for i in range(20)] * 5),
+                           favorite=0, exemplars=())  # fmt: skip
+    sc = authors_code.score_participant(F, part, seeds=[0, 1, 2], fit=None, samples=samples,
+                                        orderings=7)  # fmt: skip
+    assert sc.curve.shape == (71,) and sc.auc == pytest.approx(authors_code.cut_auc(sc.curve))
+    assert authors_code.ORDERINGS == 100  # the reference's 100 trials per participant
+
+
 def test_reference_kinetic_encoder() -> None:
     net = authors_code.authors_net(Modality.KINETIC, 8, "clea", seed=0)
     assert net is not None
@@ -112,6 +132,7 @@ def test_reference_kinetic_encoder() -> None:
     trunk = net.trunk
     assert isinstance(trunk, authors_code.AuthorsGRUTrunk)
     assert trunk.gru.hidden_size == 2 and trunk.gru.dropout == pytest.approx(0.2)
+    assert trunk.input_scale == authors_code.INPUT_SCALE == 25.0  # radians × 25
     again = authors_code.authors_net(Modality.KINETIC, 8, "clea", seed=0)
     assert again is not None and torch.equal(again.embed(x), a)  # seeded: a run repeats
     assert authors_code.authors_net(Modality.VISUAL, 8, "clea", seed=0) is None
