@@ -12,6 +12,11 @@ Sections (``--sections``):
   (``evaluation.features.TrainSettings()``: epochs, weights after the whole budget) and under the
   previous default (300 epochs, patience 50, best held-out triplet accuracy kept, a 60 s wall
   cap): optimizer steps, kept epoch, held-out designers' triplet accuracy, CPU and wall time.
+- ``sim``: visual and auditory encoders (no study assets here): every learned method at d = 8
+  under the default budget, trained on the full-size simulated designers' sets (24 × 4 × 8) of
+  a seeded ``--sim-items`` subset of the built-in library; steps, CPU s per step, CPU s, and the
+  CPU s the whole built-in library would take at the same budget (ae / vae: steps scale with
+  the number of items; triplet methods: with the number of sets, unchanged).
 - ``why``: how alike the items of a presented set are — mean squared distance between two
   explored items, two ignored items, and an explored and an ignored one — under the untrained
   encoder (d = 8 and 128), the raw inputs and the bag of tags, and the triplet accuracy of each
@@ -153,15 +158,53 @@ def section_why(table: InputTable, tags: list[tuple[str, ...]], tr: list, va: li
                   f"{a_ig:.3f} |", flush=True)  # fmt: skip
 
 
+def section_sim(modalities: list[str], n_items: int) -> None:
+    from kuri_customizer.cli.common import resolve_data_dir
+    from kuri_customizer.evaluation import datasets, runner
+    from kuri_customizer.library import open_library
+    from kuri_customizer.names import BUILTIN
+
+    data_dir = resolve_data_dir(None)
+    lib = open_library(data_dir, build=False, progress=False)
+    new = TrainSettings()
+    print(f"\n## Default budgets on simulated designers (d = 8, {n_items}-item subsets)\n")
+    print("| modality | method | items (library) | sets | steps | CPU s/step | CPU s | wall s | "
+          "val acc (untrained) | est. CPU s, whole library |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name in modalities:
+        m = Modality(name)
+        n_lib = len(lib.refs(m, collection=BUILTIN))
+        c0 = time.process_time()
+        table = runner._simulated_table(data_dir, lib, m, n_items, False)
+        ds = datasets.simulated_dataset(lib, table, m, seed=0)
+        print(f"<!-- {name}: inputs + population {time.process_time() - c0:.1f} CPU s -->")
+        for method in ("clea", "ae", "vae", "clea+ae", "clea+vae"):
+            c0, w0 = time.process_time(), time.perf_counter()
+            _, info = learned_features(m, ds.x, ds.train_sets, ds.val_sets, method=method, dim=8,
+                                       settings=new)  # fmt: skip
+            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+            steps = max(1, int(info["steps"]))
+            scale = 1.0 if method.startswith("clea") else n_lib / max(1, len(ds.x))
+            print(f"| {name} | {method} | {len(ds.x)} ({n_lib}) | {len(ds.train_sets)} | {steps} | "
+                  f"{cpu / steps:.2f} | {cpu:.1f} | {wall:.1f} | {info['val_triplet_acc']:.3f} "
+                  f"({info['initial_val_triplet_acc']:.3f}) | {cpu * scale:.0f} |", flush=True)  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", type=Path, default=REPO.parent / "shared" / "clea-study")
     ap.add_argument("--sections", default="why,budgets")
+    ap.add_argument("--modalities", default="visual,auditory", help="for --sections sim")
+    ap.add_argument("--sim-items", type=int, default=200, help="for --sections sim")
     args = ap.parse_args()
     torch.set_num_threads(1)
+    secs = args.sections.split(",")
+    if "sim" in secs:
+        section_sim(args.modalities.split(","), args.sim_items)
+        if secs == ["sim"]:
+            return
     table, tags = kinetic_table()
     tr, va = study_split(args.study, table)
-    secs = args.sections.split(",")
     if "why" in secs:
         section_why(table, tags, tr, va)
     if "budgets" in secs:

@@ -147,3 +147,17 @@ def test_inputs_only_for_the_items_asked(kinetic_home: Path) -> None:
     assert cached
     again = subset_inputs(kinetic_home, lib, Modality.KINETIC, refs, progress=False)
     assert np.array_equal(again.x, table.x)
+
+
+def test_inputs_of_a_subset_show_a_progress_bar(
+    kinetic_home: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from kuri_customizer.evaluation.features import subset_inputs
+    from kuri_customizer.library import open_library
+
+    lib = open_library(kinetic_home, build=False, progress=False)
+    refs = lib.refs(Modality.KINETIC)[40:46]
+    table = subset_inputs(kinetic_home, lib, Modality.KINETIC, refs, progress=True)
+    err = capsys.readouterr().err
+    assert table.x.shape == (6, 50, 3)
+    assert "kinetic inputs" in err and "6/6" in err  # counts only the items the run needs
