@@ -14,9 +14,9 @@ Sections (``--sections``):
   cap): optimizer steps, kept epoch, held-out designers' triplet accuracy, CPU and wall time.
 - ``sim``: visual and auditory encoders (no study assets here): every learned method at d = 8
   under the default budget, trained on the full-size simulated designers' sets (24 × 4 × 8) of
-  a seeded ``--sim-items`` subset of the built-in library; steps, CPU s per step, CPU s, and the
-  CPU s the whole built-in library would take at the same budget (ae / vae: steps scale with
-  the number of items; triplet methods: with the number of sets, unchanged).
+  a seeded ``--sim-items`` subset of the built-in library, optionally only ``--max-steps``
+  steps: CPU s per step, and the steps and CPU s of the default budget on the whole built-in
+  library (ae / vae: steps scale with the number of items; triplet methods: with the sets).
 - ``why``: how alike the items of a presented set are — mean squared distance between two
   explored items, two ignored items, and an explored and an ignored one — under the untrained
   encoder (d = 8 and 128), the raw inputs and the bag of tags, and the triplet accuracy of each
@@ -158,7 +158,10 @@ def section_why(table: InputTable, tags: list[tuple[str, ...]], tr: list, va: li
                   f"{a_ig:.3f} |", flush=True)  # fmt: skip
 
 
-def section_sim(modalities: list[str], n_items: int) -> None:
+def section_sim(modalities: list[str], n_items: int, max_steps: int | None) -> None:
+    import math
+    from dataclasses import replace
+
     from kuri_customizer.cli.common import resolve_data_dir
     from kuri_customizer.evaluation import datasets, runner
     from kuri_customizer.library import open_library
@@ -166,10 +169,12 @@ def section_sim(modalities: list[str], n_items: int) -> None:
 
     data_dir = resolve_data_dir(None)
     lib = open_library(data_dir, build=False, progress=False)
-    new = TrainSettings()
-    print(f"\n## Default budgets on simulated designers (d = 8, {n_items}-item subsets)\n")
-    print("| modality | method | items (library) | sets | steps | CPU s/step | CPU s | wall s | "
-          "val acc (untrained) | est. CPU s, whole library |")  # fmt: skip
+    new = replace(TrainSettings(), max_steps=max_steps)
+    per = TrainConfig(Modality.KINETIC).triplets_per_set
+    print(f"\n## Default budgets on simulated designers (d = 8, {n_items}-item subsets; "
+          f"{max_steps or 'all'} steps measured)\n")  # fmt: skip
+    print("| modality | method | items (library) | sets | steps run | CPU s/step | CPU s | "
+          "wall s | default-budget steps, whole library | est. CPU s at the default budget |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name in modalities:
         m = Modality(name)
@@ -184,10 +189,13 @@ def section_sim(modalities: list[str], n_items: int) -> None:
                                        settings=new)  # fmt: skip
             cpu, wall = time.process_time() - c0, time.perf_counter() - w0
             steps = max(1, int(info["steps"]))
-            scale = 1.0 if method.startswith("clea") else n_lib / max(1, len(ds.x))
+            if method.startswith("clea"):
+                full = new.epochs * math.ceil(len(ds.train_sets) * per / 128)
+            else:
+                full = new.recon_epochs * math.ceil(n_lib / 128)
             print(f"| {name} | {method} | {len(ds.x)} ({n_lib}) | {len(ds.train_sets)} | {steps} | "
-                  f"{cpu / steps:.2f} | {cpu:.1f} | {wall:.1f} | {info['val_triplet_acc']:.3f} "
-                  f"({info['initial_val_triplet_acc']:.3f}) | {cpu * scale:.0f} |", flush=True)  # fmt: skip
+                  f"{cpu / steps:.2f} | {cpu:.1f} | {wall:.1f} | {full} | "
+                  f"{cpu / steps * full:.0f} |", flush=True)  # fmt: skip
 
 
 def main() -> None:
@@ -196,11 +204,12 @@ def main() -> None:
     ap.add_argument("--sections", default="why,budgets")
     ap.add_argument("--modalities", default="visual,auditory", help="for --sections sim")
     ap.add_argument("--sim-items", type=int, default=200, help="for --sections sim")
+    ap.add_argument("--max-steps", type=int, default=None, help="for --sections sim")
     args = ap.parse_args()
     torch.set_num_threads(1)
     secs = args.sections.split(",")
     if "sim" in secs:
-        section_sim(args.modalities.split(","), args.sim_items)
+        section_sim(args.modalities.split(","), args.sim_items, args.max_steps)
         if secs == ["sim"]:
             return
     table, tags = kinetic_table()

@@ -43,7 +43,7 @@ METRIC_LABELS = {
 AUTHORS_LABELS = {
     **METRIC_LABELS,
     "auc": "AUC of alignment, authors' code: cos of posterior mean, q=0 set to 0, cut at its peak, "
-    "trapz dx=.01 over the 70 replayed pairs",
+    "trapz dx=.01 over the 70 replayed pairs (mean curve of 100 orderings)",
     "tpa_test": "held-out preference accuracy (30 test pairs; favorite kept in training)",
 }
 

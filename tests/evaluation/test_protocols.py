@@ -127,7 +127,9 @@ def test_reference_kinetic_encoder() -> None:
     assert net is not None
     x = torch.rand(5, 50, 3)
     a, b = net.embed(x), net.embed(x)
-    assert a.shape == (5, 8) and a.abs().max() < 1.0  # the GRU's tanh-bounded final states
+    # final states: mixes of tanh outputs and the random initial state (not bounded by 1: a
+    # saturated update gate keeps the N(0, 1) initial state)
+    assert a.shape == (5, 8) and bool(torch.isfinite(a).all())
     assert not torch.equal(a, b)  # a random initial hidden state at every call
     trunk = net.trunk
     assert isinstance(trunk, authors_code.AuthorsGRUTrunk)
