@@ -8,7 +8,13 @@ movements under (a) the signal-semantics prior a fresh install has
 (:func:`kuri_customizer.learning.priors.default_prior`, no study data: the population part is
 off), (b) id order, (c) a seeded random order (mean rank over 20 seeds). Ranks are mid-ranks
 over ties (1 = first). Paired Wilcoxon signed-rank tests (two-sided) of (a) against (b) and
-(c). Prints medians, quartiles, top-10/top-100 shares, the per-signal medians and the CPU time.
+(c), over cases and over designers (per-designer mean rank). Prints medians, quartiles,
+top-10/top-100 shares, the per-signal medians and the CPU time.
+
+Then a check on people the signal vocabulary was never looked at for: study 2's 14 kinetic
+ranking participants (``ranking/results``; the pilot ``0idle.csv`` left out) — the rank of
+each one's favorite (trial 9's top item) under the prior, and the share of their within-trial
+preference pairs (10 per trial) the prior orders the same way (ties count half).
 """
 
 from __future__ import annotations
@@ -64,6 +70,7 @@ def main() -> None:
             for seed in range(args.seeds)
         ]
         ranks["random"].append(float(np.mean(rnd)))
+    fav, agree = _study2(args.study, prior, lib)
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
     print(f"kinetic finals: {len(finals)} designer × signal cases, library of {n}")
     print("\n| order | median rank | quartiles | top 10 | top 100 |")
@@ -75,18 +82,75 @@ def main() -> None:
             f"| {name} | {q2:.0f} | {q1:.0f}–{q3:.0f} | {np.mean(a <= 10):.0%} | "
             f"{np.mean(a <= 100):.0%} |"
         )
+    pids = [f.pid for f in finals]
+    people = sorted(set(pids))
+    per = {
+        name: np.array(
+            [np.mean([r for r, q in zip(rs, pids, strict=True) if q == p]) for p in people]
+        )
+        for name, rs in ranks.items()
+    }
     for other in ("id order", "random"):
         res = wilcoxon(ranks["prior"], ranks[other])
         wins = int(np.sum(np.array(ranks["prior"]) < np.array(ranks[other])))
+        pres = wilcoxon(per["prior"], per[other])
+        pwins = int(np.sum(per["prior"] < per[other]))
         print(
-            f"prior vs {other}: Wilcoxon signed-rank p = {res.pvalue:.2g} "
-            f"(prior better in {wins} of {len(finals)})"
+            f"prior vs {other}: over cases Wilcoxon p = {res.pvalue:.2g} "
+            f"(prior better in {wins} of {len(finals)}); over designers p = {pres.pvalue:.2g} "
+            f"(better for {pwins} of {len(people)}; median of means {np.median(per['prior']):.0f}"
+            f" vs {np.median(per[other]):.0f})"
         )
     print("\nper signal (median prior rank): " + ", ".join(
         f"{s} {np.median(v):.0f} (n={len(v)})" for s, v in per_signal.items() if v
     ))  # fmt: skip
+    if fav:
+        from scipy.stats import binomtest
+
+        above = sum(a > 0.5 for a in agree)
+        print(
+            f"\nstudy 2, kinetic ranking participants ({len(fav)}): favorite's prior rank median "
+            f"{np.median(fav):.0f} [{np.percentile(fav, 25):.0f}–{np.percentile(fav, 75):.0f}], "
+            f"top 100 {np.mean(np.array(fav) <= 100):.0%}; pairs ordered as they ranked: mean "
+            f"{np.mean(agree):.3f} per participant, above .5 for {above} of {len(agree)} "
+            f"(sign test p = {binomtest(above, len(agree)).pvalue:.2g})"
+        )
     print(f"\ntime: {wall:.1f} s wall, {cpu:.1f} s CPU (prior computed or read from cache)")
     print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
+
+
+def _study2(study: Path, prior: object, lib: object) -> tuple[list[float], list[float]]:
+    """Per study-2 kinetic participant: the favorite's prior rank, and pair agreement."""
+    import csv
+
+    from kuri_customizer.names import Modality, parse_signal
+
+    fav: list[float] = []
+    agree: list[float] = []
+    for path in sorted((study / "ranking" / "results").glob("*.csv")):
+        if path.name == "0idle.csv":
+            continue
+        with path.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        if not rows or rows[0].get("modality") != "kinetic":
+            continue
+        p = prior.prior(parse_signal(rows[0]["signal"]), Modality.KINETIC)  # type: ignore[attr-defined]
+        index = {r.id: i for i, r in enumerate(p.refs)}
+        ranks = rankdata(-p.scores, method="average")
+        last = [r for r in rows if r["trial"] == "9"]
+        best = max(last, key=lambda r: int(r["rank"]))
+        fav.append(float(ranks[index[int(best["id"])]]))
+        hits: list[float] = []
+        for t in {r["trial"] for r in rows}:
+            trial = [r for r in rows if r["trial"] == t]
+            for a in trial:
+                for b in trial:
+                    if int(a["rank"]) > int(b["rank"]):
+                        sa = p.scores[index[int(a["id"])]]
+                        sb = p.scores[index[int(b["id"])]]
+                        hits.append(1.0 if sa > sb else 0.5 if sa == sb else 0.0)
+        agree.append(float(np.mean(hits)))
+    return fav, agree
 
 
 if __name__ == "__main__":

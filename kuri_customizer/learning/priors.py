@@ -63,30 +63,36 @@ from kuri_customizer.names import (
     parse_signal,
 )
 
-VOCAB_VERSION = 1
+VOCAB_VERSION = 2
 """Bump when :data:`SIGNAL_VOCABULARY` or the scoring changes (invalidates the disk cache)."""
 
 SIGNAL_VOCABULARY: dict[Signal, dict[str, float]] = {
-    # Waiting with nothing to do: calm, slow, quiet, alive but unobtrusive (breathing, a blink).
+    # Waiting with nothing to do: calm, steady, quiet, alive but unobtrusive — the living
+    # idle of an animated character is a blink (or two) and an unhurried look around, not
+    # sleep (a waiting robot is ready, so "sleepy" counts less than "calm").
     Signal.IDLE: {
         "idle": 2.0, "waiting": 1.5, "resting": 1.5, "calm": 1.5, "relaxed": 1.5, "still": 1.5,
-        "quiet": 1.0, "soft": 1.0, "gentle": 1.0, "slow": 1.0, "smooth": 1.0, "sleepy": 1.0,
+        "quiet": 1.0, "soft": 1.0, "gentle": 1.0, "slow": 1.0, "smooth": 1.0, "sleepy": 0.5,
         "breathing": 1.0, "breathe": 1.0, "dreamy": 1.0, "peaceful": 1.0, "hum": 1.0,
-        "purr": 1.0, "ambient": 1.0, "steady": 0.5, "blink": 0.5, "neutral": 0.5, "tired": 0.5,
-        "droopy": 0.5, "pulse": 0.5, "glow": 0.5, "fade": 0.5, "sway": 0.5, "float": 0.5,
-        "heartbeat": 0.5, "alive": 0.5, "relax": 1.0,
+        "purr": 1.0, "ambient": 1.0, "steady": 1.0, "blink": 1.5, "double-blink": 1.0,
+        "neutral": 0.5, "tired": 0.5, "droopy": 0.5, "pulse": 0.5, "glow": 0.5, "fade": 0.5,
+        "sway": 0.5, "float": 0.5, "heartbeat": 0.5, "alive": 0.5, "relax": 1.0, "linear": 0.5,
+        "look-around": 0.5, "glance": 0.5, "down": 0.5,
     },
-    # Looking for something asked for: scanning left and right, busy, focused, processing.
+    # Looking for something asked for: scanning left and right (a sweep, a step-by-step tick,
+    # a side-to-side shake of the head), looking down at the floor where items are, busy,
+    # focused, processing.
     Signal.SEARCHING: {
         "searching": 2.0, "search": 2.0, "scan": 2.0, "scanner": 1.5, "look-around": 2.0,
         "looking": 1.5, "look": 1.0, "sweep": 1.5, "pan": 1.0, "glance": 1.0, "left": 0.5,
-        "right": 0.5, "tick": 0.5, "step": 0.5, "curious": 1.0, "focused": 1.0, "busy": 1.0,
+        "right": 0.5, "tick": 1.0, "step": 0.5, "curious": 1.0, "focused": 1.0, "busy": 1.0,
         "thinking": 1.0, "computing": 1.5, "processing": 1.0, "loading": 1.0, "sonar": 1.5,
         "radar": 1.5, "orbit": 0.5, "spin": 0.5, "rotate": 0.5, "seek": 1.5, "find": 1.0,
         "explore": 1.0, "magnifier": 1.0, "binoculars": 1.0, "dots": 0.5, "typing": 0.5,
-        "whoosh": 0.5,
+        "whoosh": 0.5, "shake": 1.0, "down": 1.0, "snap": 0.5,
     },
-    # Found the item and brings it: success, done, happy, a nod and a bright confirmation.
+    # Found the item and brings it: success, done, happy, a nod, looking up proudly, a bright
+    # confirmation.
     Signal.HAS_ITEM: {
         "has_item": 2.0, "found": 2.0, "success": 1.5, "done": 1.5, "complete": 1.0,
         "delivered": 1.5, "delivery": 1.0, "happy": 1.5, "excited": 1.0, "joyful": 1.0,
@@ -94,16 +100,18 @@ SIGNAL_VOCABULARY: dict[Signal, dict[str, float]] = {
         "chime": 1.0, "major": 0.5, "bright": 0.5, "bouncy": 0.5, "playful": 0.5, "smile": 1.0,
         "check": 1.0, "gift": 1.0, "box": 1.0, "package": 1.0, "bring": 1.0, "arrive": 1.0,
         "triumph": 1.0, "win": 1.0, "positive": 0.5, "cheerful": 1.0, "friendly": 0.5,
+        "up": 0.5,
     },
-    # Has information and needs attention: an alert, a question, a call, looking up at you.
+    # Has information and needs attention: an alert, a question, a call; wide, attentive eyes,
+    # looking up at you, a nod ("I have something for you").
     Signal.HAS_INFO: {
         "has_info": 2.0, "attention": 2.0, "alert": 1.5, "notice": 1.5, "notify": 1.5,
         "notification": 1.5, "message": 1.5, "information": 1.5, "info": 1.5, "question": 1.5,
-        "ask": 1.0, "up": 0.5, "double-blink": 1.0, "ding-dong": 1.5, "doorbell": 1.5,
+        "ask": 1.0, "up": 1.0, "double-blink": 1.0, "ding-dong": 1.5, "doorbell": 1.5,
         "bell": 1.0, "beep": 1.0, "important": 1.0, "urgent": 1.0, "exclamation": 1.5,
         "warning": 1.0, "flash": 1.0, "call": 1.0, "speech": 1.0, "talk": 1.0, "mail": 1.0,
         "envelope": 1.0, "letter": 0.5, "bubble": 0.5, "lightbulb": 1.0, "idea": 1.0,
-        "signal": 0.5, "hey": 1.0,
+        "signal": 0.5, "hey": 1.0, "wide": 1.5, "attentive": 1.0, "nod": 1.0, "yes": 0.5,
     },
 }  # fmt: skip
 """Per signal: word → weight (2 = the signal itself, 1.5 core, 1 typical, .5 associated).

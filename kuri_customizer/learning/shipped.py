@@ -2,6 +2,7 @@
 
     .venv/bin/python -m kuri_customizer.learning.shipped            # remake every file
     .venv/bin/python -m kuri_customizer.learning.shipped --check    # compare, write nothing
+    .venv/bin/python -m kuri_customizer.learning.shipped --words-only   # the word table only
 
 Everything here is made by our own code from the **built-in library only** (never from study
 data), deterministically (seed 0, one torch thread):
@@ -327,11 +328,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="remake into a temporary folder and "
                     "compare with --out; exit 1 when a file differs")  # fmt: skip
     ap.add_argument("--modality", action="append", default=None, help="only these (repeatable)")
+    ap.add_argument("--words-only", action="store_true", help="only the signal word table (no "
+                    "training: after a change of the signal vocabulary)")  # fmt: skip
     args = ap.parse_args(argv)
     root = args.data_dir or Path(tempfile.mkdtemp(prefix="kuri-shipped-"))
     mods = [Modality(m) for m in args.modality] if args.modality else list(MODALITIES)
+    if args.words_only:
+        mods = []
     out = Path(tempfile.mkdtemp(prefix="kuri-shipped-out-")) if args.check else args.out
-    made = make_files(root, out, modalities=mods, words=args.modality is None)
+    made = make_files(root, out, modalities=mods, words=args.modality is None or args.words_only)
     bad = 0
     for name, digest in made.items():
         if not args.check:
