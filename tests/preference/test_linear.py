@@ -114,3 +114,63 @@ def test_invalid_arguments_raise() -> None:
         model.expected_reward(np.zeros((2, 4)))
     with pytest.raises(ValidationError):
         model.alignment(np.zeros(3))
+
+
+def _reference_next_temper(model: LinearBayesReward, ll_new: np.ndarray, current: float) -> float:
+    """The tempering bisection as first written (normalized log-weights, 1 / Σ w²)."""
+    from kuri_customizer.learning.rewards.evidence import logsumexp_rows
+
+    target = model.ess_threshold * model.n_particles
+
+    def ess_at(t: float) -> float:
+        lw = model._logw + (t - current) * ll_new
+        lw = lw - logsumexp_rows(lw, axis=0)
+        return float(1.0 / np.sum(np.exp(2.0 * lw)))
+
+    if ess_at(1.0) >= target:
+        return 1.0
+    lo, hi = current, 1.0
+    for _ in range(16):
+        mid = 0.5 * (lo + hi)
+        if ess_at(mid) >= target:
+            lo = mid
+        else:
+            hi = mid
+    return max(lo, current + 1e-6 * (1.0 - current)) if lo > current else hi
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_fused_tempering_gives_the_same_exponents_as_the_reference(seed: int) -> None:
+    """The update's cheaper ESS (fewer array passes) picks the same tempering exponents."""
+    rng = np.random.default_rng(seed)
+    model = LinearBayesReward(128, n_particles=768, rng=np.random.default_rng(seed))
+    model._logw = rng.normal(0.0, 2.0 * (seed % 3), 768)
+    model._logw -= np.log(np.sum(np.exp(model._logw)))
+    for scale in (0.1, 3.0, 40.0, 400.0):
+        ll_new = -np.abs(rng.normal(0.0, scale, 768))
+        for current in (0.0, 0.3):
+            assert model._next_temper(ll_new, current) == pytest.approx(
+                _reference_next_temper(model, ll_new, current), abs=1e-12
+            )
+
+
+def test_update_at_d128_is_reproducible_and_unchanged_by_the_fused_tempering(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A whole d = 128 run with the fused ESS equals the run with the reference bisection."""
+    from kuri_customizer.learning.rewards.evidence import Choice as C
+
+    def run(reference: bool) -> np.ndarray:
+        rng = np.random.default_rng(5)
+        feats = rng.standard_normal((400, 128))
+        feats /= np.linalg.norm(feats, axis=1, keepdims=True)
+        w = rng.standard_normal(128)
+        model = LinearBayesReward(128, n_particles=256, rng=np.random.default_rng(6))
+        if reference:
+            monkeypatch.setattr(
+                model, "_next_temper", lambda ll, cur: _reference_next_temper(model, ll, cur)
+            )
+        for _ in range(25):
+            idx = rng.choice(400, 3, replace=False)
+            model.update(C(feats[idx], int(np.argmax(feats[idx] @ w))))
+        return model.mean_w
+
+    assert np.allclose(run(False), run(True), atol=1e-10)

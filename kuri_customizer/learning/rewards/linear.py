@@ -237,11 +237,17 @@ class LinearBayesReward:
     def _next_temper(self, ll_new: np.ndarray, current: float) -> float:
         """Largest exponent ≤ 1 keeping the ESS above the threshold (bisection)."""
         target = self.ess_threshold * self.n_particles
+        base, buf = self._logw, np.empty_like(self._logw)
 
         def ess_at(t: float) -> float:
-            lw = self._logw + (t - current) * ll_new
-            lw = lw - logsumexp_rows(lw, axis=0)
-            return float(1.0 / np.sum(np.exp(2.0 * lw)))
+            # (Σ e)² / Σ e² with e = exp(lw − max): the ESS of the normalized weights, in a
+            # few fused steps (the bisection calls it 17 times per tempered update)
+            np.multiply(ll_new, t - current, out=buf)
+            np.add(buf, base, out=buf)
+            np.subtract(buf, buf.max(), out=buf)
+            np.exp(buf, out=buf)
+            total = float(buf.sum())
+            return total * total / float(buf @ buf)
 
         if ess_at(1.0) >= target:
             return 1.0
