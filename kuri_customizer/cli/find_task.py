@@ -41,13 +41,9 @@ def evaluate_find(
     import torch
 
     from kuri_customizer import paths
-    from kuri_customizer.evaluation.find import (
-        FIND_METHODS,
-        FindSettings,
-        quick_find_settings,
-        run_find_task,
-    )
+    from kuri_customizer.evaluation.find import FIND_METHODS, FindSettings, quick_find_settings
     from kuri_customizer.evaluation.find_report import write_find_report
+    from kuri_customizer.evaluation.find_task import run_find_task
 
     torch.set_num_threads(threads)
     try:

@@ -30,7 +30,6 @@ suggester: what a list without a model shows.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import tempfile
@@ -733,109 +732,11 @@ def run_find(
                 )
             finally:
                 store.close()
+    most = max((len(c.pieces) for c in cases), default=0)
+    for k in s.ks:
+        if k not in ("all", 0, "0") and not any(str(r["k"]) == str(k) for r in res.rows):
+            res.notes.append(f"k = {k}: no case has {k} pieces of evidence (the most is {most}: "
+                             "search lists and quick-choice answers without f together)")  # fmt: skip
     res.seconds = time.perf_counter() - w0
     res.cpu_seconds = time.process_time() - c0
     return res
-
-
-# ------------------------------------------------------------------------- the task
-def _study_table(data_dir: Path, lib: Any, modality: Modality) -> Any:
-    """Inputs of the items the study's ids resolve to (builtin kinetic, or the ``study``
-    collection for visual / auditory)."""
-    from kuri_customizer.learning.inputs import library_inputs
-    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
-
-    collection = DEFAULT_COLLECTIONS[modality]
-    if not lib.refs(modality, collection=collection):
-        raise KuriError(
-            f"the study's {modality.value} assets are not in the library (collection "
-            f"{collection!r} is empty); import them under their study ids, e.g. "
-            f"`kuri-customizer library import DIR --modality {modality.value} --collection "
-            f"study --ids ...`"
-        )
-    table = library_inputs(data_dir, lib, modality)
-    keep = [i for i, r in enumerate(table.refs) if r.collection == collection]
-    return type(table)(modality, tuple(table.refs[i] for i in keep), table.x[keep], table.version)
-
-
-def _builtin_table(data_dir: Path, lib: Any, modality: Modality, n_items: int | None) -> Any:
-    """Inputs of the builtin items: all (cached on disk), or a seeded subset of ``n_items``
-    computed now (only those items are loaded)."""
-    from kuri_customizer.learning.inputs import library_inputs, table_from_data
-    from kuri_customizer.names import BUILTIN
-
-    refs = list(lib.refs(modality, collection=BUILTIN))
-    if not refs:
-        raise KuriError(
-            f"the builtin {modality.value} library is empty; run `kuri-customizer library build`"
-        )
-    if n_items and n_items < len(refs):
-        pick = np.sort(np.random.default_rng(0).choice(len(refs), n_items, replace=False))
-        chosen = [refs[int(i)] for i in pick]
-        return table_from_data(modality, chosen, [lib.load(r) for r in chosen], version=lib.version)
-    table = library_inputs(data_dir, lib, modality)
-    keep = [i for i, r in enumerate(table.refs) if r.is_builtin]
-    return type(table)(modality, tuple(table.refs[i] for i in keep), table.x[keep], table.version)
-
-
-def run_find_task(
-    settings: FindSettings,
-    *,
-    data_dir: Path,
-    study_dir: Path | None,
-    populations: Sequence[str] = ("study", "simulated"),
-    modalities: Sequence[Modality] = (Modality.KINETIC, Modality.VISUAL, Modality.AUDITORY),
-    sim_items: int | None = None,
-    sim_designers: int = 24,
-    cache_dir: Path | None = None,
-    log: Callable[[str], None] | None = None,
-) -> tuple[list[FindResult], list[str]]:
-    """``evaluate --task find``: every (population, modality) asked for.
-
-    Returns:
-        (results, skipped parts with the reason).
-    """
-    from kuri_customizer.library import open_library
-    from kuri_customizer.library.build import write_records
-    from kuri_customizer.names import BUILTIN
-
-    say = log or (lambda _m: None)
-    lib = open_library(data_dir, build=False, progress=False)
-    out: list[FindResult] = []
-    skipped: list[str] = []
-    try:
-        for m in modalities:
-            src = lib.source(m)
-            if (
-                lib.source_version(BUILTIN, m) != src.version
-                or lib.count(m, collection=BUILTIN) == 0
-            ):
-                say(f"building the builtin {m.value} catalog records")
-                write_records(lib, src)
-        for pop in populations:
-            for m in modalities:
-                try:
-                    if pop == "study":
-                        if study_dir is None:
-                            raise KuriError("no --study DIR")
-                        data = study_find_data(lib, _study_table(data_dir, lib, m), study_dir, m,
-                                               folds=settings.folds, seed=settings.seed)  # fmt: skip
-                    else:
-                        table = _builtin_table(data_dir, lib, m, sim_items)
-                        data = simulated_find_data(lib, table, m, n_designers=sim_designers,
-                                                   folds=settings.folds, seed=settings.seed)  # fmt: skip
-                except KuriError as exc:
-                    skipped.append(f"{pop}/{m.value}: {exc}")
-                    say(f"skipped {pop}/{m.value}: {exc}")
-                    continue
-                methods = settings.methods + (
-                    ("oracle",) if pop == "simulated" and "oracle" not in settings.methods else ()
-                )
-                s = dataclasses.replace(settings, methods=methods)
-                out.append(
-                    run_find(data, s, lib=lib, cache_dir=cache_dir, progress=say, data_dir=data_dir)
-                )
-                say(f"{pop}/{m.value}: {len(data.cases)} cases ranked")
-    finally:
-        lib.close()
-    return out, skipped

@@ -11,7 +11,9 @@ Files in the output folder::
     find_<population>_<modality>.png   median find-rank against k per method
 
 A case's rank at k is the mean over its draws (top-10 / top-100 shares likewise). Subsets:
-``all`` cases, ``shown`` (f was in one of the person's recorded lists) and ``never shown``.
+``all`` cases, ``shown`` (f was in one of the person's recorded lists) and ``never shown``;
+for study 2's rankers (population ``ranking``, k = training pairs) ``shown`` means the
+favorite's condition is not ``random``, and a table splits the ranks by condition.
 Paired tests: per person the mean of their cases' ranks, method A vs method B over the people
 both have (two-sided Wilcoxon signed-rank, zero differences dropped).
 """
@@ -150,13 +152,38 @@ def tests(
                 t = paired_test(res, best, ref, k)
                 if t:
                     out.append(t)
-        if "default" in methods:  # the fresh-install default vs the orderings with no model
-            for ref in ("id", "random"):
-                if ref in methods and best != "default":
-                    t = paired_test(res, "default", ref, k)
-                    if t:
+        for base in ("default", "fresh"):  # both defaults vs the orderings with no model
+            if base not in methods or base == best:
+                continue
+            for ref in ("id", "random", *(("tags", "text") if base == "default" else ())):
+                if ref in methods:
+                    t = paired_test(res, base, ref, k)
+                    if t and t not in out:
                         out.append(t)
     return out
+
+
+def condition_table(res: FindResult) -> list[str]:
+    """Study 2 (population ``ranking``): the favorite's median find-rank per condition (the
+    feature method whose neighbour the favorite was), per method, at every pair count."""
+    conds = sorted({str(r.get("condition", "unknown")) for r in res.rows})
+    ks = sorted({str(r["k"]) for r in res.rows}, key=_k_order)
+    methods = list(dict.fromkeys(r["method"] for r in res.rows))
+    count = {c: len({r["user"] for r in res.rows if r.get("condition") == c}) for c in conds}
+    lines = ["### By the favorite's condition: median find-rank at n pairs (0 / 10 / 30 / 70)", "",
+             "| method | " + " | ".join(f"{c} (n {count[c]})" for c in conds) + " |",
+             "|---|" + "---|" * len(conds)]  # fmt: skip
+    for m in methods:
+        cells = []
+        for c in conds:
+            meds = []
+            for k in ks:
+                v = [float(r["rank"]) for r in res.rows if r["method"] == m
+                     and str(r["k"]) == k and r.get("condition") == c]  # fmt: skip
+                meds.append(f"{np.median(v):.0f}" if v else "–")
+            cells.append(" / ".join(meds))
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 def markdown(results: Sequence[FindResult], *, command: str = "") -> str:
@@ -195,6 +222,8 @@ def markdown(results: Sequence[FindResult], *, command: str = "") -> str:
                     )  # fmt: skip
                 lines.append(f"| {m} | " + " | ".join(cells) + " |")
             lines.append("")
+        if res.population == "ranking":
+            lines += condition_table(res)
         ts = tests(res)
         if ts:
             lines += ["### Paired tests (Wilcoxon signed-rank over people, per-person mean rank)", "",
@@ -248,7 +277,7 @@ def write_find_report(results: Sequence[FindResult], out: Path, *, command: str 
     files = [out / n for n in ("find_rows.csv", "find_summary.csv", "find_tests.csv",
                                "find_training.csv", "find_settings.json", "find_report.md")]  # fmt: skip
     _csv(files[0], rows, ["population", "modality", "method", "user", "signal", "k", "draw",
-                          "rank", "n_items", "shown", "basis", "n_pool", "fold"])  # fmt: skip
+                          "rank", "n_items", "shown", "basis", "n_pool", "fold", "condition"])  # fmt: skip
     summ = [r for res in results for r in summarize(res)]
     _csv(files[1], summ, ["population", "modality", "method", "k", "subset", "n", "median", "q1",
                           "q3", "top10", "top100", "n_items"])  # fmt: skip

@@ -160,7 +160,7 @@ def test_imported_study_collection_path(
     a small auditory collection of our own sounds numbered as the designers' finals."""
     import shutil
 
-    from kuri_customizer.evaluation.find import run_find_task
+    from kuri_customizer.evaluation.find_task import run_find_task
     from kuri_customizer.learning.study import load_final_signals
     from kuri_customizer.library import open_library
     from kuri_customizer.library.importers import import_collection
@@ -186,7 +186,9 @@ def test_imported_study_collection_path(
     lib.close()
     res, skipped = run_find_task(s, data_dir=home, study_dir=study_dir, populations=("study",),
                                  modalities=(Modality.AUDITORY,))  # fmt: skip
-    assert not skipped and res[0].modality is Modality.AUDITORY
+    # study 1's part runs; study 2's auditory rankers need items we did not import: skipped, why
+    assert len(res) == 1 and res[0].population == "study" and res[0].modality is Modality.AUDITORY
+    assert len(skipped) == 1 and skipped[0].startswith("ranking/auditory: none of the 14 study-2")
     assert res[0].rows and all(1.0 <= r["rank"] <= 30 for r in res[0].rows)
     assert {r["user"] for r in res[0].rows} <= {f"study:{i}" for i in range(2, 27)}
 
