@@ -16,6 +16,10 @@ Three tables, from the designers' de-duplicated kinetic search lists (no trainin
    designer's explored items from the rest of their lists (a population prior with no features),
    and the same for finals (how many other designers finalized an item with the same recipe
    parts).
+4. **Feature-free population priors at k = 0**, among them a naive Bayes over the four recipe
+   parts fitted on the other designers' finals for the signal, and the same fitted in-sample on
+   every designer's final (the person's own included): a ceiling for any population prior that
+   treats a movement as its parts; and how one signal's finals spread over each part.
 """
 
 from __future__ import annotations
@@ -194,9 +198,31 @@ def main() -> None:
         "others' finals, exact item, same signal",
         "others' tries, same signal",
         "others' tries, any signal",
+        "recipe-part frequencies of others' finals (naive Bayes), same signal",
+        "CEILING: the same fitted on every final, the person's own included",
     )}  # fmt: skip
+
+    def naive_bayes(pool: list, alpha: float = 1.0) -> np.ndarray:
+        """Σ over the 4 recipe parts of log (count in the pool's finals + α) / (|pool| + α·V)."""
+        out = np.zeros(n)
+        for j in range(len(fields)):
+            levels = np.unique(R[:, j])
+            cnt = {v: sum(R[g.kinetic, j] == v for g in pool) for v in levels.tolist()}  # type: ignore[index]
+            logp = {
+                v: np.log((c + alpha) / (len(pool) + alpha * len(levels))) for v, c in cnt.items()
+            }
+            out += np.array([logp[v] for v in R[:, j].tolist()])
+        return out
+
     for f in finals:
         others = [g for g in finals if g.pid != f.pid]
+        same = [g for g in others if g.signal is f.signal]
+        priors["recipe-part frequencies of others' finals (naive Bayes), same signal"].append(
+            _rank(naive_bayes(same), f.kinetic)
+        )
+        priors["CEILING: the same fitted on every final, the person's own included"].append(
+            _rank(naive_bayes([g for g in finals if g.signal is f.signal]), f.kinetic)
+        )
         for key, pool in (("same signal", [g for g in others if g.signal is f.signal]),
                           ("any signal", others)):  # fmt: skip
             score = np.zeros(n)
@@ -222,6 +248,21 @@ def main() -> None:
         x = np.array(v)
         print(f"| {name} | {np.median(x):.0f} [{np.percentile(x, 25):.0f}–{np.percentile(x, 75):.0f}] | "
               f"{np.mean(x <= 100):.2f} | {len(x)} |")  # fmt: skip
+    print("\nHow the finals of one signal spread over the recipe parts (distinct values among the "
+          "signal's finals of the library's; the most common value's share of the finals):\n")  # fmt: skip
+    print("| signal | finals | " + " | ".join(fields) + " |")
+    print("|---|---|" + "---|" * len(fields))
+    for sig in Signal:
+        pool = [g for g in finals if g.signal is sig]
+        if not pool:
+            continue
+        cells = []
+        for j in range(len(fields)):
+            vals, cnt = np.unique([R[g.kinetic, j] for g in pool], return_counts=True)  # type: ignore[index]
+            cells.append(
+                f"{len(vals)} of {len(np.unique(R[:, j]))}; top {cnt.max() / len(pool):.2f}"
+            )
+        print(f"| {sig.value} | {len(pool)} | " + " | ".join(cells) + " |")
     print(f"\ntotal CPU {time.process_time() - c0:.1f} s, wall {time.perf_counter() - w0:.1f} s")
 
 

@@ -44,12 +44,15 @@ def main() -> None:
     from kuri_customizer.learning.priors import SignalPrior
     from kuri_customizer.learning.study import load_final_signals
     from kuri_customizer.library import open_library
-    from kuri_customizer.names import SIGNALS, Modality
+    from kuri_customizer.library.build import write_records
+    from kuri_customizer.names import BUILTIN, SIGNALS, Modality
 
     if not (args.study / "exploration" / "final_signals.csv").is_file():
         raise SystemExit(f"study data not found at {args.study}")
     root = args.data_dir or Path(tempfile.mkdtemp(prefix="kuri-prior-"))
-    lib = open_library(root, build=True, progress=False)
+    lib = open_library(root, build=False, progress=False)
+    if lib.count(Modality.KINETIC, collection=BUILTIN) == 0:  # kinetic records are all it needs
+        write_records(lib, lib.source(Modality.KINETIC))
     c0, t0 = time.process_time(), time.perf_counter()
     prior = SignalPrior(root, lib, study_dir=None)
     finals = [f for f in load_final_signals(args.study) if f.kinetic is not None]
