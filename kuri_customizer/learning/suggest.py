@@ -149,19 +149,28 @@ class SignalSuggestion:
     pair of parts other users finalized together for this signal."""
 
 
-EVIDENCE_HALF = 3.0
+EVIDENCE_HALF = 10.0
 """Answers and rankings after which the evidence-free ordering (tries, population, signal
 prior) weighs half as much as at the first answer: with n of them the score is
 EVIDENCE_HALF / (EVIDENCE_HALF + n) · z(evidence-free) + z(posterior). Before, the first
 answer replaced that ordering by a posterior of one 3-way choice, and find-rank got worse
-with evidence (docs/evaluation.md, "Find-rank")."""
+with evidence (docs/evaluation.md, "Find-rank"). 3 → 10 with :data:`PRIOR_BLEND` .1 → .5 and
+:data:`POPULATION_WITH_TRIES` 0 → 1, chosen together on the study's designers with grouped
+folds (the selection never sees the fold it is scored on; docs/evaluation.md, "Blend
+weights"): median find-rank k = 0 578 → 550, k = 1 881 → 633 (cross-validated)."""
 
-PRIOR_BLEND = 0.1
-"""Weight of the (standardized) prior added to the standardized score of tries, of the
-population, and — divided by 1 + the number of answers and rankings — of the posterior.
-On the study's designers (``benchmarks/bench_tries_real.py``) .1 beside nearest-tried raised
-the final's median percentile .754 → .808 and its top-10 % share .31 → .36 for a mean of
-.697 → .686; .5 lowered all three."""
+PRIOR_BLEND = 0.5
+"""Weight of the (standardized) signal prior added to the standardized score of tries and of
+the population (and so, fading with answers, to the posterior's). .1 before signal
+vocabulary v2 (then .5 lowered the final's percentile beside nearest-tried,
+``benchmarks/bench_tries_real.py``); with v2's prior .5 is the grouped-fold choice (see
+:data:`EVIDENCE_HALF`)."""
+
+POPULATION_WITH_TRIES = 1.0
+"""Weight of the (standardized) population ordering beside the standardized similarity to
+the user's tries. 0 = the tries replace the population (before: on the study's designers
+find-rank got worse with the first tried list, 578 → 881 at k = 1; docs/evaluation.md
+"Find-rank")."""
 
 TOGETHER_BONUS = 0.5
 """Whole-signal score per pair of parts other users finalized together (per user)."""
@@ -491,8 +500,10 @@ class Suggester:
     ) -> tuple[np.ndarray, np.ndarray, str]:
         """Scores of the whole modality (see :meth:`ranking`).
 
-        Without answers or rankings: the highest cosine to a tried item (``tries``), else the
-        mean cosine to the population's finals (``population``), else the prior
+        Without answers or rankings: the highest cosine to a tried item (``tries``; plus
+        :data:`POPULATION_WITH_TRIES` × the population's ordering, both standardized, when
+        there is a population), else the mean cosine to the population's finals
+        (``population``), else the prior
         (``signal``), else 0 (``prior``). A prior is added to the first two with weight
         :data:`PRIOR_BLEND` (both standardized). With n answers and rankings the score is
         the posterior's (standardized) plus that evidence-free ordering weighted
@@ -515,6 +526,10 @@ class Suggester:
             ]
             if tried:  # what resembles the user's tries (study 1: the best no-answer guess)
                 scores = (unit @ unit[tried].T).max(axis=1)
+                if pop and POPULATION_WITH_TRIES > 0:  # tries refine the population's ordering
+                    scores = _z(scores) + POPULATION_WITH_TRIES * _z(
+                        (unit @ unit[pop].T).mean(axis=1)
+                    )
                 if st.n_evidence == 0:
                     allowed[tried] = False  # they know those already
                 basis = "tries"

@@ -201,8 +201,13 @@ def test_equal_features_in_a_new_array_keep_the_posterior(fake_store, library) -
     assert sug.model("idle", "auditory") is model and model.n_factors == 2
 
 
-def test_before_any_answer_suggestions_resemble_what_the_user_tried(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+def test_before_any_answer_suggestions_resemble_what_the_user_tried(
+    fake_store, library, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    from kuri_customizer.learning import suggest as suggest_module
     from kuri_customizer.store.records import PresentedSet
+
+    monkeypatch.setattr(suggest_module, "POPULATION_WITH_TRIES", 0.0)  # tries alone
 
     refs, feats, bell = library
     fake_store.users += ["hal", "ivy"]
@@ -264,3 +269,27 @@ def test_a_full_top_k_even_when_the_best_candidates_are_near_duplicates(fake_sto
         fake_store, _provider(refs[:300], feats[:300]), user="joy", seed=0, n_particles=64
     )
     assert len(same.suggest("idle", "visual", top=5)) == 5
+
+
+def test_tries_refine_the_population_ordering_instead_of_replacing_it(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+    from kuri_customizer.learning.suggest import POPULATION_WITH_TRIES
+    from kuri_customizer.store.records import PresentedSet
+
+    refs, feats, _ = library
+    fake_store.users += ["hal", "ivy"]
+    fake_store.finalize("ivy", "searching", "auditory", refs[40])
+    fake_store.sets.append(
+        PresentedSet(1, "hal", Signal.SEARCHING, Modality.AUDITORY, "search", 0.0,
+                     tuple(refs[:20]), (refs[5],), tuple(r for r in refs[:20] if r != refs[5]))
+    )  # fmt: skip
+    sug = Suggester(fake_store, _provider(refs, feats), user="hal", seed=0, n_particles=64)
+    _, scores, allowed, basis = sug.ranking("searching", "auditory")
+    centered = feats - feats.mean(axis=0)
+    unit = centered / np.linalg.norm(centered, axis=1, keepdims=True)
+
+    def z(x: np.ndarray) -> np.ndarray:
+        return (x - x.mean()) / x.std()
+
+    expected = z(unit @ unit[5]) + POPULATION_WITH_TRIES * z(unit @ unit[40])
+    assert basis == "tries" and not allowed[5]
+    assert np.allclose(scores, expected, atol=1e-6)  # no prior: not standardized again
