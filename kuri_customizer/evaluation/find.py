@@ -733,10 +733,10 @@ def run_find(
             finally:
                 store.close()
     most = max((len(c.pieces) for c in cases), default=0)
-    for k in s.ks:
-        if k not in ("all", 0, "0") and not any(str(r["k"]) == str(k) for r in res.rows):
-            res.notes.append(f"k = {k}: no case has {k} pieces of evidence (the most is {most}: "
-                             "search lists and quick-choice answers without f together)")  # fmt: skip
+    for want in s.ks:
+        if want not in ("all", 0, "0") and not any(str(r["k"]) == str(want) for r in res.rows):
+            res.notes.append(f"k = {want}: no case has {want} pieces of evidence (the most is "
+                             f"{most}: search lists and quick-choice answers without f together)")  # fmt: skip
     res.seconds = time.perf_counter() - w0
     res.cpu_seconds = time.process_time() - c0
     return res
