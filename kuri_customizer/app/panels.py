@@ -429,5 +429,7 @@ class FinalizePanel(_Panel):
 
     def _export(self) -> None:
         name, content, path = self.page.session.export()
-        self.page.client.send_file_download(name, content)
+        # save_immediately: the browser saves the file at once (viser's default only shows
+        # a link in a notification, which is what looked like "a truncated link").
+        self.page.client.send_file_download(name, content, save_immediately=True)
         self.export_md.content = f"Your browser downloads **{html.escape(name)}**."
