@@ -79,11 +79,39 @@ def option_icon_html(uri: str, *, ref: str) -> str:
     )
 
 
+GALLERY_PX = (128, 96)
+"""Width and height of a gallery preview, CSS pixels (the thumbnails' own size)."""
+
+_GALLERY_CSS = (
+    "<style>"
+    ".mantine-Button-root:has(img.kuri-preview){height:auto!important;padding:6px 10px}"
+    ".mantine-Button-root:has(img.kuri-preview) .mantine-Button-inner{justify-content:flex-start}"
+    ".mantine-Button-root:has(img.kuri-preview) .mantine-Button-label{white-space:normal;"
+    "text-align:left;line-height:1.3;overflow:visible}"
+    ".mantine-Button-section div:has(>img.kuri-preview){width:auto!important;height:auto!important}"
+    "</style>"
+)
+"""viser's buttons are 2 em high with a 1 em icon; this lets a button that holds a gallery
+preview grow around it (viser has no image button: the preview rides in its icon slot)."""
+
+
+def gallery_icon_html(uri: str, *, ref: str) -> str:
+    """A large preview (:data:`GALLERY_PX`) for the icon slot of a gallery button, with the
+    style that makes room for it; ``data-ref`` names the behavior."""
+    w, h = GALLERY_PX
+    return (
+        f'{_GALLERY_CSS}<img class="kuri-preview" src="{uri}" data-ref="{html.escape(ref)}" '
+        f'alt="" style="display:block;width:{w}px;height:{h}px;object-fit:contain;'
+        'background:#111;border-radius:6px"/>'
+    )
+
+
 def card_html(uri: str, *, title: str, subtitle: str = "", ref: str = "") -> str:
     """A larger preview card: thumbnail, title and a muted subtitle."""
     img = (
         f'<img src="{uri}" data-ref="{html.escape(ref)}" alt="" '
-        'style="width:64px;height:64px;object-fit:cover;border-radius:6px;flex:none"/>'
+        'style="width:128px;height:96px;object-fit:contain;background:#111;'
+        'border-radius:6px;flex:none"/>'
         if uri
         else ""
     )

@@ -2,7 +2,7 @@
 
 Layout (right-hand control panel, top to bottom): Library (only while it builds), Who, Which
 signal, Robot (now playing, sound, play whole signal), then tabs Explore · Quick choice ·
-Rank · Suggestions · Finalize, and an About folder with the credits.
+Rank · Suggestions · History · Finalize, and an About folder with the credits.
 """
 
 from __future__ import annotations
@@ -15,11 +15,13 @@ from collections.abc import Callable
 from typing import Any
 
 from kuri_customizer.app import panels
+from kuri_customizer.app.history import HistoryPanel
 from kuri_customizer.app.scene import RobotScene, SceneOutput
 from kuri_customizer.app.services import LibraryStatus, Services
 from kuri_customizer.app.session import ClientSession
+from kuri_customizer.app.suggestpanel import SuggestionsPanel
 from kuri_customizer.errors import KuriError
-from kuri_customizer.names import MODALITIES, SIGNALS, Modality, Signal, parse_signal
+from kuri_customizer.names import MODALITIES, SIGNALS, Signal, parse_signal
 
 NEW_PROFILE = "(new profile)"
 
@@ -235,7 +237,8 @@ class Page:
             self.explore = panels.ExplorePanel(self)
             self.quick = panels.QuickChoicePanel(self)
             self.rank = panels.RankPanel(self)
-            self.suggest = panels.SuggestionsPanel(self)
+            self.suggest = SuggestionsPanel(self)
+            self.history = HistoryPanel(self)
             self.final = panels.FinalizePanel(self)
             with gui.add_folder("About", order=9, expand_by_default=False):
                 gui.add_markdown(ABOUT_MD)
@@ -278,6 +281,7 @@ class Page:
         self.quick.clear()
         self.rank.clear()
         self.suggest.clear()
+        self.history.clear()
 
     # --------------------------------------------------------------- signal
     def _signal_clicked(self, signal: Signal | str) -> None:
@@ -290,6 +294,7 @@ class Page:
         self.quick.clear()
         self.rank.clear()
         self.suggest.clear()
+        self.history.clear()
         self.final.refresh()
 
     def refresh_signal(self) -> None:
@@ -329,18 +334,19 @@ class Page:
         rows = []
         for m in MODALITIES:
             if m in finals and finals[m] is None:
-                rows.append(f"| {CARD_PART[m]} | ✗ left out |")
+                rows.append(f"| {panels.CARD_PART[m]} | ✗ left out |")
                 continue
             ref = finals.get(m) or current.get(m)
             if ref is None:
-                rows.append(f"| {CARD_PART[m]} | · nothing tried yet |")
+                rows.append(f"| {panels.CARD_PART[m]} | · nothing tried yet |")
                 continue
             name = html.escape(self.services.behavior(ref).label)
             state = "✓ kept" if m in finals else "trying"
-            rows.append(f"| {CARD_PART[m]} | **{name}** ({state}) |")
+            rows.append(f"| {panels.CARD_PART[m]} | **{name}** ({state}) |")
         self.card.content = (
             f"**Current signal: {sig.label}**\n\n| part | choice |\n|---|---|\n" + "\n".join(rows)
         )
+        self.history.refresh()
 
     # ---------------------------------------------------------------- robot
     def _play_whole(self) -> None:
@@ -369,6 +375,8 @@ class Page:
         """The page closed: stop its player and end its store session."""
         with self._lock:
             self._closed = True
+            if self.built:
+                self.history.close()
         player = self.session.player
         if player is not None:
             with contextlib.suppress(Exception):
@@ -378,6 +386,3 @@ class Page:
                 with contextlib.suppress(Exception):
                     close()
         self.session.close()
-
-
-CARD_PART = {Modality.VISUAL: "Screen", Modality.AUDITORY: "Sound", Modality.KINETIC: "Head"}

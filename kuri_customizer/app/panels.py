@@ -21,6 +21,8 @@ IDLE_COLOR = "gray"
 """Colour of a signal or modality button that is not the one chosen."""
 ACTIVE_COLOR = "blue"
 """Colour of the chosen signal or modality (its button stays clickable)."""
+CURRENT_COLOR = "teal"
+"""Colour of the gallery tile of the current choice of the shown modality."""
 
 
 def mark(buttons: dict, active: Any) -> None:
@@ -31,6 +33,8 @@ def mark(buttons: dict, active: Any) -> None:
             btn.color = color
 
 
+CARD_PART = {Modality.VISUAL: "Screen", Modality.AUDITORY: "Sound", Modality.KINETIC: "Head"}
+"""What a person calls each modality's part of a signal."""
 LETTERS = "ABCDE"
 MODALITY_HELP = {
     Modality.VISUAL: "animations for the chest screen",
@@ -45,12 +49,32 @@ def detail(b: Behavior) -> str:
     return f"{b.description}{study}"
 
 
-def option_button(page: Page, b: Behavior, *, label: str | None = None, order: float = 0) -> Any:
-    """A button with the behavior's thumbnail at its left (``data-ref`` names it)."""
-    btn = page.gui.add_button(label or b.label, hint=detail(b) or None, order=order)
-    uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
-    btn._icon_html = media.option_icon_html(uri, ref=str(b.ref))
+def option_button(
+    page: Page,
+    b: Behavior,
+    *,
+    label: str | None = None,
+    order: float = 0,
+    large: bool = False,
+    hint: str | None = None,
+) -> Any:
+    """A button with the behavior's thumbnail at its left (``data-ref`` names it); with
+    ``large``, a gallery tile: the 128 × 96 preview and the readable name beside it."""
+    btn = page.gui.add_button(label or b.label, hint=hint or detail(b) or None, order=order)
+    if large:
+        uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref), px=media.GALLERY_PX[0])
+        btn._icon_html = media.gallery_icon_html(uri, ref=str(b.ref))
+    else:
+        uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
+        btn._icon_html = media.option_icon_html(uri, ref=str(b.ref))
     return btn
+
+
+def gallery_label(b: Behavior) -> str:
+    """A gallery tile's words: the readable name, and a sound's duration."""
+    if b.modality is Modality.AUDITORY and b.duration_s:
+        return f"{b.label} · {b.duration_s:.1f} s"
+    return b.label
 
 
 def card(page: Page, b: Behavior, *, title: str, order: float = 0) -> Any:
@@ -153,14 +177,25 @@ class ExplorePanel(_Panel):
         self.buttons = {}
         with self.page.client.atomic(), self.box:
             for i, b in enumerate(behaviors):
-                btn = option_button(self.page, b, order=i)
+                btn = option_button(self.page, b, label=gallery_label(b), order=i, large=True)
                 btn.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
                 self.buttons[str(b.ref)] = btn
+            self.mark_current()
 
     def _try(self, ref: Any) -> None:
         self.page.session.try_option(ref, context="search")
+        self.mark_current()
         self.page.final.refresh()
         self.page.changed()
+
+    def mark_current(self) -> None:
+        """Colour the tile of the modality's current choice (the others keep the default)."""
+        session = self.page.session
+        current = session.candidates[session.signal].get(self._showing or session.modality)
+        for ref, btn in self.buttons.items():
+            color = CURRENT_COLOR if current is not None and ref == str(current) else None
+            if btn.color != color:
+                btn.color = color
 
 
 class QuickChoicePanel(_Panel):
@@ -306,58 +341,6 @@ class RankPanel(_Panel):
         self.page.final.refresh()
         self.page.suggest.refresh(order[0].modality)
         self.page.changed()
-
-
-class SuggestionsPanel(_Panel):
-    """The learned top candidates with scores and why.
-
-    Once shown, the list follows the user's answers: after each quick-choice answer and each
-    saved ranking the panel is computed and shown again (:meth:`refresh`), for the modality
-    it was showing.
-    """
-
-    title = "Suggestions"
-    icon = "bulb"
-
-    def build(self) -> None:
-        self.gui.add_markdown(
-            "Behaviors you are likely to prefer for this signal, learned from what you and "
-            "others tried and chose."
-        )
-        self.show = self.gui.add_button("Show suggestions", icon="bulb")
-        self.show.on_click(self.page.guard(self._show))
-        self.showing: Modality | None = None
-        """The modality of the suggestions on display (None: nothing shown)."""
-
-    def clear(self) -> None:
-        """Forget the shown suggestions (a new user or signal)."""
-        super().clear()
-        self.showing = None
-
-    def refresh(self, modality: Modality) -> None:
-        """Show the suggestions again after an event of ``modality``, if the panel is showing
-        that modality's suggestions."""
-        if self.showing is not None and self.showing == modality:
-            self._show(self.showing)
-
-    def _show(self, modality: Modality | None = None) -> None:
-        m = modality or self.page.session.modality
-        result = self.page.session.suggestions(m)
-        self.showing = m
-        self.new_box()
-        with self.page.client.atomic(), self.box:
-            if isinstance(result, str):
-                self.gui.add_markdown(html.escape(result))
-                return
-            for i, s in enumerate(result):
-                b = self.page.services.behavior(s.ref)
-                btn = option_button(self.page, b, label=f"{b.label} · {s.score:.2f}", order=2 * i)
-                btn.on_click(self.page.guard(lambda ref=s.ref: self._try(ref)))
-                self.gui.add_markdown(f"*{html.escape(s.why or 'top predicted')}*", order=2 * i + 1)
-
-    def _try(self, ref: Any) -> None:
-        self.page.session.try_option(ref, context="suggestions")
-        self.page.final.refresh()
 
 
 class FinalizePanel(_Panel):

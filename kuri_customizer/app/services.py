@@ -9,8 +9,6 @@ says so in words the page can show.
 from __future__ import annotations
 
 import contextlib
-import json
-import re
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -18,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from kuri_customizer import paths
+from kuri_customizer.app import gallery
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import Behavior
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
@@ -29,7 +27,6 @@ RESULT_LIMIT = 100
 SEARCH_ORDERS = ("tiebreak", "blend")
 """How a text search's matches are ordered by the user's model (see :meth:`Services.rerank`)."""
 
-_TOKEN = re.compile(r"[a-z0-9][a-z0-9_\-]*")
 
 SEARCH_ORDER = "tiebreak"
 """The default (benchmarks/bench_preference.py, section 6)."""
@@ -439,7 +436,7 @@ class Services:
             ready = suggester is not None and hasattr(suggester, "top")
             if ready and self._learn_lock.acquire(timeout=0.5):
                 try:
-                    refs = suggester.top(signal, modality, RESULT_LIMIT)
+                    refs = gallery.default_refs(suggester, signal, modality, RESULT_LIMIT)
                     many = getattr(self.library, "get_many", None)
                     return list(many(refs)) if many else [self.behavior(r) for r in refs]
                 except KuriError:
@@ -488,7 +485,7 @@ class Services:
             if mode == "blend":
                 key = {r: -(1 / (60 + text_rank[r]) + 1 / (60 + model_rank[r])) for r in by_ref}
             else:
-                tiers = _query_tiers(query, behaviors)
+                tiers = gallery.query_tiers(query, behaviors)
                 key = {r: (-tiers[r], model_rank[r]) for r in by_ref}  # type: ignore[misc]
             return sorted(behaviors, key=lambda b: key[b.ref])
         return [by_ref[r] for r in order if r in by_ref]
@@ -566,6 +563,29 @@ class Services:
         idx = rng.choice(len(pool), size=3, replace=False)
         return [pool[int(i)] for i in idx]
 
+    def learned(
+        self, user: str, signal: Signal, modality: Modality, fn: Callable[[Any], Any]
+    ) -> Any:
+        """``fn(suggester)`` under the learning lock once (user, signal, modality) is ready;
+        None while it is not (a warm-up is scheduled), when busy, or when ``fn`` fails."""
+        suggester = self._warm(user, signal, modality)
+        if suggester is None or not self._learn_lock.acquire(timeout=2.0):
+            return None
+        try:
+            return fn(suggester)
+        except Exception:  # noqa: BLE001 - the page falls back to what it has
+            return None
+        finally:
+            self._learn_lock.release()
+
+    def rank_options(self, user: str, signal: Signal, modality: Modality, k: int) -> list[Behavior]:
+        """``k`` informative, diverse options to rank (:func:`gallery.rank_refs`), or []
+        while the learning layer is not ready (the page then ranks its list's best)."""
+        refs = self.learned(
+            user, signal, modality, lambda s: gallery.rank_refs(s, signal, modality, k)
+        )
+        return [self.behavior(r) for r in refs or ()]
+
     def _notify_trainer(self, user: str, modality: Modality) -> None:
         """Tell the background trainer about a new exploration (it retrains when enough
         arrived; it never blocks the page)."""
@@ -599,41 +619,11 @@ class Services:
 
     # ------------------------------------------------------------------ export
     def export(self, user: str) -> tuple[str, bytes, Path]:
-        """Export ``user``'s final signals; returns (file name, content, saved path).
+        """Export ``user``'s final signals; returns (file name, content, saved path)
+        (:func:`kuri_customizer.app.exporting.export`)."""
+        from kuri_customizer.app.exporting import export
 
-        Uses ``kuri_customizer.export.bundle.export_bundle`` when it exists, else writes a JSON
-        of the choices to ``exports/`` in the data directory.
-        """
-        out_dir = self.data_dir / "exports"
-        stamp = time.strftime("%Y%m%d-%H%M%S")
-        export_bundle: Any = None
-        with contextlib.suppress(ImportError):
-            from kuri_customizer.export.bundle import export_bundle
-        if export_bundle is not None:
-            from kuri_customizer.export.userdata import default_export_path
-
-            target = default_export_path(self.data_dir, user, zip=True)
-            result = export_bundle(self.data_dir, user, target, zip=True, library=self.library)
-            path = Path(result) if result is not None else target
-            if path.is_file():
-                return path.name, path.read_bytes(), path
-        finals = self.final_signals(user)
-        doc = {
-            "user": user,
-            "exported": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            "signals": {
-                s.value: {
-                    m.value: (str(finals[s][m]) if finals[s][m] is not None else None)
-                    for m in MODALITIES
-                    if m in finals.get(s, {})
-                }
-                for s in SIGNALS
-            },
-        }
-        path = out_dir / f"kuri-signals-{user}-{stamp}.json"
-        text = json.dumps(doc, indent=2) + "\n"
-        paths.atomic_write_text(path, text)
-        return path.name, text.encode("utf-8"), path
+        return export(self.data_dir, self.library, user, self.final_signals(user))
 
 
 def _one_torch_thread() -> None:
@@ -643,21 +633,3 @@ def _one_torch_thread() -> None:
     except ImportError:
         return
     torch.set_num_threads(1)
-
-
-def _query_tiers(query: str, behaviors: Sequence[Behavior]) -> dict[BehaviorRef, int]:
-    """Per behavior, how well its name, tags and description hold the query's words: 2 per
-    word they hold (or a word it begins), 1 per word only a synonym of which they hold."""
-    from kuri_customizer.library.search import synonyms, words
-
-    groups = [synonyms(w) for w in dict.fromkeys(words(query))]
-    out: dict[BehaviorRef, int] = {}
-    for b in behaviors:
-        tokens = set(b.tags) | set(_TOKEN.findall(f"{b.name} {b.description}".lower()))
-        out[b.ref] = sum(
-            2
-            if any(t.startswith(group[0]) for t in tokens)
-            else int(any(t.startswith(g) for g in group[1:] for t in tokens))
-            for group in groups
-        )
-    return out

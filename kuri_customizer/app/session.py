@@ -384,15 +384,20 @@ class ClientSession:
 
     # ------------------------------------------------------------------ rank
     def new_ranking(self, modality: Modality | str | None = None) -> RankState:
-        """Five options of ``modality`` to order: tried ones first, then the top results
-        (in protocol mode: the next planned trial)."""
+        """Five options of ``modality`` to order: the most informative, diverse five of the
+        user's model; before it is ready the current choice, then the top results (in
+        protocol mode: the next planned trial)."""
         with self._lock:
             user = self._need_user()
             if self.protocol is not None:
                 return self._protocol_ranking(user)
             m = parse_modality(modality or self.modality)
+            # informative and diverse when the learning layer is ready (gallery.rank_refs)
+            picked: list[Behavior] = self.services.rank_options(user, self.signal, m, RANK_SIZE)
+            if len(picked) == RANK_SIZE:
+                return self._ranking(user, m, picked)
             pool = self.results[m].behaviors or self.services.explore(user, self.signal, m)
-            picked: list[Behavior] = []
+            picked = []
             cand = self.candidates[self.signal].get(m)
             for b in pool:
                 if b.ref == cand:
@@ -404,12 +409,15 @@ class ClientSession:
                     picked.append(b)
             if len(picked) < RANK_SIZE:
                 raise ValidationError(f"rank: need {RANK_SIZE} {m.value} options to rank")
-            opts = OptionSet("ranking", picked)
-            opts.presented_id = self.services.log_presented(
-                user, self.signal, m, opts.refs, context="ranking", session=self.session_id
-            )
-            self.rank = RankState(opts)
-            return self.rank
+            return self._ranking(user, m, picked)
+
+    def _ranking(self, user: str, m: Modality, picked: list[Behavior]) -> RankState:
+        opts = OptionSet("ranking", picked)
+        opts.presented_id = self.services.log_presented(
+            user, self.signal, m, opts.refs, context="ranking", session=self.session_id
+        )
+        self.rank = RankState(opts)
+        return self.rank
 
     def protocol_trial(self) -> int | None:
         """The next protocol trial (0-based), None when complete or not in protocol mode."""
@@ -493,6 +501,50 @@ class ClientSession:
                 raise ValidationError(f"finalize: {parsed} is not a {m.value} behavior")
             self.services.finalize(user, self.signal, m, parsed, session=self.session_id)
             self._save()
+
+    def use(self, refs: list[BehaviorRef]) -> None:
+        """Keep ``refs`` (a suggestion: one behavior, or one per modality) as the current
+        signal's final choices, in one transaction, and play the whole signal."""
+        with self._lock:
+            user = self._need_user()
+            per = {r.modality: r for r in refs}
+            self.services.store.finalize_many(user, {self.signal: per}, session=self.session_id)
+            self.candidates[self.signal].update(per)
+            self._save()
+        self.play_whole_signal()
+
+    # ------------------------------------------------------------ history / undo
+    def history(self, limit: int = 30) -> list[tuple[BehaviorRef, float]]:
+        """The tries of the current signal, newest first, each behavior once (its last try):
+        (ref, unix time)."""
+        user = self._need_user()
+        seen: dict[BehaviorRef, float] = {}
+        for ps in self.services.store.presented_sets(user=user, signal=self.signal):
+            for ref, t in ps.tries:
+                seen[ref] = max(t, seen.get(ref, 0.0))
+        return sorted(seen.items(), key=lambda kv: -kv[1])[:limit]
+
+    def replay(self, ref: BehaviorRef | str) -> None:
+        """Play a behavior of the history again and make it its modality's current choice
+        (not a new try: it was not shown in a new set)."""
+        with self._lock:
+            self._need_user()
+            ref = BehaviorRef.parse(ref)
+            self.candidates[self.signal][ref.modality] = ref
+            self._save()
+        self.play([ref])
+
+    def undo(self) -> tuple[str, Modality, BehaviorRef | None] | None:
+        """Take back the newest kept choice or quick-choice answer of the current signal
+        (:meth:`Store.undo_last`, one transaction). An answer's evidence leaves the user's
+        model too: the cached suggester is dropped and rebuilt from the store on next use."""
+        with self._lock:
+            user = self._need_user()
+            done = self.services.store.undo_last(user, self.signal)
+            if done is not None and done[0] == "answer":
+                self.services.release_user(user)
+            self._save()
+            return done
 
     def export(self):
         """Export the user's final signals; returns (file name, bytes, path)."""

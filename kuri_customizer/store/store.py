@@ -539,6 +539,32 @@ class Store(queries.StoreReads):
                 ids.append(int(cur.lastrowid or 0))
         return ids
 
+    def undo_last(
+        self, user: UserLike, signal: str | Signal
+    ) -> tuple[str, Modality, BehaviorRef | None] | None:
+        """Take back the user's newest kept choice (finalization) or quick-choice answer for
+        ``signal``: its row is deleted in one transaction, so the choice before it (or none)
+        is current again. Returns (``"finalization"`` or ``"answer"``, modality, the ref that
+        was kept or chosen), or None when there is nothing to undo."""
+        sig = parse_signal(signal)
+        uid, _ = self._uid(user)
+        with self._write() as conn:
+            newest = []
+            for table, col in (("finalizations", "ref"), ("query_answers", "choice")):
+                row = conn.execute(
+                    f"SELECT time, id, modality, {col} FROM {table}"  # noqa: S608 - fixed names
+                    " WHERE user_id = ? AND signal = ? ORDER BY time DESC, id DESC LIMIT 1",
+                    (uid, sig.value),
+                ).fetchone()
+                if row is not None:
+                    newest.append((float(row[0]), table, int(row[1]), str(row[2]), row[3]))
+            if not newest:
+                return None
+            _, table, row_id, mod, ref = max(newest)
+            conn.execute(f"DELETE FROM {table} WHERE id = ?", (row_id,))  # noqa: S608
+        kind = "finalization" if table == "finalizations" else "answer"
+        return kind, parse_modality(mod), None if ref is None else BehaviorRef.parse(ref)
+
     def ui_state(self, user: UserLike) -> dict:
         """The user's saved page state ({} when none)."""
         uid, _ = self._uid(user)

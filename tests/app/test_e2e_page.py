@@ -84,3 +84,30 @@ def test_export_downloads_a_valid_bundle(browser_app, tmp_path: Path) -> None:
     assert not [p for p in problems if p.is_error], problems
     body = page.locator("body").inner_text()
     assert "downloads" in body and str(app.services.data_dir) not in body
+
+
+def test_gallery_tiles_are_large_readable_and_marked(browser_app) -> None:
+    app, page = browser_app
+    server_page = open_profile(app, page, "gallery-user")
+    refs = e2e.shown_refs(page)
+    assert len(refs) == 100
+    tile = page.locator(f'button:visible:has(img[data-ref="{refs[0]}"])').first
+    img = tile.locator("img[data-ref]")
+    box, ibox = tile.bounding_box(), img.bounding_box()
+    assert box is not None and ibox is not None
+    assert ibox["width"] >= 96 and ibox["height"] >= 72, ibox  # a preview, not an icon
+    assert box["height"] >= ibox["height"], (box, ibox)  # the tile holds its preview
+    name = app.services.behavior(server_page.session.results[Modality.VISUAL].refs[0]).label
+    assert name in tile.inner_text()
+    # Clicking a tile tries it and marks it as the current choice.
+    before = tile.evaluate("e => getComputedStyle(e).backgroundColor")
+    other = page.locator(f'button:visible:has(img[data-ref="{refs[1]}"])').first
+    assert other.evaluate("e => getComputedStyle(e).backgroundColor") == before
+    tile.click()
+    wait_for(lambda: server_page.session.player.plays, what="a try")
+    wait_for(
+        lambda: tile.evaluate("e => getComputedStyle(e).backgroundColor") != before,
+        what="the tried tile marked",
+    )
+    assert other.evaluate("e => getComputedStyle(e).backgroundColor") == before
+    e2e.Shots(page).save("gallery")
