@@ -22,6 +22,9 @@ _TOKEN = re.compile(r"[a-z0-9][a-z0-9_\-]*")
 
 FIRST_SCREEN = 12
 """Options of the gallery's first screen picked to be unlike each other."""
+GALLERY_DIVERSITY = 0.5
+"""Maximal-marginal-relevance weight of dissimilarity for that first screen (the
+Suggestions panel's default is .3): a person browsing wants variety first."""
 
 
 def default_refs(suggester: Any, signal: Signal, modality: Modality, n: int) -> list[BehaviorRef]:
@@ -30,9 +33,8 @@ def default_refs(suggester: Any, signal: Signal, modality: Modality, n: int) -> 
     head: list[BehaviorRef] = []
     suggest = getattr(suggester, "suggest", None)
     if suggest is not None:
-        head = [
-            BehaviorRef.parse(s.ref) for s in suggest(signal, modality, top=min(n, FIRST_SCREEN))
-        ]
+        picks = suggest(signal, modality, top=min(n, FIRST_SCREEN), diversity=GALLERY_DIVERSITY)
+        head = [BehaviorRef.parse(s.ref) for s in picks]
     seen = set(head)
     rest = [r for r in suggester.top(signal, modality, n + len(head)) if r not in seen]
     return (head + rest)[:n]

@@ -28,7 +28,7 @@ class StubSuggester:
     def top(self, signal, modality, n):  # type: ignore[no-untyped-def]
         return V[:n]
 
-    def suggest(self, signal, modality, *, top):  # type: ignore[no-untyped-def]
+    def suggest(self, signal, modality, *, top, **kw):  # type: ignore[no-untyped-def]
         return [_S(V[i]) for i in range(0, 40, 3)][:top]
 
 

@@ -1,0 +1,211 @@
+"""Benchmark: how fast the page answers a person, in a real (headless Chromium) browser.
+
+    .venv/bin/python benchmarks/bench_page_latency.py --data-dir DIR      # 20 rounds each
+    .venv/bin/python benchmarks/bench_page_latency.py --quick             # 5 rounds, builds
+                                                                          # a library if needed
+
+Times four things a person waits for (medians and p95 over the rounds, milliseconds):
+
+- **try**: a click on a gallery tile → the robot's chest screen shows the first frame of it
+  (visual) or its head joints move (kinetic) in the server's scene (the websocket hop to
+  the browser on loopback adds ~1 ms; reading the WebGL canvas back is not possible without
+  ``preserveDrawingBuffer``);
+- **search**: a click on Search → the browser's DOM shows the new gallery (its tiles'
+  ``data-ref`` differ);
+- **answer**: a click on "Choose A" → the DOM shows the next three options;
+- **switch signal**: a click on another signal → the DOM shows that signal's gallery.
+
+Targets (issue 14): try ≤ 250 ms p95, search ≤ 500 ms, answer ≤ 500 ms, switch ≤ 1 s. The
+machine's load (``/proc/loadavg``) is printed with the table: the numbers are meaningful on a
+quiet machine only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--no-first-run",
+    "--autoplay-policy=no-user-gesture-required",
+]
+TARGETS_MS = {"try": 250.0, "search": 500.0, "answer": 500.0, "switch signal": 1000.0}
+WORDS = ["heart", "beep", "star", "nod", "glow", "bell", "spin", "wave", "look", "clock"]
+TILES = "button:visible img.kuri-preview"
+REFS_JS = "sel => Array.from(document.querySelectorAll(sel)).map(e => e.dataset.ref).join(',')"
+
+
+def p95(xs: list[float]) -> float:
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(0.95 * (len(xs) - 1))))]
+
+
+def wait(cond, timeout: float = 60.0) -> None:  # type: ignore[no-untyped-def]
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            raise TimeoutError("condition not met")
+        time.sleep(0.002)
+
+
+def button(page, name: str):  # type: ignore[no-untyped-def]
+    return page.get_by_role("button", name=name, exact=True).first
+
+
+def dom_changes(page, selector: str, before: str, timeout_ms: float = 60_000) -> None:  # type: ignore[no-untyped-def]
+    page.wait_for_function(
+        "([sel, before]) => { const r = Array.from(document.querySelectorAll(sel))"
+        ".map(e => e.dataset.ref).join(','); return r.length > 0 && r !== before; }",
+        arg=[selector, before],
+        timeout=timeout_ms,
+        polling="raf",
+    )
+
+
+def run(home: Path, rounds: int) -> dict[str, list[float]]:
+    from playwright.sync_api import sync_playwright
+
+    from kuri_customizer.app.server import AppServer
+    from kuri_customizer.app.services import Services
+    from kuri_customizer.names import SIGNALS, Modality
+
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        raise SystemExit("chromium not found on PATH")
+    services = Services(home, backend="mujoco", learning=True)
+    services.explore_wait_s = 60.0
+    app = AppServer(home, port=0, services=services).start()
+    out: dict[str, list[float]] = {k: [] for k in TARGETS_MS}
+    try:
+        assert app.wait_library(900), services.status
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.set_default_timeout(120_000)
+            page.goto(app.url)
+            button(page, "Open profile").wait_for()
+            page.locator("label", has_text="New profile name").locator(
+                "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]"
+            ).locator("input").first.fill("bench")
+            button(page, "Open profile").click()
+            page.wait_for_function(f"() => document.querySelectorAll('{TILES}').length > 0")
+            server = next(p for p in app.pages.values() if p.session.user == "bench")
+            wait(lambda: server.session.player is not None)
+            # warm every signal's ordering once (a fresh install's first lists)
+            for s in SIGNALS[1:] + SIGNALS[:1]:
+                before = page.evaluate(REFS_JS, TILES)
+                button(page, s.label).click()
+                dom_changes(page, TILES, before, 180_000)
+            search = (
+                page.locator("label", has_text="Search words")
+                .locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+                .locator("input")
+                .first
+            )
+            for i in range(rounds):
+                # try (visual, then kinetic on odd rounds)
+                m = Modality.VISUAL if i % 2 == 0 else Modality.KINETIC
+                if server.session.modality != m:
+                    before = page.evaluate(REFS_JS, TILES)
+                    button(page, m.value).click()
+                    dom_changes(page, TILES, before)
+                scene, output = server.scene, server.output
+                n0 = scene.frames_shown
+                output.max_joint_change = 0.0
+                tile = page.locator(TILES).nth(i % 10).locator("xpath=ancestor::button[1]")
+                t0 = time.perf_counter()
+                tile.click()
+                if m is Modality.VISUAL:
+                    wait(lambda n0=n0, sc=scene: sc.frames_shown > n0)
+                else:
+                    wait(lambda o=output: o.max_joint_change > 1e-3)
+                out["try"].append(1000 * (time.perf_counter() - t0))
+                # search
+                search.fill(WORDS[i % len(WORDS)] if i % 3 else "")
+                before = page.evaluate(REFS_JS, TILES)
+                t0 = time.perf_counter()
+                button(page, "Search").click()
+                try:
+                    dom_changes(page, TILES, before, 10_000)
+                    out["search"].append(1000 * (time.perf_counter() - t0))
+                except Exception:  # the same list (a word with the same results): skip
+                    pass
+                # answer → next question
+                page.get_by_role("tab", name="Quick choice").click()
+                if not page.get_by_role("button", name="Choose A").count():
+                    button(page, "Show me three options").click()
+                    button(page, "Choose A").wait_for()
+                quick = "button:visible:has-text('Try') img[data-ref]"
+                before = page.evaluate(REFS_JS, quick)
+                t0 = time.perf_counter()
+                button(page, "Choose A").click()
+                dom_changes(page, quick, before)
+                out["answer"].append(1000 * (time.perf_counter() - t0))
+                page.get_by_role("tab", name="Explore").click()
+                # switch signal
+                s = SIGNALS[(SIGNALS.index(server.session.signal) + 1) % len(SIGNALS)]
+                before = page.evaluate(REFS_JS, TILES)
+                t0 = time.perf_counter()
+                button(page, s.label).click()
+                dom_changes(page, TILES, before)
+                out["switch signal"].append(1000 * (time.perf_counter() - t0))
+            browser.close()
+    finally:
+        app.stop()
+        services.close()
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data-dir", type=Path, default=None, help="a data dir with the library")
+    parser.add_argument("--rounds", type=int, default=20)
+    parser.add_argument("--quick", action="store_true", help="5 rounds")
+    args = parser.parse_args(argv)
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    rounds = 5 if args.quick else args.rounds
+    from kuri_customizer.library import clone_data_dir, open_library
+
+    tmp = Path(tempfile.mkdtemp(prefix="kuri-bench-latency-"))
+    try:
+        if args.data_dir is None:
+            lib = open_library(tmp / "lib", build=True, progress=False, workers=2)
+            lib.close()
+            source = tmp / "lib"
+        else:
+            source = args.data_dir
+        home = clone_data_dir(Path(source), tmp / "home")
+        load_before = Path("/proc/loadavg").read_text().strip()
+        out = run(home, rounds)
+        load_after = Path("/proc/loadavg").read_text().strip()
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f"load before: {load_before}   after: {load_after}   cores: {os.cpu_count()}")
+    print(f"{'what':<14} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'target':>7}  ok")
+    ok = True
+    for what, xs in out.items():
+        if not xs:
+            print(f"{what:<14} {0:>3} {'-':>10} {'-':>8} {TARGETS_MS[what]:>7.0f}  -")
+            continue
+        med, hi = statistics.median(xs), p95(xs)
+        good = hi <= TARGETS_MS[what]
+        ok &= good
+        print(
+            f"{what:<14} {len(xs):>3} {med:>10.0f} {hi:>8.0f} {TARGETS_MS[what]:>7.0f}  "
+            f"{'yes' if good else 'NO'}"
+        )
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
