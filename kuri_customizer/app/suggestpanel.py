@@ -115,7 +115,7 @@ class SuggestionsPanel(_Panel):
                 use.on_click(self.page.guard(lambda n=n: self._use(list(self.triples[n].values()))))
             order += 10
             self.gui.add_markdown(f"**{m.value.capitalize()} options**", order=order)
-            for s in result:
+            for k, s in enumerate(result):
                 order += 10
                 b = services.behavior(s.ref)
                 pct = (share or {}).get(s.ref)
@@ -123,18 +123,21 @@ class SuggestionsPanel(_Panel):
                 detail = f"score {s.score:.2f}" + (
                     f", above {100 * pct:.1f} % of the library" if pct is not None else ""
                 )
-                self.labels.append(f"{b.label} — {word}")
+                self.labels.append(f"{k + 1}. {b.label} — {word}")
                 btn = option_button(
                     self.page,
                     b,
                     label=self.labels[-1],
                     order=order,
+                    large=True,
                     hint=f"{word}: {detail}. {b.description}",
                 )
                 btn.on_click(self.page.guard(lambda ref=s.ref: self._try(ref)))
                 why = html.escape(s.why or "top predicted")
                 self.gui.add_markdown(f"*{why}*", order=order + 1)
-                use = self.gui.add_button(f"Use {b.label}", icon="check", order=order + 2)
+                use = self.gui.add_button(
+                    f"Use {k + 1}", icon="check", hint=f"Keep {b.label}", order=order + 2
+                )
                 use.on_click(self.page.guard(lambda ref=s.ref: self._use([ref])))
 
     def _try(self, ref: Any) -> None:
