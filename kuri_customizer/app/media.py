@@ -95,12 +95,13 @@ _GALLERY_CSS = (
 preview grow around it (viser has no image button: the preview rides in its icon slot)."""
 
 
-def gallery_icon_html(uri: str, *, ref: str) -> str:
-    """A large preview (:data:`GALLERY_PX`) for the icon slot of a gallery button, with the
-    style that makes room for it; ``data-ref`` names the behavior."""
+def gallery_icon_html(uri: str, *, ref: str, css: bool = True) -> str:
+    """A large preview (:data:`GALLERY_PX`) for the icon slot of a gallery button, with (when
+    ``css``: the first tile of a list is enough, the rule is page-wide) the style that makes
+    room for it; ``data-ref`` names the behavior."""
     w, h = GALLERY_PX
     return (
-        f'{_GALLERY_CSS}<img class="kuri-preview" src="{uri}" data-ref="{html.escape(ref)}" '
+        f'{_GALLERY_CSS if css else ""}<img class="kuri-preview" src="{uri}" data-ref="{html.escape(ref)}" '
         f'alt="" style="display:block;width:{w}px;height:{h}px;object-fit:contain;'
         'background:#111;border-radius:6px"/>'
     )

@@ -57,13 +57,14 @@ def option_button(
     order: float = 0,
     large: bool = False,
     hint: str | None = None,
+    css: bool = True,
 ) -> Any:
     """A button with the behavior's thumbnail at its left (``data-ref`` names it); with
     ``large``, a gallery tile: the 128 × 96 preview and the readable name beside it."""
     btn = page.gui.add_button(label or b.label, hint=hint or detail(b) or None, order=order)
     if large:
         uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref), px=media.GALLERY_PX[0])
-        btn._icon_html = media.gallery_icon_html(uri, ref=str(b.ref))
+        btn._icon_html = media.gallery_icon_html(uri, ref=str(b.ref), css=css)
     else:
         uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
         btn._icon_html = media.option_icon_html(uri, ref=str(b.ref))
@@ -177,7 +178,9 @@ class ExplorePanel(_Panel):
         self.buttons = {}
         with self.page.client.atomic(), self.box:
             for i, b in enumerate(behaviors):
-                btn = option_button(self.page, b, label=gallery_label(b), order=i, large=True)
+                btn = option_button(
+                    self.page, b, label=gallery_label(b), order=i, large=True, css=i == 0
+                )
                 btn.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
                 self.buttons[str(b.ref)] = btn
             self.mark_current()

@@ -102,6 +102,8 @@ def test_gallery_tiles_are_large_readable_and_marked(browser_app) -> None:
     # Clicking a tile tries it and marks it as the current choice.
     before = tile.evaluate("e => getComputedStyle(e).backgroundColor")
     other = page.locator(f'button:visible:has(img[data-ref="{refs[1]}"])').first
+    obox = other.bounding_box()  # the page-wide style of the first tile holds for the others
+    assert obox is not None and obox["height"] >= ibox["height"], obox
     assert other.evaluate("e => getComputedStyle(e).backgroundColor") == before
     tile.click()
     wait_for(lambda: server_page.session.player.plays, what="a try")
@@ -111,3 +113,13 @@ def test_gallery_tiles_are_large_readable_and_marked(browser_app) -> None:
     )
     assert other.evaluate("e => getComputedStyle(e).backgroundColor") == before
     e2e.Shots(page).save("gallery")
+    # Keyboard: viser sends no key events, but a tile is a real button: Tab reaches it and
+    # Space tries it.
+    n = len(server_page.session.player.plays)
+    other.focus()
+    page.keyboard.press("Space")
+    wait_for(lambda: len(server_page.session.player.plays) > n, what="a try by Space")
+    assert (
+        server_page.session.candidates[Signal.IDLE][Modality.VISUAL]
+        == (server_page.session.results[Modality.VISUAL].refs[1])
+    )
