@@ -2,7 +2,7 @@
 
 Choose a user and a signal, search, try on robot (visual, auditory, kinetic), answer a quick
 choice, rank five, finalize, restart the server and find the state again. Screenshots go to
-``artifacts/`` (and to ``docs/images/`` with ``KURI_DOCS_SCREENSHOTS=1``).
+``artifacts/`` only: the user guide's pictures come from test_e2e_scenario.
 """
 
 from __future__ import annotations
@@ -178,7 +178,7 @@ def run_e2e(home: Path) -> None:
             browser = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
             page = open_page(browser, app)
             shots = Shots(page)
-            shots.save("who", doc=True)
+            shots.save("who")
 
             # Who: a new profile; the explore list of the first modality appears.
             field(page, "New profile name").fill(user)
@@ -201,7 +201,7 @@ def run_e2e(home: Path) -> None:
             expected = [str(r) for r in row.shown]
             wait_until(lambda: shown_refs(page) == expected, what="the searched list")
             assert row.context == "search" and 0 < len(expected) <= 100
-            shots.save("explore", doc=True)
+            shots.save("explore")
 
             # Try a visual: the chest screen's pixels change while it plays.
             canvas = page.locator("canvas").first.bounding_box()
@@ -217,7 +217,7 @@ def run_e2e(home: Path) -> None:
                 timeout=40.0,
                 what="the screen region to change",
             )
-            shots.save("visual_try", doc=True)
+            shots.save("visual_try")
             # The try loops: the screen still animates after 3 s.
             time.sleep(3.2)
             n_frames = server_page.scene.frames_shown
@@ -230,7 +230,7 @@ def run_e2e(home: Path) -> None:
                 ),
                 what="the screen camera",
             )
-            shots.save("screen_view", doc=True)
+            shots.save("screen_view")
             button(page, "Reset view").click()
             time.sleep(0.5)
             row = store.presented_sets(user=user, signal=Signal.HAS_ITEM)[-1]
@@ -287,7 +287,7 @@ def run_e2e(home: Path) -> None:
             assert not raw, raw[:3]
             kin_name = app.services.behavior(BehaviorRef.parse(moving)).label
             assert kin_name in " ".join(labels) and "_" not in kin_name
-            shots.save("kinetic_try", doc=True)
+            shots.save("kinetic_try")
 
             # Quick choice: three options, try A, choose B.
             page.get_by_role("tab", name="Quick choice").click()
@@ -296,7 +296,7 @@ def run_e2e(home: Path) -> None:
             q_refs = shown_refs(page)
             assert len(q_refs) == 3
             button(page, "Try A").click()
-            shots.save("quick_choice", doc=True)
+            shots.save("quick_choice")
             n_answers = len(store.query_answers(user=user))
             button(page, "Choose B").click()
             answer = wait_until(
@@ -327,7 +327,7 @@ def run_e2e(home: Path) -> None:
             for letter in "EDCBA":
                 button(page, f"Pick {letter}").click()
                 time.sleep(0.2)
-            shots.save("rank", doc=True)
+            shots.save("rank")
             button(page, "Save ranking").click()
             ranking = wait_until(lambda: store.rankings(user=user), what="ranking")[-1]
             assert [str(r) for r in ranking.worst_to_best] == r_refs[::-1]
@@ -349,7 +349,7 @@ def run_e2e(home: Path) -> None:
             assert finals[Modality.KINETIC] is not None
             button(page, "Play whole signal").click()
             time.sleep(0.5)
-            shots.save("finalize", doc=True)
+            shots.save("finalize")
             text = page.locator("body").inner_text()
             assert "Current signal: has item" in text and "✓ kept" in text
             assert "✗ left out" in text
