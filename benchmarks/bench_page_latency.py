@@ -13,7 +13,10 @@ Times four things a person waits for (medians and p95 over the rounds, milliseco
 - **search**: a click on Search → the browser's DOM shows the new gallery (its tiles'
   ``data-ref`` differ);
 - **answer**: a click on "Choose A" → the DOM shows the next three options;
-- **switch signal**: a click on another signal → the DOM shows that signal's gallery.
+- **switch signal**: a click on another signal → the DOM shows that signal's gallery (the
+  list the server logged as shown for it, which may hold the same refs as the last one).
+
+A step that takes more than ``SLOW_S`` stops the run and prints every thread's stack.
 
 Targets (issue 14): try ≤ 250 ms p95, search ≤ 500 ms, answer ≤ 500 ms, switch ≤ 1 s. The
 machine's load (``/proc/loadavg``) is printed with the table: the numbers are meaningful on a
@@ -38,10 +41,26 @@ CHROMIUM_ARGS = [
     "--no-first-run",
     "--autoplay-policy=no-user-gesture-required",
 ]
+SLOW_S = 120.0
+"""How long a measured step may take before the run gives up (a slow step is a result)."""
 TARGETS_MS = {"try": 250.0, "search": 500.0, "answer": 500.0, "switch signal": 1000.0}
-WORDS = ["heart", "beep", "star", "nod", "glow", "bell", "spin", "wave", "look", "clock"]
-TILES = "button:visible img.kuri-preview"
-REFS_JS = "sel => Array.from(document.querySelectorAll(sel)).map(e => e.dataset.ref).join(',')"
+WORDS = {
+    "visual": ["heart", "star", "bell", "clock", "sun", "moon", "face", "arrow"],
+    "kinetic": ["look", "shake", "blink", "tilt"],
+}
+"""Search words per modality that find options (a search with none would leave the next
+signal's list empty too: the query is remembered per modality)."""
+TILES = "button img.kuri-preview"
+"""The gallery's previews (a CSS selector: the page's own ``querySelectorAll`` runs it)."""
+QUICK = "button img[data-ref]"
+VISIBLE_REFS = (
+    "(sel, text) => Array.from(document.querySelectorAll(sel)).filter(e => e.checkVisibility()"
+    " && (!text || (e.closest('button')?.innerText || '').includes(text)))"
+    ".map(e => e.dataset.ref).join(',')"
+)
+"""JS: the ``data-ref`` of the visible elements matching ``sel`` (inside a button holding
+``text``, when given), joined by commas."""
+REFS_JS = f"([sel, text]) => ({VISIBLE_REFS})(sel, text)"
 
 
 def p95(xs: list[float]) -> float:
@@ -53,6 +72,9 @@ def wait(cond, timeout: float = 60.0) -> None:  # type: ignore[no-untyped-def]
     end = time.monotonic() + timeout
     while not cond():
         if time.monotonic() > end:
+            import faulthandler
+
+            faulthandler.dump_traceback(all_threads=True)  # where the server's threads wait
             raise TimeoutError("condition not met")
         time.sleep(0.002)
 
@@ -61,11 +83,17 @@ def button(page, name: str):  # type: ignore[no-untyped-def]
     return page.get_by_role("button", name=name, exact=True).first
 
 
-def dom_changes(page, selector: str, before: str, timeout_ms: float = 60_000) -> None:  # type: ignore[no-untyped-def]
+def refs(page, selector: str, text: str = "") -> str:  # type: ignore[no-untyped-def]
+    return page.evaluate(REFS_JS, [selector, text])
+
+
+def dom_changes(  # type: ignore[no-untyped-def]
+    page, selector: str, before: str, timeout_ms: float = 60_000, text: str = ""
+) -> None:
     page.wait_for_function(
-        "([sel, before]) => { const r = Array.from(document.querySelectorAll(sel))"
-        ".map(e => e.dataset.ref).join(','); return r.length > 0 && r !== before; }",
-        arg=[selector, before],
+        f"([sel, text, before]) => {{ const r = ({VISIBLE_REFS})(sel, text);"
+        " return r.length > 0 && r !== before; }",
+        arg=[selector, text, before],
         timeout=timeout_ms,
         polling="raf",
     )
@@ -82,6 +110,7 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
     if chromium is None:
         raise SystemExit("chromium not found on PATH")
     services = Services(home, backend="mujoco", learning=True)
+    explore_wait_s = services.explore_wait_s
     services.explore_wait_s = 60.0
     app = AppServer(home, port=0, services=services).start()
     out: dict[str, list[float]] = {k: [] for k in TARGETS_MS}
@@ -97,14 +126,18 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                 "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]"
             ).locator("input").first.fill("bench")
             button(page, "Open profile").click()
-            page.wait_for_function(f"() => document.querySelectorAll('{TILES}').length > 0")
+            page.wait_for_function(f"() => ({VISIBLE_REFS})('{TILES}', '').length > 0")
             server = next(p for p in app.pages.values() if p.session.user == "bench")
+            store = services.store
             wait(lambda: server.session.player is not None)
             # warm every signal's ordering once (a fresh install's first lists)
             for s in SIGNALS[1:] + SIGNALS[:1]:
-                before = page.evaluate(REFS_JS, TILES)
+                before = refs(page, TILES)
                 button(page, s.label).click()
                 dom_changes(page, TILES, before, 180_000)
+            # measured with the product's own wait for a signal's ordering (the warm-up above
+            # waited longer so that each first list is the learned one)
+            services.explore_wait_s = explore_wait_s
             search = (
                 page.locator("label", has_text="Search words")
                 .locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
@@ -115,23 +148,24 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                 # try (visual, then kinetic on odd rounds)
                 m = Modality.VISUAL if i % 2 == 0 else Modality.KINETIC
                 if server.session.modality != m:
-                    before = page.evaluate(REFS_JS, TILES)
+                    before = refs(page, TILES)
                     button(page, m.value).click()
                     dom_changes(page, TILES, before)
                 scene, output = server.scene, server.output
                 n0 = scene.frames_shown
                 output.max_joint_change = 0.0
-                tile = page.locator(TILES).nth(i % 10).locator("xpath=ancestor::button[1]")
+                tile = page.locator("button:visible:has(img.kuri-preview)").nth(i % 10)
                 t0 = time.perf_counter()
                 tile.click()
                 if m is Modality.VISUAL:
-                    wait(lambda n0=n0, sc=scene: sc.frames_shown > n0)
+                    wait(lambda n0=n0, sc=scene: sc.frames_shown > n0, SLOW_S)
                 else:
-                    wait(lambda o=output: o.max_joint_change > 1e-3)
+                    wait(lambda o=output: o.max_joint_change > 1e-3, SLOW_S)
                 out["try"].append(1000 * (time.perf_counter() - t0))
                 # search
-                search.fill(WORDS[i % len(WORDS)] if i % 3 else "")
-                before = page.evaluate(REFS_JS, TILES)
+                words = WORDS[m.value]
+                search.fill(words[i % len(words)] if i % 3 else "")
+                before = refs(page, TILES)
                 t0 = time.perf_counter()
                 button(page, "Search").click()
                 try:
@@ -144,19 +178,27 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                 if not page.get_by_role("button", name="Choose A").count():
                     button(page, "Show me three options").click()
                     button(page, "Choose A").wait_for()
-                quick = "button:visible:has-text('Try') img[data-ref]"
-                before = page.evaluate(REFS_JS, quick)
+                before = refs(page, QUICK, "Try")
                 t0 = time.perf_counter()
                 button(page, "Choose A").click()
-                dom_changes(page, quick, before)
+                dom_changes(page, QUICK, before, 1000 * SLOW_S, text="Try")
                 out["answer"].append(1000 * (time.perf_counter() - t0))
                 page.get_by_role("tab", name="Explore").click()
                 # switch signal
+                # (the new signal's list may hold the same refs as the last: wait for the list
+                # the server logged as shown, then for the DOM to show exactly it)
                 s = SIGNALS[(SIGNALS.index(server.session.signal) + 1) % len(SIGNALS)]
-                before = page.evaluate(REFS_JS, TILES)
+                n_sets = len(store.presented_sets(user="bench"))
                 t0 = time.perf_counter()
                 button(page, s.label).click()
-                dom_changes(page, TILES, before)
+                wait(lambda n=n_sets: len(store.presented_sets(user="bench")) > n, SLOW_S)
+                shown = ",".join(str(r) for r in store.presented_sets(user="bench")[-1].shown)
+                page.wait_for_function(
+                    f"([sel, want]) => ({VISIBLE_REFS})(sel, '') === want",
+                    arg=[TILES, shown],
+                    timeout=1000 * SLOW_S,
+                    polling="raf",
+                )
                 out["switch signal"].append(1000 * (time.perf_counter() - t0))
             browser.close()
     finally:
