@@ -195,9 +195,10 @@ def test_design_all_four_signals(fresh_home: Path, tmp_path: Path) -> None:
                 click(page, "kinetic")
                 e2e.wait_until(lambda: of_modality(page, "kinetic"), what="movements")
                 assert not raw_labels(page), raw_labels(page)[:3]
-                page.get_by_role("button").filter(has=page.locator("img.kuri-preview")).nth(
-                    1
-                ).click()
+                # the first movement whose name says the head moves (not "Holds its head still")
+                page.get_by_role("button").filter(has=page.locator("img.kuri-preview")).filter(
+                    has_not_text="head still"
+                ).first.click()
                 if first:
                     e2e.wait_until(lambda: server.output.max_joint_change > 0.05, what="the head")
                     shots.save("kinetic_try", doc=True)
