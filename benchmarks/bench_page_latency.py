@@ -16,6 +16,19 @@ Times four things a person waits for (medians and p95 over the rounds, milliseco
 - **switch signal**: a click on another signal → the DOM shows that signal's gallery (the
   list the server logged as shown for it, which may hold the same refs as the last one).
 
+Each step is timed two ways, alternating by pairs of rounds (the same load for both):
+
+- **person**: Playwright's ``click()`` — it first waits until the element is visible, stable
+  over two animation frames and hit by the pointer, as a real pointer would — and the DOM is
+  checked once per animation frame (what a person sees is painted then);
+- **event**: the click event dispatched on the element at once (``dispatch_event``) and the DOM
+  checked every 10 ms: the page's own latency, without the browser's frame rate.
+
+Headless Chromium draws the 3D view in software (SwiftShader) on this machine's CPU: while a
+try streams the chest screen, it paints about 2 frames a second at load 7 (26 idle), so
+``click()``'s two-frame stability wait alone costs seconds. A browser with a GPU paints at the
+display's rate; the ``event`` rows are the closer estimate of what a person waits there.
+
 A step that takes more than ``SLOW_S`` stops the run and prints every thread's stack.
 
 Targets (issue 14): try ≤ 250 ms p95, search ≤ 500 ms, answer ≤ 500 ms, switch ≤ 1 s. The
@@ -87,15 +100,27 @@ def refs(page, selector: str, text: str = "") -> str:  # type: ignore[no-untyped
     return page.evaluate(REFS_JS, [selector, text])
 
 
+MODES = ("person", "event")
+"""How a measured click is made and the DOM checked (see the module docstring)."""
+
+
+def press(locator, mode: str) -> None:  # type: ignore[no-untyped-def]
+    if mode == "event":
+        locator.dispatch_event("click")
+    else:
+        locator.click()
+
+
 def dom_changes(  # type: ignore[no-untyped-def]
-    page, selector: str, before: str, timeout_ms: float = 60_000, text: str = ""
-) -> None:
+    page, selector: str, before: str, timeout_ms: float = 60_000, text: str = "",
+    mode: str = "person",
+) -> None:  # fmt: skip
     page.wait_for_function(
         f"([sel, text, before]) => {{ const r = ({VISIBLE_REFS})(sel, text);"
         " return r.length > 0 && r !== before; }",
         arg=[selector, text, before],
         timeout=timeout_ms,
-        polling="raf",
+        polling="raf" if mode == "person" else 10,
     )
 
 
@@ -113,7 +138,7 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
     explore_wait_s = services.explore_wait_s
     services.explore_wait_s = 60.0
     app = AppServer(home, port=0, services=services).start()
-    out: dict[str, list[float]] = {k: [] for k in TARGETS_MS}
+    out: dict[tuple[str, str], list[float]] = {(k, m): [] for k in TARGETS_MS for m in MODES}
     try:
         assert app.wait_library(900), services.status
         with sync_playwright() as pw:
@@ -145,6 +170,7 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                 .first
             )
             for i in range(rounds):
+                how = MODES[(i // 2) % 2]
                 # try (visual, then kinetic on odd rounds)
                 m = Modality.VISUAL if i % 2 == 0 else Modality.KINETIC
                 if server.session.modality != m:
@@ -156,21 +182,21 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                 output.max_joint_change = 0.0
                 tile = page.locator("button:visible:has(img.kuri-preview)").nth(i % 10)
                 t0 = time.perf_counter()
-                tile.click()
+                press(tile, how)
                 if m is Modality.VISUAL:
                     wait(lambda n0=n0, sc=scene: sc.frames_shown > n0, SLOW_S)
                 else:
                     wait(lambda o=output: o.max_joint_change > 1e-3, SLOW_S)
-                out["try"].append(1000 * (time.perf_counter() - t0))
+                out["try", how].append(1000 * (time.perf_counter() - t0))
                 # search
                 words = WORDS[m.value]
                 search.fill(words[i % len(words)] if i % 3 else "")
                 before = refs(page, TILES)
                 t0 = time.perf_counter()
-                button(page, "Search").click()
+                press(button(page, "Search"), how)
                 try:
-                    dom_changes(page, TILES, before, 10_000)
-                    out["search"].append(1000 * (time.perf_counter() - t0))
+                    dom_changes(page, TILES, before, 10_000, mode=how)
+                    out["search", how].append(1000 * (time.perf_counter() - t0))
                 except Exception:  # the same list (a word with the same results): skip
                     pass
                 # answer → next question
@@ -180,9 +206,9 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                     button(page, "Choose A").wait_for()
                 before = refs(page, QUICK, "Try")
                 t0 = time.perf_counter()
-                button(page, "Choose A").click()
-                dom_changes(page, QUICK, before, 1000 * SLOW_S, text="Try")
-                out["answer"].append(1000 * (time.perf_counter() - t0))
+                press(button(page, "Choose A"), how)
+                dom_changes(page, QUICK, before, 1000 * SLOW_S, text="Try", mode=how)
+                out["answer", how].append(1000 * (time.perf_counter() - t0))
                 page.get_by_role("tab", name="Explore").click()
                 # switch signal
                 # (the new signal's list may hold the same refs as the last: wait for the list
@@ -190,16 +216,16 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                 s = SIGNALS[(SIGNALS.index(server.session.signal) + 1) % len(SIGNALS)]
                 n_sets = len(store.presented_sets(user="bench"))
                 t0 = time.perf_counter()
-                button(page, s.label).click()
+                press(button(page, s.label), how)
                 wait(lambda n=n_sets: len(store.presented_sets(user="bench")) > n, SLOW_S)
                 shown = ",".join(str(r) for r in store.presented_sets(user="bench")[-1].shown)
                 page.wait_for_function(
                     f"([sel, want]) => ({VISIBLE_REFS})(sel, '') === want",
                     arg=[TILES, shown],
                     timeout=1000 * SLOW_S,
-                    polling="raf",
+                    polling="raf" if how == "person" else 10,
                 )
-                out["switch signal"].append(1000 * (time.perf_counter() - t0))
+                out["switch signal", how].append(1000 * (time.perf_counter() - t0))
             browser.close()
     finally:
         app.stop()
@@ -233,17 +259,17 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"load before: {load_before}   after: {load_after}   cores: {os.cpu_count()}")
-    print(f"{'what':<14} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'target':>7}  ok")
+    print(f"{'what':<14} {'click':<7} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'target':>7}  ok")
     ok = True
-    for what, xs in out.items():
+    for (what, how), xs in out.items():
         if not xs:
-            print(f"{what:<14} {0:>3} {'-':>10} {'-':>8} {TARGETS_MS[what]:>7.0f}  -")
+            print(f"{what:<14} {how:<7} {0:>3} {'-':>10} {'-':>8} {TARGETS_MS[what]:>7.0f}  -")
             continue
         med, hi = statistics.median(xs), p95(xs)
         good = hi <= TARGETS_MS[what]
         ok &= good
         print(
-            f"{what:<14} {len(xs):>3} {med:>10.0f} {hi:>8.0f} {TARGETS_MS[what]:>7.0f}  "
+            f"{what:<14} {how:<7} {len(xs):>3} {med:>10.0f} {hi:>8.0f} {TARGETS_MS[what]:>7.0f}  "
             f"{'yes' if good else 'NO'}"
         )
     return 0 if ok else 1
