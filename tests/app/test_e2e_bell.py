@@ -98,9 +98,7 @@ def reading(pretrained_copier, tmp_path_factory) -> Reading:  # type: ignore[no-
         store.user(USER, create=True)
         store.set_ui_state(USER, {"modality": Modality.AUDITORY.value})
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(
-                executable_path=e2e.chromium_path(), args=e2e.CHROMIUM_ARGS
-            )
+            browser = e2e.launch(pw)
             page = e2e.open_page(browser, app)
             shots = e2e.Shots(page)
             e2e.field(page, "New profile name").fill(USER)

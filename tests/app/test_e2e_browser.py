@@ -36,6 +36,9 @@ CHROMIUM_ARGS = [
     "--autoplay-policy=no-user-gesture-required",
 ]
 TIMEOUT_MS = 60_000
+OPEN_TIMEOUT_MS = 180_000
+"""How long a new page may take to show its first button: headless Chromium parses viser's
+client and draws the robot in software WebGL, about 20 s per page at load 7-8 on 2 cores."""
 
 
 def chromium_path() -> str:
@@ -154,11 +157,17 @@ def start_app(home: Path):
     return app
 
 
-def open_page(browser, app):
-    page = browser.new_page(viewport={"width": 1400, "height": 900})
+def launch(pw):
+    """Debian's headless Chromium with the flags that work on this machine."""
+    return pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+
+
+def open_page(browser, app, *, downloads: bool = False):
+    """A new 1400 x 900 page on ``app``, once its profile field is there."""
+    page = browser.new_page(viewport={"width": 1400, "height": 900}, accept_downloads=downloads)
     page.set_default_timeout(TIMEOUT_MS)
     page.goto(app.url)
-    button(page, "Open profile").wait_for()
+    button(page, "Open profile").wait_for(timeout=OPEN_TIMEOUT_MS)
     return page
 
 
@@ -175,7 +184,7 @@ def run_e2e(home: Path) -> None:
     store = app.services.store
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+            browser = launch(pw)
             page = open_page(browser, app)
             shots = Shots(page)
             shots.save("who")

@@ -30,16 +30,8 @@ def browser_app(fake_services):  # type: ignore[no-untyped-def]
     app = AppServer(fake_services.data_dir, port=0, services=fake_services).start()
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(
-                executable_path=e2e.chromium_path(), args=e2e.CHROMIUM_ARGS
-            )
-            context = browser.new_context(
-                accept_downloads=True, viewport={"width": 1400, "height": 900}
-            )
-            page = context.new_page()
-            page.set_default_timeout(e2e.TIMEOUT_MS)
-            page.goto(app.url)
-            e2e.button(page, "Open profile").wait_for()
+            browser = e2e.launch(pw)
+            page = e2e.open_page(browser, app, downloads=True)
             yield app, page
             browser.close()
     finally:

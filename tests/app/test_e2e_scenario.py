@@ -87,16 +87,8 @@ def test_design_all_four_signals(fresh_home: Path, tmp_path: Path) -> None:
     assert app.wait_library(600), services.status
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(
-                executable_path=e2e.chromium_path(), args=e2e.CHROMIUM_ARGS
-            )
-            context = browser.new_context(
-                accept_downloads=True, viewport={"width": 1400, "height": 900}
-            )
-            page = context.new_page()
-            page.set_default_timeout(e2e.TIMEOUT_MS)
-            page.goto(app.url)
-            e2e.button(page, "Open profile").wait_for()
+            browser = e2e.launch(pw)
+            page = e2e.open_page(browser, app, downloads=True)
             shots = e2e.Shots(page)
             shots.save("who", doc=True)
             e2e.field(page, "New profile name").fill(user)

@@ -42,9 +42,7 @@ def test_two_tabs_and_two_users_stay_consistent(fresh_home: Path) -> None:
     store = app.services.store
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(
-                executable_path=e2e.chromium_path(), args=e2e.CHROMIUM_ARGS
-            )
+            browser = e2e.launch(pw)
             alice_1 = _open_profile(browser, app, "alice")
             alice_2 = _open_profile(browser, app, "alice")
             bob = _open_profile(browser, app, "bob")
