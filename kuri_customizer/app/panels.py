@@ -9,7 +9,7 @@ from __future__ import annotations
 import html
 from typing import TYPE_CHECKING, Any
 
-from kuri_customizer.app import media
+from kuri_customizer.app import media, viser_compat
 from kuri_customizer.library.records import Behavior
 from kuri_customizer.names import MODALITIES, Modality
 
@@ -64,10 +64,12 @@ def option_button(
     btn = page.gui.add_button(label or b.label, hint=hint or detail(b) or None, order=order)
     if large:
         uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref), px=media.GALLERY_PX[0])
-        btn._icon_html = media.gallery_icon_html(uri, ref=str(b.ref), css=css)
+        viser_compat.set_button_icon_html(
+            btn, media.gallery_icon_html(uri, ref=str(b.ref), css=css)
+        )
     else:
         uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
-        btn._icon_html = media.option_icon_html(uri, ref=str(b.ref))
+        viser_compat.set_button_icon_html(btn, media.option_icon_html(uri, ref=str(b.ref)))
     return btn
 
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from kuri_customizer.app import media
+from kuri_customizer.app import media, viser_compat
 from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL, AuditoryData
 
 CAMERA_POSITION = (0.95, -0.42, 0.55)
@@ -79,14 +79,14 @@ def _drop_shadowed_frames(urdf: Any) -> None:
     its link (the model's fixed ``screen`` link), viser replaces the frame by the mesh, whose
     pose is already baked in, and ``update_cfg`` would fail on the removed frame.
     """
-    frames = list(getattr(urdf, "_joint_frames", []))
-    joints = list(getattr(urdf, "_joint_map_values", []))
+    frames, joints = viser_compat.urdf_joint_frames(urdf)
     if len(frames) != len(joints):
         return
-    keep = [i for i, f in enumerate(frames) if not getattr(f._impl, "removed", False)]
+    keep = [i for i, f in enumerate(frames) if not viser_compat.is_removed(f)]
     if len(keep) != len(frames):
-        urdf._joint_frames = [frames[i] for i in keep]
-        urdf._joint_map_values = [joints[i] for i in keep]
+        viser_compat.set_urdf_joint_frames(
+            urdf, [frames[i] for i in keep], [joints[i] for i in keep]
+        )
 
 
 class RobotScene:

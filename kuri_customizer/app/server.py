@@ -19,6 +19,7 @@ import urllib.parse
 from pathlib import Path
 from typing import Any
 
+from kuri_customizer.app import viser_compat
 from kuri_customizer.app.page import Page
 from kuri_customizer.app.services import LibraryStatus, Services
 from kuri_customizer.errors import KuriError
@@ -111,6 +112,7 @@ class AppServer:
         """Start listening; the library opens (or builds) in the background."""
         import viser
 
+        viser_compat.check_version()
         self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
@@ -170,10 +172,8 @@ class AppServer:
     def _authorized(self, client: Any) -> bool:
         if self.token is None:
             return True
-        try:
-            conn = self.server._websock_server._live_connections[client.client_id]
-            path = str(conn.request.path)
-        except (AttributeError, KeyError):
+        path = viser_compat.client_request_path(self.server, client.client_id)
+        if path is None:
             return False
         return secrets.compare_digest(path.partition("?")[0], TOKEN_PATH + self.token)
 
@@ -194,13 +194,7 @@ class AppServer:
 
     def _hang_up(self, client: Any) -> None:
         """Close the websocket of a page that did not present the token."""
-        import asyncio
-
-        conn = getattr(self.server._websock_server, "_live_connections", {}).get(client.client_id)
-        if conn is not None:
-            asyncio.run_coroutine_threadsafe(
-                conn.close(1008, "access token required"), self.server.get_event_loop()
-            )
+        viser_compat.close_client(self.server, client.client_id, 1008, "access token required")
 
     def _disconnect(self, client: Any) -> None:
         """A page left: stop and free its player (physics, threads), end its store session,

@@ -9,6 +9,7 @@ import pytest
 
 from kuri_customizer.app.headless import HeadlessClient
 from kuri_customizer.app.server import AppServer, is_loopback
+from kuri_customizer.app.viser_compat import button_icon_html
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import JOINT_NEUTRAL
 from kuri_customizer.names import Modality, Signal
@@ -126,7 +127,7 @@ def test_the_page_lists_exactly_the_presented_set(app):
         assert list(page.explore.buttons) == [str(r) for r in shown]
         sets = app.services.store.presented_sets(user="carol", modality=Modality.VISUAL)
         assert list(sets[-1].shown) == shown
-        assert "data-ref" in page.explore.buttons[str(shown[0])]._icon_html
+        assert "data-ref" in button_icon_html(page.explore.buttons[str(shown[0])])
     finally:
         c.close()
 
