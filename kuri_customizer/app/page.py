@@ -118,7 +118,7 @@ class Page:
     def _build_scene(self) -> None:
         try:
             urdf, pose = self.services.robot_model()
-        except Exception as exc:  # robot layer absent: the panels still work
+        except KuriError as exc:  # the model files are missing: the panels still work
             self.errors.append(f"robot model: {exc}")
             return
         self.scene = RobotScene(self.client, urdf=urdf, screen_pose=pose)

@@ -1,9 +1,10 @@
 """The only place the app touches the other layers (library, store, robot, learning, export).
 
 Everything the page needs from below goes through :class:`Services`, so the panels and the
-per-client controller stay free of SQL, math and simulation. Optional layers (learning, export,
-a local speaker) are imported inside the methods that use them; when one is missing the method
-says so in words the page can show.
+per-client controller stay free of SQL, math and simulation. The layers that pull heavy
+packages (learning: scipy and torch; the robot's player: mujoco or pybullet; the speaker:
+simpleaudio) are imported inside the methods that use them, so a page opens before they load
+(docs/architecture.md, "Lazy imports").
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from kuri_customizer.app import gallery
+from kuri_customizer.app import exporting, gallery
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import Behavior
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
@@ -322,7 +323,7 @@ class Services:
 
         pose = model.screen_pose()
         # The pose is in body_link; the scene's root is the floor (base_footprint).
-        lift = float(getattr(model, "BODY_LINK_HEIGHT", 0.045))
+        lift = model.BODY_LINK_HEIGHT
         position = [float(pose.position[0]), float(pose.position[1]), pose.position[2] + lift]
         size = pose.size[0] if isinstance(pose.size, (tuple, list)) else pose.size
         return model.urdf_path(), {"position": position, "wxyz": pose.wxyz, "size": size}
@@ -341,12 +342,9 @@ class Services:
             if self._suggester_factory is not None:
                 self._suggesters[user] = self._suggester_factory(user)
                 return self._suggesters[user]
-            try:
-                from kuri_customizer.learning.suggest import default_suggester
-            except ImportError:
-                suggester = None
-            else:
-                suggester = default_suggester(self.store, self.data_dir, self.library, user=user)
+            from kuri_customizer.learning.suggest import default_suggester  # scipy, torch
+
+            suggester = default_suggester(self.store, self.data_dir, self.library, user=user)
             self._suggesters[user] = suggester
             return suggester
 
@@ -592,16 +590,10 @@ class Services:
         if not self.learning or self._suggester_factory is not None:
             return
         with self._lock:
-            if self._trainer is False:
-                return
             if self._trainer is None:
-                try:
-                    from kuri_customizer.learning.worker import BackgroundTrainer
+                from kuri_customizer.learning.worker import BackgroundTrainer  # torch
 
-                    self._trainer = BackgroundTrainer(self.data_dir, self.library)
-                except Exception:  # learning layer absent: explorations are still logged
-                    self._trainer = False
-                    return
+                self._trainer = BackgroundTrainer(self.data_dir, self.library)
             trainer = self._trainer
         with contextlib.suppress(Exception):
             trainer.notify(user, modality)
@@ -611,7 +603,7 @@ class Services:
         with self._lock:
             trainer, self._trainer = self._trainer, None
             pool, self._pool = self._pool, None
-        if trainer not in (None, False):
+        if trainer is not None:
             with contextlib.suppress(Exception):
                 trainer.close()
         if pool is not None:
@@ -621,15 +613,11 @@ class Services:
     def export(self, user: str) -> tuple[str, bytes, Path]:
         """Export ``user``'s final signals; returns (file name, content, saved path)
         (:func:`kuri_customizer.app.exporting.export`)."""
-        from kuri_customizer.app.exporting import export
-
-        return export(self.data_dir, self.library, user, self.final_signals(user))
+        return exporting.export(self.data_dir, self.library, user)
 
 
 def _one_torch_thread() -> None:
     """Learning in the background uses one CPU thread, so the page stays responsive."""
-    try:
-        import torch
-    except ImportError:
-        return
+    import torch
+
     torch.set_num_threads(1)

@@ -57,10 +57,8 @@ def gif_bytes(visual: VisualData) -> bytes:
 @functools.lru_cache(maxsize=1)
 def webm_codec() -> str | None:
     """The fourcc of a WebM writer the installed OpenCV has (``VP80``/``VP90``), or None."""
-    try:
-        import cv2
-    except ImportError:  # pragma: no cover - opencv is a dependency
-        return None
+    import cv2
+
     with tempfile.TemporaryDirectory() as tmp:
         for fourcc in ("VP80", "VP90"):
             path = os.path.join(tmp, f"probe_{fourcc}.webm")

@@ -9,7 +9,6 @@ and ``thumbs_complete`` is set when every file is there.
 
 from __future__ import annotations
 
-import importlib
 import json
 import shutil
 import sys
@@ -20,43 +19,16 @@ from pathlib import Path
 from typing import Any
 
 from kuri_customizer.library import thumbnails
+from kuri_customizer.library.builtin.sources import SOURCE_CLASSES, make_source
 from kuri_customizer.library.catalog import Library, ProgressCallback
 from kuri_customizer.names import BUILTIN, MODALITIES, Modality
 
-# Where each builtin source lives; a module that is not there yet is skipped.
-SOURCE_CLASSES: dict[Modality, tuple[str, str]] = {
-    Modality.VISUAL: ("kuri_customizer.library.builtin.visual", "VisualSource"),
-    Modality.AUDITORY: ("kuri_customizer.library.builtin.auditory", "AuditorySource"),
-    Modality.KINETIC: ("kuri_customizer.library.builtin.kinetic", "KineticSource"),
-}
 CHUNK = 48
 
 
-def make_source(modality: Modality) -> Any | None:
-    """Instantiate the builtin source of ``modality``; None when its module is absent."""
-    module_name, cls_name = SOURCE_CLASSES[modality]
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name == module_name:
-            return None
-        raise
-    cls = getattr(module, cls_name, None)
-    return cls() if cls is not None else None
-
-
 def available_sources(lib: Library) -> list[Any]:
-    """The builtin sources that exist, in modality order."""
-    out = []
-    for m in MODALITIES:
-        try:
-            out.append(lib.source(m))
-        except Exception as exc:  # noqa: BLE001 - a missing generator must not stop the others
-            from kuri_customizer.errors import NotFoundError
-
-            if not isinstance(exc, NotFoundError):
-                raise
-    return out
+    """The library's builtin sources, in modality order."""
+    return [lib.source(m) for m in MODALITIES]
 
 
 def _state(lib: Library, modality: Modality) -> tuple[str | None, bool, bool]:
@@ -89,7 +61,7 @@ def build_builtin(
         workers: processes rendering thumbnails (1 = in this process).
         force: rebuild records and thumbnails even when current.
         thumbs: also render missing thumbnails.
-        sources: build only these sources (default: every builtin source that exists).
+        sources: build only these sources (default: every builtin source).
     """
     report: dict[str, Any] = {}
     for source in available_sources(lib) if sources is None else list(sources):
@@ -212,7 +184,7 @@ def build_thumbnails(
     if on_progress:
         on_progress(stage, done, total)
     chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
-    default_cls = SOURCE_CLASSES[m][1]
+    default_cls = SOURCE_CLASSES[m].__name__
     parallel = workers > 1 and len(chunks) > 1 and type(source).__name__ == default_cls
     try:
         if parallel:

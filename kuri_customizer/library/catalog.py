@@ -22,6 +22,7 @@ import numpy as np
 from kuri_customizer import paths
 from kuri_customizer.errors import NotFoundError, ValidationError
 from kuri_customizer.library import db, search
+from kuri_customizer.library.builtin.sources import make_source
 from kuri_customizer.library.records import (
     AuditoryData,
     Behavior,
@@ -81,17 +82,10 @@ class Library:
 
     def source(self, modality: Modality | str) -> Any:
         """The builtin source object of ``modality`` (created once)."""
-        from kuri_customizer.library.build import make_source
-
         m = parse_modality(modality)
         with self._lock:
             if m not in self._sources:
-                src = make_source(m)
-                if src is None:
-                    raise NotFoundError(
-                        f"builtin {m.value} library: its generator module is not installed"
-                    )
-                self._sources[m] = src
+                self._sources[m] = make_source(m)
             return self._sources[m]
 
     def set_source(self, source: Any) -> None:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from kuri_customizer.errors import NotFoundError, ValidationError
+from kuri_customizer.library.builtin.sources import make_source
 from kuri_customizer.library.records import BehaviorData, KineticData
 from kuri_customizer.names import BehaviorRef, Modality
 
@@ -48,18 +49,9 @@ _SOURCES: dict[Modality, Any] = {}
 
 
 def builtin_source(modality: Modality) -> Any:
-    """The library's builtin source of ``modality`` (created once per process).
-
-    Raises:
-        NotFoundError: when that source is not available in this install.
-    """
+    """The library's builtin source of ``modality`` (created once per process)."""
     if modality not in _SOURCES:
-        from kuri_customizer.library.build import make_source
-
-        src = make_source(modality)
-        if src is None:
-            raise NotFoundError(f"builtin {modality.value} library: not available in this install")
-        _SOURCES[modality] = src
+        _SOURCES[modality] = make_source(modality)
     return _SOURCES[modality]
 
 

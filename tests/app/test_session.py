@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -150,23 +152,14 @@ def test_a_try_loops_and_keeps_the_chosen_visual_on_the_screen(fake_services):
     assert s.player.plays[-1]["fill"] and s.player.plays[-1]["loop"]
 
 
-def test_export_writes_json_of_the_choices(fake_services, monkeypatch):
-    import builtins
-
-    real_import = builtins.__import__
-
-    def no_bundle(name, *args, **kwargs):
-        if name == "kuri_customizer.export.bundle":
-            raise ImportError(name)
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_bundle)
+def test_export_writes_a_bundle_of_the_choices(fake_services):
     s = make_session(fake_services)
     s.finalize(Modality.KINETIC, "kinetic:3")
     name, content, path = s.export()
-    doc = json.loads(content)
-    assert path.is_file() and name.endswith(".json")
-    assert doc["signals"]["idle"] == {"kinetic": "kinetic:3"}
+    assert path.is_file() and name.endswith(".zip") and path.read_bytes() == content
+    with zipfile.ZipFile(io.BytesIO(content)) as z:
+        signals = json.loads(z.read(next(n for n in z.namelist() if n.endswith("signals.json"))))
+    assert signals["signals"]["idle"]["kinetic"]["ref"] == "kinetic:3"
 
 
 def test_user_name_is_required(fake_services):
