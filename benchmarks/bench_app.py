@@ -27,15 +27,18 @@ import tempfile
 import time
 from pathlib import Path
 
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))  # tests.harness
+
 BUDGET_S = 5.0
 
 
 def server_run(home: Path, user: str) -> tuple[float, float]:
     """(start → page ready, open user → 100 options) in seconds."""
-    from kuri_customizer.app.headless import HeadlessClient
     from kuri_customizer.app.server import AppServer
     from kuri_customizer.app.services import Services
     from kuri_customizer.names import Modality
+    from tests.harness.headless import HeadlessClient
 
     t0 = time.perf_counter()
     app = AppServer(home, port=0, services=Services(home, learning=False)).start()

@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/bench_fuzz_import.py --quick          # 165 files
     .venv/bin/python benchmarks/bench_fuzz_import.py --home DIR       # reuse a built library
 
-Generates a seeded corpus (:mod:`kuri_customizer.library.fuzz_media`) of corrupted, truncated,
+Generates a seeded corpus (:mod:`tests.harness.fuzz_media`) of corrupted, truncated,
 mislabelled and hostile-named GIF/MP4/WebM/PNG/JPG/WAV/MP3/OGG/FLAC/CSV/NPY files, imports it
 with the real importer (decoding in a child process with a per-file timeout) into a temporary
 data directory holding the built-in library, and prints one table: files per kind, imported,
@@ -70,7 +70,7 @@ def main() -> int:
     n = args.n or (165 if args.quick else 1100)
 
     from kuri_customizer.library import Library, open_library
-    from kuri_customizer.library.fuzz_media import KINDS, generate_cases, import_cases
+    from tests.harness.fuzz_media import KINDS, generate_cases, import_cases
 
     with tempfile.TemporaryDirectory(prefix="kuri-fuzz-") as tmp:
         home = Path(tmp) / "home"

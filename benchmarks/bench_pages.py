@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/bench_pages.py --data-dir DIR --pages 30 --wave 5
 
 Pages connect to one AppServer on 127.0.0.1 in bounded waves (headless websocket clients,
-:mod:`kuri_customizer.app.headless`); each opens a profile, searches and tries three
+:mod:`tests.harness.headless`); each opens a profile, searches and tries three
 behaviors (robot, player and scene at work), then leaves. After each wave, when the server
 has dropped the wave's pages, the table prints RSS (MiB), live threads and the wave's wall
 and CPU time. The check of the issue: RSS after the last wave within 100 MiB of RSS after wave
@@ -21,6 +21,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))  # tests.harness
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -34,8 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     if args.data_dir is None:
         parser.error("--data-dir DIR (a data directory with the library built) is required")
-    from kuri_customizer.app.pagewaves import run_waves
     from kuri_customizer.library import clone_data_dir
+    from tests.harness.pagewaves import run_waves
 
     home = clone_data_dir(Path(args.data_dir), Path(tempfile.mkdtemp(prefix="kuri-bench-pages-")))
     try:

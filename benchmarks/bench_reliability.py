@@ -4,8 +4,8 @@
     .venv/bin/python benchmarks/bench_reliability.py --quick  # 20 SIGKILLs, 1,000 fuzzed bundles
 
 Table 1: a scripted session through the Store API killed with SIGKILL at seeded random moments
-(kuri_customizer.store.crashtest): kills, events acknowledged, events lost (must be 0),
-integrity failures (must be 0). Table 2: seeded bundle fuzzing (kuri_customizer.export.fuzz):
+(tests.harness.crashtest): kills, events acknowledged, events lost (must be 0),
+integrity failures (must be 0). Table 2: seeded bundle fuzzing (tests.harness.bundle_fuzz):
 cases, rejected, unexpected exceptions and multi-line messages (both must be 0). Table 3:
 median / p95 latency of each Store write (one committed, fsynced transaction; 200 calls per
 method, 50 with --quick) and its ratio to the median of ``log_search``.
@@ -21,9 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from kuri_customizer.export.fuzz import fuzz_bundle, make_sample_bundle
-from kuri_customizer.store import Store
-from kuri_customizer.store.crashtest import run_kill_harness
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))  # tests.harness
+
+from kuri_customizer.store import Store  # noqa: E402
+from tests.harness.bundle_fuzz import fuzz_bundle, make_sample_bundle  # noqa: E402
+from tests.harness.crashtest import run_kill_harness  # noqa: E402
 
 
 def latency_table(root: Path, n: int, seed: int) -> list[tuple[str, float, float]]:

@@ -51,7 +51,7 @@ def test_deleted_user_is_not_recreated_by_a_click_on_their_page(real_open_app) -
 def test_100_pages_in_waves_give_back_memory_and_threads(fresh_home: Path) -> None:
     """100 pages on the real library (learning on, as ``launch``): RSS flat across waves and
     the thread count back after each wave; a normal page still works at the end."""
-    from kuri_customizer.app.pagewaves import run_waves
+    from tests.harness.pagewaves import run_waves
 
     rows = run_waves(fresh_home, pages=100, wave=10, learning=True)
     assert len(rows) == 11

@@ -7,12 +7,12 @@ import time
 import numpy as np
 import pytest
 
-from kuri_customizer.app.headless import HeadlessClient
 from kuri_customizer.app.server import AppServer, is_loopback
 from kuri_customizer.app.viser_compat import button_icon_html
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import JOINT_NEUTRAL
 from kuri_customizer.names import Modality, Signal
+from tests.harness.headless import HeadlessClient
 
 from .conftest import wait_for
 

@@ -14,9 +14,9 @@ import time
 import numpy as np
 import pytest
 
-from kuri_customizer.app.headless import HeadlessClient
 from kuri_customizer.app.server import AppServer
 from kuri_customizer.names import MODALITIES, BehaviorRef, Modality, Signal
+from tests.harness.headless import HeadlessClient
 
 from .conftest import wait_for
 

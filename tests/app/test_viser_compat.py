@@ -14,9 +14,9 @@ import viser
 from viser.extras import ViserUrdf
 
 from kuri_customizer.app import viser_compat
-from kuri_customizer.app.headless import HeadlessClient
 from kuri_customizer.app.viser_compat import ViserInternalsError
 from kuri_customizer.robot.model import urdf_path
+from tests.harness.headless import HeadlessClient
 
 from .conftest import wait_for
 

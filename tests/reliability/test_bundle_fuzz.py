@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from kuri_customizer.export.fuzz import fuzz_bundle, make_sample_bundle
 from kuri_customizer.export.validate import validate_bundle
+from tests.harness.bundle_fuzz import fuzz_bundle, make_sample_bundle
 
 
 def test_sample_bundle_is_valid(tmp_path: Path) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from kuri_customizer.store import Store
-from kuri_customizer.store.crashtest import run_kill_harness, verify
+from tests.harness.crashtest import run_kill_harness, verify
 
 
 @pytest.mark.slow

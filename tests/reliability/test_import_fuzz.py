@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kuri_customizer.library.fuzz_media import (
+from kuri_customizer.names import BehaviorRef, Modality
+from tests.harness.fuzz_media import (
     BYTE_MUTATIONS,
     KINDS,
     FuzzCase,
@@ -26,7 +27,6 @@ from kuri_customizer.library.fuzz_media import (
     import_cases,
     valid_bytes,
 )
-from kuri_customizer.names import BehaviorRef, Modality
 
 N_TEST = 154  # 14 files of each of the 11 kinds
 SEED = 1
@@ -171,7 +171,7 @@ def test_decoder_timeout_stops_a_hanging_file_and_recovers(tmp_path: Path) -> No
 
 def test_generator_rejects_bad_arguments(tmp_path: Path) -> None:
     from kuri_customizer.errors import KuriError
-    from kuri_customizer.library.fuzz_media import modality_of
+    from tests.harness.fuzz_media import modality_of
 
     with pytest.raises(KuriError, match="n: expected a count"):
         generate_cases(tmp_path, -1, seed=0)

@@ -1,6 +1,6 @@
 """A seeded generator of hostile media files for fuzzing the importers.
 
-    from kuri_customizer.library.fuzz_media import generate_cases
+    from tests.harness.fuzz_media import generate_cases
     cases = generate_cases(tmp / "corpus", 1000, seed=0)   # tmp/corpus/<modality>/<files>
 
 Valid files of every importable kind (GIF, MP4, WebM, PNG, JPG, WAV, MP3, OGG, FLAC, CSV, NPY)

@@ -3,7 +3,7 @@
     report = run_kill_harness(workdir, kills=100, seed=0)
     print(report.kills, report.acknowledged, report.lost)     # lost must be 0
 
-A child process (``python -m kuri_customizer.store.crashtest child DB ACKS SEED``) runs a
+A child process (``python -m tests.harness.crashtest child DB ACKS SEED``) runs a
 session through the Store API — searches, presented sets, tries, quick choices, rankings,
 finalizations, page state — and, after each call returns, appends one JSON line naming the
 event (and a value to compare) to the acknowledgement file with an unbuffered ``os.write``
@@ -208,7 +208,7 @@ def run_kill_harness(
         child_seed = int(rng.integers(2**31))
         before = len(_read_acks(ack_path))
         proc = subprocess.Popen(
-            [sys.executable, "-m", "kuri_customizer.store.crashtest", "child", str(db)]
+            [sys.executable, "-m", "tests.harness.crashtest", "child", str(db)]
             + [str(ack_path), str(child_seed)],
             env=env,
             stdout=subprocess.DEVNULL,
@@ -254,4 +254,4 @@ if __name__ == "__main__":
     if len(sys.argv) == 5 and sys.argv[1] == "child":
         child(Path(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4]))
     else:
-        sys.exit("usage: python -m kuri_customizer.store.crashtest child DB ACKS SEED")
+        sys.exit("usage: python -m tests.harness.crashtest child DB ACKS SEED")

@@ -38,7 +38,7 @@ _CONNECT = threading.Lock()
 def connect(app: Any) -> tuple[Any, Any]:
     """A new headless page and the server's Page for it (one connection at a time, so each
     client is paired with its own page)."""
-    from kuri_customizer.app.headless import HeadlessClient
+    from tests.harness.headless import HeadlessClient
 
     with _CONNECT:
         before = set(app.pages)
