@@ -133,7 +133,7 @@ def _orientation_acc(f: np.ndarray, sets: list[IndexedSet], seed: int = 7) -> tu
 
 
 def section_why(table: InputTable, tags: list[tuple[str, ...]], tr: list, va: list) -> None:
-    from kuri_customizer.evaluation.attributes import tag_features
+    from kuri_customizer.learning.tagfeatures import tag_features
 
     x = np.asarray(table.x, dtype=np.float32)
     spaces = {}

@@ -17,8 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from kuri_customizer.errors import ValidationError
-from kuri_customizer.evaluation.study_protocol import (
+from kuri_customizer.app.study_protocol import (
     N_TRIALS,
     PER_TRIAL,
     Answer,
@@ -28,6 +27,7 @@ from kuri_customizer.evaluation.study_protocol import (
     study_exemplars,
     super_trial_items,
 )
+from kuri_customizer.errors import ValidationError
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 
 

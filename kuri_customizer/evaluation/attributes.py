@@ -3,8 +3,9 @@
     refs, A, columns = recipe_attributes(lib, Modality.KINETIC)   # A: (N, a) float32
 
 A simulated user's hidden preference acts on these attributes (see ``simulated.py``), so the
-truth is known. Because the tags describe the same recipes, ``tag_features`` gives the
-tag-only baseline the evaluation reports beside the learned features.
+truth is known. Because the tags describe the same recipes, the bag of tags
+(:func:`kuri_customizer.learning.tagfeatures.tag_features`) gives the tag-only baseline the
+evaluation reports beside the learned features.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from kuri_customizer.errors import KuriError
+from kuri_customizer.learning.tagfeatures import tag_features
 from kuri_customizer.names import BehaviorRef, Modality
 
 MAX_CATEGORIES = 32
@@ -103,35 +105,6 @@ def attributes_from_recipes(
     return np.stack(cols, axis=1).astype(np.float32), names
 
 
-def tag_features(
-    tag_lists: Sequence[Sequence[str]], *, min_count: int = 2, max_tags: int = 512
-) -> tuple[np.ndarray, list[str]]:
-    """Bag-of-tags features: one 0/1 column per tag, rows L2-normalized.
-
-    Args:
-        tag_lists: the tags of each behavior, length N.
-        min_count: tags on fewer behaviors are dropped (they cannot generalize).
-        max_tags: keep at most this many of the most frequent tags.
-
-    Returns:
-        ``(F, vocabulary)``: F of shape (N, t) float32 with unit (or zero) rows.
-    """
-    counts = Counter(t for tags in tag_lists for t in set(tags))
-    # ties broken by name: most_common alone would follow set order, which string hashing
-    # randomizes per process (a different vocabulary, and projection, in every run)
-    ranked = sorted(counts.items(), key=lambda tc: (-tc[1], tc[0]))[:max_tags]
-    vocab = [t for t, c in ranked if c >= min_count]
-    index = {t: i for i, t in enumerate(vocab)}
-    feats = np.zeros((len(tag_lists), len(vocab)), dtype=np.float32)
-    for row, tags in enumerate(tag_lists):
-        for t in tags:
-            j = index.get(t)
-            if j is not None:
-                feats[row, j] = 1.0
-    norms = np.linalg.norm(feats, axis=1, keepdims=True)
-    return feats / np.where(norms > 0, norms, 1.0), vocab
-
-
 def recipe_attributes(
     lib: Any, modality: Modality | str, *, collection: str | None = None
 ) -> tuple[list[BehaviorRef], np.ndarray, list[str]]:
@@ -161,5 +134,6 @@ def recipe_attributes(
 
 
 def library_tags(lib: Any, refs: Sequence[BehaviorRef]) -> list[tuple[str, ...]]:
-    """The tags of each of ``refs`` (for :func:`tag_features`)."""
+    """The tags of each of ``refs`` (for
+    :func:`~kuri_customizer.learning.tagfeatures.tag_features`)."""
     return [tuple(lib.get(r).tags) for r in refs]

@@ -470,12 +470,9 @@ def method_features(
     memo: dict[str, Any],
 ) -> tuple[Features, dict[str, Any]]:
     """One method's features for one fold's people (``fold`` ignored by the FIXED methods)."""
-    from kuri_customizer.evaluation.features import (
-        learned_features,
-        random_projection,
-        text_embeddings,
-    )
+    from kuri_customizer.evaluation.features import learned_features, random_projection
     from kuri_customizer.learning.tagfeatures import balanced, tag_embeddings
+    from kuri_customizer.learning.textmodel import text_embeddings
 
     if method == "tags":
         tag_refs, tag = tag_embeddings(lib, data.modality)

@@ -39,8 +39,8 @@ from kuri_customizer.evaluation.features import (
     random_projection,
     subset_inputs,
     tag_method_features,
-    text_embeddings,
 )
+from kuri_customizer.learning.textmodel import text_embeddings
 from kuri_customizer.names import Modality
 
 NOISE_EPS = (0.0, 0.01, 0.05, 0.1, 0.2, 0.3)

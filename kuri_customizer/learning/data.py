@@ -21,6 +21,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,26 +37,20 @@ LOCAL_CONTEXTS = {"search": "search", "suggestions": "search", "query": "query"}
 
 
 def local_sets(
-    data_dir: Path,
+    events: Any,
     *,
     user: str | None = None,
     modality: Modality | None = None,
     signal: Signal | None = None,
 ) -> list[PresentedSet]:
-    """The store's logged presented sets (oldest first) as :class:`PresentedSet`.
+    """The presented sets ``events`` logged (oldest first) as :class:`PresentedSet`.
 
-    ``line`` holds the store's presented-set id; sets nobody tried from are kept (they give no
-    triplet and are dropped when indexed).
+    ``events`` is the store's read side (``presented_sets(user=, signal=, modality=)``, as
+    :class:`~kuri_customizer.store.queries.StoreReads` has it); the caller opens and closes
+    it. ``line`` holds the store's presented-set id; sets nobody tried from are kept (they give
+    no triplet and are dropped when indexed).
     """
-    from kuri_customizer.store import Store
-
-    store = Store.open(Path(data_dir))
-    try:
-        rows = store.presented_sets(user=user, signal=signal, modality=modality)
-    finally:
-        close = getattr(store, "close", None)
-        if close is not None:
-            close()
+    rows = events.presented_sets(user=user, signal=signal, modality=modality)
     out = []
     for r in rows:
         kind = LOCAL_CONTEXTS.get(r.context)
@@ -81,7 +76,7 @@ def gather_sets(
     modality: Modality,
     signal: Signal | None = None,
     study_dir: Path | None = None,
-    data_dir: Path | None = None,
+    events: Any = None,
     user: str | None = None,
     include_queries: bool = True,
     collection: str | None = None,
@@ -93,7 +88,8 @@ def gather_sets(
         modality: keep this modality's sets.
         signal: keep this signal's sets (None = all).
         study_dir: the study folder (``study`` / ``both``).
-        data_dir: the data directory whose database is read (``local`` / ``both``).
+        events: the store's read side the local sets come from (``local`` / ``both``; see
+            :func:`local_sets`).
         user: local sets of this user only (None = every user).
         include_queries: keep 3-option query sets.
         collection: collection the study's visual/auditory ids resolve in (default ``study``).
@@ -112,9 +108,9 @@ def gather_sets(
             cols[Modality.VISUAL] = cols[Modality.AUDITORY] = collection
         sets += load_explorations(Path(study_dir), collections=cols)
     if source in ("local", "both"):
-        if data_dir is None:
+        if events is None:
             raise KuriError("data directory: needed for --source local/both")
-        sets += local_sets(Path(data_dir), user=user, modality=modality, signal=signal)
+        sets += local_sets(events, user=user, modality=modality, signal=signal)
     kinds = {"search", "query"} if include_queries else {"search"}
     return [
         s

@@ -8,6 +8,7 @@ This is what ``kuri-customizer train`` runs for each (modality, signal) it is as
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ from kuri_customizer.learning.inputs import INPUTS_VERSION, InputTable, library_
 from kuri_customizer.learning.models import FeatureModel, model_name, save_model, user_scope
 from kuri_customizer.learning.train import ProgressFn, TrainConfig, train
 from kuri_customizer.names import Modality, Signal
+from kuri_customizer.store import Store
 
 
 def train_model(
@@ -79,10 +81,13 @@ def train_model(
     """
     root = Path(data_dir)
     table = table if table is not None else library_inputs(root, lib, modality)
-    sets = gather_sets(
-        source=source, modality=modality, signal=signal, study_dir=study_dir, data_dir=root,
-        user=user, include_queries=include_queries, collection=collection,
-    )  # fmt: skip
+    with contextlib.ExitStack() as stack:
+        # the local sets are the store's: open it only for them (a study run creates nothing)
+        events = stack.enter_context(Store.open(root)) if source in ("local", "both") else None
+        sets = gather_sets(
+            source=source, modality=modality, signal=signal, study_dir=study_dir, events=events,
+            user=user, include_queries=include_queries, collection=collection,
+        )  # fmt: skip
     indexed = index_sets(sets, table)
     train_sets, val_sets, held = split_by_user(indexed.sets, val_fraction=val_fraction, seed=seed)
     config = TrainConfig(

@@ -66,6 +66,35 @@ def modality_records(lib: Any, modality: Modality | str) -> tuple[list[BehaviorR
     return result
 
 
+def tag_features(
+    tag_lists: Sequence[Sequence[str]], *, min_count: int = 2, max_tags: int = 512
+) -> tuple[np.ndarray, list[str]]:
+    """Bag-of-tags features: one 0/1 column per tag, rows L2-normalized.
+
+    Args:
+        tag_lists: the tags of each behavior, length N.
+        min_count: tags on fewer behaviors are dropped (they cannot generalize).
+        max_tags: keep at most this many of the most frequent tags.
+
+    Returns:
+        ``(F, vocabulary)``: F of shape (N, t) float32 with unit (or zero) rows.
+    """
+    counts = Counter(t for tags in tag_lists for t in set(tags))
+    # ties broken by name: most_common alone would follow set order, which string hashing
+    # randomizes per process (a different vocabulary, and projection, in every run)
+    ranked = sorted(counts.items(), key=lambda tc: (-tc[1], tc[0]))[:max_tags]
+    vocab = [t for t, c in ranked if c >= min_count]
+    index = {t: i for i, t in enumerate(vocab)}
+    feats = np.zeros((len(tag_lists), len(vocab)), dtype=np.float32)
+    for row, tags in enumerate(tag_lists):
+        for t in tags:
+            j = index.get(t)
+            if j is not None:
+                feats[row, j] = 1.0
+    norms = np.linalg.norm(feats, axis=1, keepdims=True)
+    return feats / np.where(norms > 0, norms, 1.0), vocab
+
+
 def tfidf_bag(tag_lists: Sequence[Sequence[str]], *, min_count: int = 2) -> tuple[Any, list[str]]:
     """TF-IDF bag of tags, rows L2-normalized: ``(F (N, t) sparse CSR, vocabulary)``.
 

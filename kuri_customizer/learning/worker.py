@@ -36,6 +36,7 @@ from kuri_customizer.learning.models import FeatureModel, model_name, save_model
 from kuri_customizer.learning.train import TrainConfig, train
 from kuri_customizer.learning.triplets import triplet_accuracy, validation_triplets
 from kuri_customizer.names import Modality, parse_modality
+from kuri_customizer.store import Store
 
 
 @dataclass(frozen=True)
@@ -197,7 +198,9 @@ class BackgroundTrainer:
         seed = self.seed + self._jobs
         current = default_model(self.data_dir, self.lib, modality, user=user)
         table = library_inputs(self.data_dir, self.lib, modality)
-        sets = index_sets(local_sets(self.data_dir, user=user, modality=modality), table).sets
+        with Store.open(self.data_dir) as store:
+            logged = local_sets(store, user=user, modality=modality)
+        sets = index_sets(logged, table).sets
         k_val = max(1, int(round(self.val_fraction * len(sets))))
         train_sets, val_sets = sets[: len(sets) - k_val], sets[len(sets) - k_val :]
 

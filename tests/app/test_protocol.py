@@ -7,8 +7,8 @@ import pytest
 
 from kuri_customizer.app.protocol import RankingProtocol
 from kuri_customizer.app.session import ClientSession
+from kuri_customizer.app.study_protocol import ranking_candidates
 from kuri_customizer.errors import KuriError, ValidationError
-from kuri_customizer.evaluation.study_protocol import ranking_candidates
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 

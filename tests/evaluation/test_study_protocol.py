@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kuri_customizer.errors import KuriError, ValidationError
-from kuri_customizer.evaluation.study_protocol import (
+from kuri_customizer.app.study_protocol import (
     nearest_to_exemplars,
     plan_ranking_study,
     ranking_candidates,
     super_trial_items,
 )
+from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.library.records import Behavior
 from kuri_customizer.names import BehaviorRef, Modality
 

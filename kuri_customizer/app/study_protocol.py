@@ -1,4 +1,4 @@
-"""Study 2's ranking protocol for one's own participants (CLEA.md, "The paper's evaluation").
+"""Study 2's ranking protocol for one's own participants (docs/evaluation.md, "Populations").
 
 A participant ranks 10 trials of 5 behaviors of one signal and modality. Items of the regular
 trials are nearest neighbours of the designers' final signals (the exemplars) under each
@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, load_final_signals
+from kuri_customizer.learning.tagfeatures import tag_features
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 
 N_TRIALS = 10
@@ -230,8 +232,6 @@ def study_exemplars(
     Kinetic study ids are the built-in kinetic ids; visual and auditory ones live in the
     ``study`` collection the user imported.
     """
-    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, load_final_signals
-
     sig, m = parse_signal(signal), parse_modality(modality)
     coll = DEFAULT_COLLECTIONS[m]
     ids = sorted({i for f in load_final_signals(Path(study_dir)) if f.signal is sig
@@ -265,8 +265,6 @@ def ranking_candidates(
         KuriError: no exemplar is in the library (visual/auditory need the ``study``
             collection imported).
     """
-    from kuri_customizer.evaluation.attributes import tag_features
-
     m = parse_modality(modality)
     refs = _library_refs(lib, m)
     row = {r: i for i, r in enumerate(refs)}
