@@ -21,7 +21,7 @@ CAMERA_POSITION = (0.95, -0.42, 0.55)
 CAMERA_LOOK_AT = (0.0, 0.0, 0.27)
 """Point the initial camera looks at: Kuri's chest."""
 SCREEN_SIZE_M = 0.09
-"""Edge of the chest screen (KURI.md) when the model does not say."""
+"""Edge of the chest screen (docs/robot.md, "The model") when the model does not say."""
 SCREEN_MAX_HZ = 8.0
 """Chest-screen image updates per second sent to a page, at most."""
 SCREEN_VIEW_M = 0.22

@@ -50,7 +50,7 @@ MISLABELLED_LINES: dict[int, Modality] = {
     1542: Modality.AUDITORY,
     2005: Modality.AUDITORY,
 }
-"""File line (1 = header) → the modality the row really holds (see clea-study/README.md)."""
+"""File line (1 = header) → the modality the row really holds (docs/clea.md, "Training data")."""
 
 DEFAULT_COLLECTIONS: dict[Modality, str] = {
     Modality.KINETIC: BUILTIN,

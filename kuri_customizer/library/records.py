@@ -105,8 +105,8 @@ class KineticData:
 
 BehaviorData = VisualData | AuditoryData | KineticData
 
-# Working ranges of Kuri's head joints (radians), from design/KURI.md: the ones the robot's own
-# software uses and the study's movement library clips to.
+# Working ranges of Kuri's head joints (radians; docs/robot.md, "The model"): the ones the
+# robot's own software uses and the study's movement library clips to.
 JOINT_NAMES: tuple[str, str, str] = ("head_1_joint", "head_2_joint", "eyelids_joint")
 JOINT_LABELS: tuple[str, str, str] = ("pan", "tilt", "eyelids")
 JOINT_MIN = np.array([-0.78, -0.92, -0.16])

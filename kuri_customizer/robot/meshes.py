@@ -1,4 +1,4 @@
-"""Triangle meshes of our own primitive-geometry Kuri, generated from the numbers in KURI.md.
+"""Triangle meshes of our own primitive-geometry Kuri (docs/robot.md, "The model").
 
 Every function returns ``(vertices (V, 3) float64 metres, faces (F, 3) int64)`` with
 counter-clockwise faces seen from outside. Nothing here is copied from Mayfield's meshes.
@@ -21,13 +21,13 @@ BODY_PROFILE: tuple[tuple[float, float], ...] = (
     (0.29, 0.110),
     (0.32, 0.094),
 )
-"""Body radius (m) at height z (m) above the bottom of the body, from KURI.md."""
+"""Body radius (m) at height z (m) above the bottom of the body (Kuri's lathe profile)."""
 
 
 def body_radius(z: np.ndarray | float) -> np.ndarray:
     """Radius of the body's lathe profile at height ``z`` (body frame), shape like ``z``.
 
-    A monotone cubic (PCHIP) through the KURI.md points: smooth, and it never bulges past
+    A monotone cubic (PCHIP) through the profile's points: smooth, and it never bulges past
     the measured widest radius.
     """
     from scipy.interpolate import PchipInterpolator

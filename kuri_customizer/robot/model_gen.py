@@ -5,7 +5,7 @@
 
 The description (:func:`kuri_description`) is the single source of truth: links with their
 inertia and visual geometry, and the three head joints with the working ranges and velocity
-limits of ``kuri_customizer.library.records``. Numbers come from ``design/KURI.md``.
+limits of ``kuri_customizer.library.records``; docs/robot.md ("The model") lists its numbers.
 """
 
 from __future__ import annotations

@@ -1,0 +1,191 @@
+"""Which package of kuri_customizer may import which: the picture in docs/architecture.md.
+
+The import graph is read from the source (every ``import`` statement, at module level and
+inside functions alike) and compared with :data:`ALLOWED`, written once here; the list and
+the mermaid chart in docs/architecture.md are generated from the same dict
+(``python tests/test_layering.py`` prints them) and a test checks they agree.
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent.parent / "kuri_customizer"
+ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
+
+CORE = {"__init__", "errors", "names", "paths", "resources", "dbhealth"}
+"""Top-level modules every layer may use: the version, errors, vocabulary, paths, packaged
+files, the database health check."""
+
+ALLOWED: dict[str, set[str]] = {
+    "errors": set(),
+    "names": {"errors"},
+    "paths": {"errors"},
+    "resources": set(),
+    "dbhealth": {"errors"},
+    "library": CORE,
+    "store": CORE,
+    "robot": CORE | {"library"},
+    # learning reads the user's events: the Suggester is handed a store; the training entry
+    # points (pipeline.train_model, worker.BackgroundTrainer) open it from a data directory
+    "learning": CORE | {"library", "store"},
+    "evaluation": CORE | {"library", "store", "learning"},
+    # export.ros2_output drives the simulated robot's ROS 2 middleware and trajectory limits
+    "export": CORE | {"library", "store", "robot"},
+    "app": CORE | {"library", "store", "robot", "learning", "export"},
+    "doctor": CORE | {"library", "store"},
+    "cli": CORE
+    | {"library", "store", "robot", "learning", "evaluation", "export", "app", "doctor"},
+    "__main__": {"cli"},
+    "__init__": set(),
+}
+"""Per part of the package (a subpackage, or a top-level module), the parts it may import."""
+
+HEAVY: dict[str, set[str]] = {
+    "viser": {"app"},
+    "torch": {"learning", "evaluation", "app", "cli"},
+}
+"""The parts that may import viser and torch: the library, the store, the robot and the
+export know nothing of either; only the app knows viser."""
+
+
+def part_of(module: str) -> str:
+    """The part of ``kuri_customizer`` a dotted module name belongs to."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    names = list(rel.parts)
+    return ".".join(names[:-1] if names[-1] == "__init__" else names)
+
+
+def imported_modules(path: Path, *, of: str | None = "kuri_customizer") -> list[tuple[str, int]]:
+    """Every module of package ``of`` (None: of any package) that ``path`` imports, absolute
+    or relative, with its line."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    here = module_name(path).split(".")
+    package = here if path.name == "__init__.py" else here[:-1]
+    out: list[tuple[str, int]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            if module == "kuri_customizer":  # from kuri_customizer import paths, __version__
+                out += [(_submodule(module, a.name), node.lineno) for a in node.names]
+            else:
+                out.append((module, node.lineno))
+    return [(m, n) for m, n in out if of is None or m == of or m.startswith(of + ".")]
+
+
+def _submodule(package: str, name: str) -> str:
+    """``package.name`` when that is a module of the package, else ``package`` (a name
+    defined in its ``__init__``)."""
+    folder = PACKAGE.parent.joinpath(*package.split("."))
+    is_module = (folder / name).is_dir() or (folder / f"{name}.py").is_file()
+    return f"{package}.{name}" if is_module else package
+
+
+def import_graph() -> dict[str, dict[str, list[str]]]:
+    """``graph[a][b]``: the places (``module:line``) where part ``a`` imports part ``b``."""
+    graph: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
+    for path in sorted(PACKAGE.rglob("*.py")):
+        source = module_name(path)
+        a = part_of(source)
+        for module, line in imported_modules(path):
+            b = part_of(module)
+            if b != a:
+                graph[a][b].append(f"{source}:{line}")
+    return graph
+
+
+def diagram() -> str:
+    """The allowed graph as text: each part and what it may import, top layer first."""
+    lines = []
+    for part in sorted(ALLOWED, key=lambda p: (-len(_below(p)), p)):
+        allowed = ALLOWED[part]
+        core = allowed >= CORE
+        names = (["core"] if core else []) + sorted(allowed - CORE if core else allowed)
+        lines.append(f"{part:<10} -> {', '.join(names) or '(nothing)'}")
+    return "\n".join(lines)
+
+
+def mermaid() -> str:
+    """The allowed graph between the layers (``core`` left out: every layer uses it) as a
+    mermaid flowchart, top layer first."""
+    lines = ["flowchart TD"]
+    for part in sorted(ALLOWED, key=lambda p: (-len(_below(p)), p)):
+        if part in CORE or part in ("__init__", "__main__"):
+            continue
+        for uses in sorted(ALLOWED[part] - CORE, key=lambda p: (-len(_below(p)), p)):
+            lines.append(f"    {part} --> {uses}")
+    return "\n".join(lines)
+
+
+def _below(part: str) -> set[str]:
+    seen: set[str] = set()
+    todo = list(ALLOWED[part])
+    while todo:
+        p = todo.pop()
+        if p not in seen:
+            seen.add(p)
+            todo += ALLOWED[p]
+    return seen
+
+
+def test_every_part_of_the_package_is_in_the_allowed_graph():
+    parts = {part_of(module_name(p)) for p in PACKAGE.rglob("*.py")}
+    assert parts == set(ALLOWED), (parts - set(ALLOWED), set(ALLOWED) - parts)
+
+
+def test_the_allowed_graph_has_no_cycle():
+    for part in ALLOWED:
+        assert part not in _below(part), part
+
+
+def test_no_package_imports_one_it_should_not():
+    graph = import_graph()
+    wrong = {
+        f"{a} -> {b}": where
+        for a, targets in graph.items()
+        for b, where in targets.items()
+        if b not in ALLOWED[a]
+    }
+    assert not wrong, wrong
+
+
+def test_only_the_app_knows_viser_and_only_learning_and_above_know_torch():
+    wrong = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        part = part_of(module_name(path))
+        for module, line in imported_modules(path, of=None):
+            top = module.split(".")[0]
+            if top in HEAVY and part not in HEAVY[top]:
+                wrong.append(f"{module_name(path)}:{line} imports {top}")
+    assert not wrong, wrong
+
+
+def test_the_allowed_graph_is_the_one_in_docs_architecture():
+    text = ARCHITECTURE.read_text(encoding="utf-8")
+    assert diagram() in text, "regenerate it: python tests/test_layering.py"
+    assert mermaid() in text, "regenerate it: python tests/test_layering.py"
+
+
+def test_imports_inside_functions_count_too():
+    # the CLI imports each layer inside its command (kuri-customizer --help stays fast)
+    path = PACKAGE / "cli" / "learning_cmd.py"
+    top = {m for m, _ in imported_modules(path) if m == "kuri_customizer.learning.pipeline"}
+    assert top and "learning" in import_graph()["cli"]
+
+
+if __name__ == "__main__":
+    sys.stdout.write(f"```\n{diagram()}\n```\n\n```mermaid\n{mermaid()}\n```\n")
