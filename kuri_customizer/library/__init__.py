@@ -6,7 +6,7 @@ hits = lib.search("look left", modality="kinetic", limit=10)
 data = lib.load(hits[0].ref)            # KineticData, trajectory (T, 3) radians
 """
 
-from kuri_customizer.library.build import clone_data_dir
-from kuri_customizer.library.catalog import Library, ProgressCallback, open_library
+from kuri_customizer.library.build import clone_data_dir, open_library
+from kuri_customizer.library.catalog import Library, ProgressCallback
 
 __all__ = ["Library", "ProgressCallback", "clone_data_dir", "open_library"]

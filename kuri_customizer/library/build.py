@@ -1,4 +1,5 @@
-"""Building the builtin catalog: records per modality, then thumbnails, resumable.
+"""Building the builtin catalog: records per modality, then thumbnails, resumable; and
+:func:`open_library`, which opens a data directory's catalog and builds what is stale.
 
 Each builtin modality is written in one transaction that also stores its source's version
 with ``complete = 1``; a build killed mid-way leaves the previous state (or nothing), and the
@@ -10,7 +11,9 @@ and ``thumbs_complete`` is set when every file is there.
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import shutil
+import sqlite3
 import sys
 import time
 from collections.abc import Iterable
@@ -18,9 +21,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from kuri_customizer import paths
 from kuri_customizer.library import thumbnails
 from kuri_customizer.library.builtin.sources import SOURCE_CLASSES, make_source
 from kuri_customizer.library.catalog import Library, ProgressCallback
+from kuri_customizer.library.db import filter_keys
 from kuri_customizer.names import BUILTIN, MODALITIES, Modality
 
 CHUNK = 48
@@ -141,8 +146,6 @@ def write_records(
 
 def insert_rows(conn: Any, rows: list[tuple], tag_rows: list[list[str]], modality: str) -> None:
     """Insert behavior rows (lib_behaviors column order without rowid) and their tags."""
-    from kuri_customizer.library.db import filter_keys
-
     sql = (
         "INSERT INTO lib_behaviors (collection, coll_order, modality, id, name, tags, description, "
         "source, recipe, duration_s, keys) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
@@ -188,8 +191,6 @@ def build_thumbnails(
     parallel = workers > 1 and len(chunks) > 1 and type(source).__name__ == default_cls
     try:
         if parallel:
-            import multiprocessing as mp
-
             with ProcessPoolExecutor(
                 max_workers=workers, mp_context=mp.get_context("spawn")
             ) as pool:
@@ -235,8 +236,6 @@ _WORKER_SOURCES: dict[str, Any] = {}
 
 
 def _render_chunk(modality: str, folder: str, items: list[tuple[int, dict]]) -> int:
-    from pathlib import Path
-
     m = Modality(modality)
     if modality not in _WORKER_SOURCES:
         _WORKER_SOURCES[modality] = make_source(m)
@@ -266,10 +265,6 @@ def clone_data_dir(src: Path, dst: Path) -> Path:
     Returns:
         ``dst``.
     """
-    import sqlite3
-
-    from kuri_customizer import paths
-
     dst.mkdir(parents=True, exist_ok=True)
     a = sqlite3.connect(str(paths.database_path(src)))
     b = sqlite3.connect(str(paths.database_path(dst)))
@@ -284,3 +279,27 @@ def clone_data_dir(src: Path, dst: Path) -> Path:
         thumbs.mkdir(parents=True, exist_ok=True)
         (thumbs / "builtin").symlink_to(shared, target_is_directory=True)
     return dst
+
+
+def open_library(
+    data_dir: Path | str | None = None,
+    *,
+    build: bool = True,
+    progress: bool = True,
+    on_progress: ProgressCallback | None = None,
+    workers: int = 2,
+) -> Library:
+    """Open the catalog of ``data_dir`` (default: the user data dir), building what is stale.
+
+    Args:
+        data_dir: the data directory (``paths.data_dir`` resolves the default).
+        build: (re)build every builtin modality whose version changed or whose build did not
+            complete, and finish missing thumbnails; False opens what is there.
+        progress: show a tqdm progress bar on stderr while building.
+        on_progress: called as ``on_progress(stage, done, total)`` while building.
+        workers: processes rendering thumbnails.
+    """
+    lib = Library(paths.data_dir(data_dir))
+    if build:
+        build_builtin(lib, progress=progress, on_progress=on_progress, workers=workers)
+    return lib

@@ -21,7 +21,7 @@ import numpy as np
 
 from kuri_customizer import paths
 from kuri_customizer.errors import NotFoundError, ValidationError
-from kuri_customizer.library import db, search
+from kuri_customizer.library import db, search, thumbnails
 from kuri_customizer.library.builtin.sources import make_source
 from kuri_customizer.library.records import (
     AuditoryData,
@@ -311,8 +311,6 @@ class Library:
 
     def thumbnail(self, ref: BehaviorRef | str) -> Path:
         """Path of the PNG summary of ``ref`` (rendered and cached on first use)."""
-        from kuri_customizer.library import thumbnails
-
         b = self.get(ref)
         path = thumbnails.thumbnail_path(self.data_dir, b, self._thumb_version(b))
         if not path.is_file():
@@ -418,29 +416,3 @@ def load_imported(data_dir: Path, b: Behavior) -> BehaviorData:
             return AuditoryData(waveform=z["waveform"], sample_rate=int(z["sample_rate"]))
         times = z["times"] if "times" in z.files and z["times"].size else None
         return KineticData(trajectory=z["trajectory"], rate=float(z["rate"]), times=times)
-
-
-def open_library(
-    data_dir: Path | str | None = None,
-    *,
-    build: bool = True,
-    progress: bool = True,
-    on_progress: ProgressCallback | None = None,
-    workers: int = 2,
-) -> Library:
-    """Open the catalog of ``data_dir`` (default: the user data dir), building what is stale.
-
-    Args:
-        data_dir: the data directory (``paths.data_dir`` resolves the default).
-        build: (re)build every builtin modality whose version changed or whose build did not
-            complete, and finish missing thumbnails; False opens what is there.
-        progress: show a tqdm progress bar on stderr while building.
-        on_progress: called as ``on_progress(stage, done, total)`` while building.
-        workers: processes rendering thumbnails.
-    """
-    lib = Library(paths.data_dir(data_dir))
-    if build:
-        from kuri_customizer.library.build import build_builtin
-
-        build_builtin(lib, progress=progress, on_progress=on_progress, workers=workers)
-    return lib
