@@ -13,6 +13,8 @@ import numpy as np
 
 from kuri_customizer import resources
 from kuri_customizer.errors import NotFoundError
+from kuri_customizer.robot.model_gen import SCREEN_SIZE, screen_frame
+from kuri_customizer.robot.model_writers import matrix_to_wxyz
 
 
 def model_dir() -> Path:
@@ -55,9 +57,6 @@ class ScreenPose(NamedTuple):
 
 def screen_pose() -> ScreenPose:
     """The chest screen's pose in ``body_link`` (the ``screen`` link/body of both files)."""
-    from kuri_customizer.robot.model_gen import SCREEN_SIZE, screen_frame
-    from kuri_customizer.robot.model_writers import matrix_to_wxyz
-
     pos, rot = screen_frame()
     return ScreenPose(pos, matrix_to_wxyz(rot), (float(SCREEN_SIZE[0]), float(SCREEN_SIZE[1])))
 
