@@ -1,4 +1,5 @@
-"""Building the builtin catalog: records per modality, then thumbnails, resumable.
+"""Building the builtin catalog: records per modality, then thumbnails, resumable; and
+:func:`open_library`, which opens a data directory's catalog and builds what is stale.
 
 Each builtin modality is written in one transaction that also stores its source's version
 with ``complete = 1``; a build killed mid-way leaves the previous state (or nothing), and the
@@ -9,9 +10,10 @@ and ``thumbs_complete`` is set when every file is there.
 
 from __future__ import annotations
 
-import importlib
 import json
+import multiprocessing as mp
 import shutil
+import sqlite3
 import sys
 import time
 from collections.abc import Iterable
@@ -19,44 +21,19 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from kuri_customizer import paths
 from kuri_customizer.library import thumbnails
+from kuri_customizer.library.builtin.sources import SOURCE_CLASSES, make_source
 from kuri_customizer.library.catalog import Library, ProgressCallback
+from kuri_customizer.library.db import filter_keys
 from kuri_customizer.names import BUILTIN, MODALITIES, Modality
 
-# Where each builtin source lives; a module that is not there yet is skipped.
-SOURCE_CLASSES: dict[Modality, tuple[str, str]] = {
-    Modality.VISUAL: ("kuri_customizer.library.builtin.visual", "VisualSource"),
-    Modality.AUDITORY: ("kuri_customizer.library.builtin.auditory", "AuditorySource"),
-    Modality.KINETIC: ("kuri_customizer.library.builtin.kinetic", "KineticSource"),
-}
 CHUNK = 48
 
 
-def make_source(modality: Modality) -> Any | None:
-    """Instantiate the builtin source of ``modality``; None when its module is absent."""
-    module_name, cls_name = SOURCE_CLASSES[modality]
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name == module_name:
-            return None
-        raise
-    cls = getattr(module, cls_name, None)
-    return cls() if cls is not None else None
-
-
 def available_sources(lib: Library) -> list[Any]:
-    """The builtin sources that exist, in modality order."""
-    out = []
-    for m in MODALITIES:
-        try:
-            out.append(lib.source(m))
-        except Exception as exc:  # noqa: BLE001 - a missing generator must not stop the others
-            from kuri_customizer.errors import NotFoundError
-
-            if not isinstance(exc, NotFoundError):
-                raise
-    return out
+    """The library's builtin sources, in modality order."""
+    return [lib.source(m) for m in MODALITIES]
 
 
 def _state(lib: Library, modality: Modality) -> tuple[str | None, bool, bool]:
@@ -89,7 +66,7 @@ def build_builtin(
         workers: processes rendering thumbnails (1 = in this process).
         force: rebuild records and thumbnails even when current.
         thumbs: also render missing thumbnails.
-        sources: build only these sources (default: every builtin source that exists).
+        sources: build only these sources (default: every builtin source).
     """
     report: dict[str, Any] = {}
     for source in available_sources(lib) if sources is None else list(sources):
@@ -169,8 +146,6 @@ def write_records(
 
 def insert_rows(conn: Any, rows: list[tuple], tag_rows: list[list[str]], modality: str) -> None:
     """Insert behavior rows (lib_behaviors column order without rowid) and their tags."""
-    from kuri_customizer.library.db import filter_keys
-
     sql = (
         "INSERT INTO lib_behaviors (collection, coll_order, modality, id, name, tags, description, "
         "source, recipe, duration_s, keys) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
@@ -212,12 +187,10 @@ def build_thumbnails(
     if on_progress:
         on_progress(stage, done, total)
     chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
-    default_cls = SOURCE_CLASSES[m][1]
+    default_cls = SOURCE_CLASSES[m].__name__
     parallel = workers > 1 and len(chunks) > 1 and type(source).__name__ == default_cls
     try:
         if parallel:
-            import multiprocessing as mp
-
             with ProcessPoolExecutor(
                 max_workers=workers, mp_context=mp.get_context("spawn")
             ) as pool:
@@ -263,8 +236,6 @@ _WORKER_SOURCES: dict[str, Any] = {}
 
 
 def _render_chunk(modality: str, folder: str, items: list[tuple[int, dict]]) -> int:
-    from pathlib import Path
-
     m = Modality(modality)
     if modality not in _WORKER_SOURCES:
         _WORKER_SOURCES[modality] = make_source(m)
@@ -294,10 +265,6 @@ def clone_data_dir(src: Path, dst: Path) -> Path:
     Returns:
         ``dst``.
     """
-    import sqlite3
-
-    from kuri_customizer import paths
-
     dst.mkdir(parents=True, exist_ok=True)
     a = sqlite3.connect(str(paths.database_path(src)))
     b = sqlite3.connect(str(paths.database_path(dst)))
@@ -312,3 +279,27 @@ def clone_data_dir(src: Path, dst: Path) -> Path:
         thumbs.mkdir(parents=True, exist_ok=True)
         (thumbs / "builtin").symlink_to(shared, target_is_directory=True)
     return dst
+
+
+def open_library(
+    data_dir: Path | str | None = None,
+    *,
+    build: bool = True,
+    progress: bool = True,
+    on_progress: ProgressCallback | None = None,
+    workers: int = 2,
+) -> Library:
+    """Open the catalog of ``data_dir`` (default: the user data dir), building what is stale.
+
+    Args:
+        data_dir: the data directory (``paths.data_dir`` resolves the default).
+        build: (re)build every builtin modality whose version changed or whose build did not
+            complete, and finish missing thumbnails; False opens what is there.
+        progress: show a tqdm progress bar on stderr while building.
+        on_progress: called as ``on_progress(stage, done, total)`` while building.
+        workers: processes rendering thumbnails.
+    """
+    lib = Library(paths.data_dir(data_dir))
+    if build:
+        build_builtin(lib, progress=progress, on_progress=on_progress, workers=workers)
+    return lib
