@@ -6,15 +6,18 @@ import contextlib
 import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kuri_customizer import paths
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
 
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import BehaviorReader
+
 
 def export(
     data_dir: Path,
-    library: Any,
+    library: BehaviorReader | None,
     user: str,
     finals: dict[Signal, dict[Modality, BehaviorRef | None]],
 ) -> tuple[str, bytes, Path]:

@@ -12,7 +12,7 @@ import html
 import threading
 import traceback
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app import panels
 from kuri_customizer.app.history import HistoryPanel
@@ -22,6 +22,9 @@ from kuri_customizer.app.session import ClientSession
 from kuri_customizer.app.suggestpanel import SuggestionsPanel
 from kuri_customizer.errors import KuriError
 from kuri_customizer.names import MODALITIES, SIGNALS, Signal, parse_signal
+
+if TYPE_CHECKING:
+    from viser import ClientHandle
 
 NEW_PROFILE = "(new profile)"
 
@@ -53,14 +56,16 @@ class Page:
 
     def __init__(
         self,
-        client: Any,
+        client: ClientHandle,
         services: Services,
         *,
         default_user: str | None = None,
         on_change: Callable[[Page, str], None] | None = None,
     ) -> None:
         self.client = client
-        self.gui = client.gui
+        # The panels pass icon and colour names as plain strings and set values on handles
+        # viser types read-only, so the GUI stays untyped here (the client is typed).
+        self.gui: Any = client.gui
         self.services = services
         self.default_user = default_user
         self._on_change = on_change
@@ -143,9 +148,7 @@ class Page:
             if not self._closed:
                 self.session.player = player
                 return
-        close = getattr(player, "close", None)  # the page closed while the player started
-        if close is not None:
-            close()
+        player.close()  # the page closed while the player started
 
     def _set_audio(self, content: str) -> None:
         if self.built:
@@ -381,8 +384,6 @@ class Page:
         if player is not None:
             with contextlib.suppress(Exception):
                 player.stop()
-            close = getattr(player, "close", None)
-            if close is not None:
-                with contextlib.suppress(Exception):
-                    close()
+            with contextlib.suppress(Exception):
+                player.close()
         self.session.close()

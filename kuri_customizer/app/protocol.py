@@ -13,7 +13,7 @@ import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from kuri_customizer.evaluation.study_protocol import (
     super_trial_items,
 )
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
+
+if TYPE_CHECKING:
+    from kuri_customizer.store.protocols import EventReads
 
 
 @dataclass
@@ -90,7 +93,7 @@ class RankingProtocol:
             self._plans[user] = plan_ranking_study(cands, rng=rng, n_trials=self.n_trials)
         return self._plans[user]
 
-    def answers(self, store: Any, user: str) -> dict[int, Answer]:
+    def answers(self, store: EventReads, user: str) -> dict[int, Answer]:
         """Trials the user already ranked (trial → (worst → best, conditions))."""
         out: dict[int, Answer] = {}
         for r in store.rankings(user=user, signal=self.signal, modality=self.modality):
@@ -98,12 +101,14 @@ class RankingProtocol:
                 out[int(r.trial)] = (list(r.worst_to_best), list(r.conditions))
         return out
 
-    def next_trial(self, store: Any, user: str) -> int | None:
+    def next_trial(self, store: EventReads, user: str) -> int | None:
         """The first trial not ranked yet, or None when the session is complete."""
         done = self.answers(store, user)
         return next((t for t in range(self.n_trials) if t not in done), None)
 
-    def items(self, store: Any, user: str) -> tuple[int, list[tuple[BehaviorRef, str | None]]]:
+    def items(
+        self, store: EventReads, user: str
+    ) -> tuple[int, list[tuple[BehaviorRef, str | None]]]:
         """The next trial's number and its (ref, condition) items in display order.
 
         Raises:

@@ -9,49 +9,35 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 
 from kuri_customizer.app import media
 from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL, AuditoryData
 
+if TYPE_CHECKING:
+    from viser import ClientHandle
+
 CAMERA_POSITION = (0.95, -0.42, 0.55)
 """Initial camera (metres, world frame): in front of Kuri, a little to its right, above."""
 CAMERA_LOOK_AT = (0.0, 0.0, 0.27)
 """Point the initial camera looks at: Kuri's chest."""
-SCREEN_SIZE_M = 0.09
-"""Edge of the chest screen (KURI.md) when the model does not say."""
 SCREEN_MAX_HZ = 8.0
 """Chest-screen image updates per second sent to a page, at most."""
 SCREEN_VIEW_M = 0.22
 """Distance of the "look at the screen" camera from the screen's centre."""
 
 
-def _screen_frame(pose: Any) -> tuple[np.ndarray, np.ndarray, float]:
-    """(position (3,), wxyz (4,), size m) from what ``robot.model.screen_pose()`` returns.
+class ScreenFrame(TypedDict):
+    """The chest screen in the scene's (floor) frame (``Services.robot_model`` makes it)."""
 
-    Accepts an object with ``position``/``wxyz`` (and optional ``size``/``width``), a
-    ``(position, wxyz[, size])`` tuple, or a 4×4 homogeneous transform.
-    """
-    import viser.transforms as tf
-
-    size = SCREEN_SIZE_M
-    if hasattr(pose, "position") and hasattr(pose, "wxyz"):
-        pos, wxyz = np.asarray(pose.position, float), np.asarray(pose.wxyz, float)
-        size = float(getattr(pose, "size", None) or getattr(pose, "width", None) or size)
-    elif isinstance(pose, dict):
-        pos, wxyz = np.asarray(pose["position"], float), np.asarray(pose["wxyz"], float)
-        size = float(pose.get("size", size))
-    elif isinstance(pose, (tuple, list)) and len(pose) in (2, 3):
-        pos, wxyz = np.asarray(pose[0], float), np.asarray(pose[1], float)
-        if len(pose) == 3:
-            size = float(pose[2])
-    else:
-        mat = np.asarray(pose, float)
-        pos = mat[:3, 3]
-        wxyz = tf.SO3.from_matrix(mat[:3, :3]).wxyz
-    return pos, wxyz, size
+    position: list[float]
+    """Centre of the image plane (m)."""
+    wxyz: np.ndarray
+    """(4,) rotation floor ← screen (viser's image axes)."""
+    size: float
+    """Edge of the (square) image (m)."""
 
 
 def screen_camera(
@@ -95,10 +81,10 @@ class RobotScene:
     Args:
         client: The viser ``ClientHandle`` whose scene this is.
         urdf: Path of the Kuri URDF.
-        screen_pose: What ``robot.model.screen_pose()`` returns.
+        screen_pose: Where the chest screen is (``Services.robot_model``).
     """
 
-    def __init__(self, client: Any, *, urdf: Path, screen_pose: Any) -> None:
+    def __init__(self, client: ClientHandle, *, urdf: Path, screen_pose: ScreenFrame) -> None:
         from viser.extras import ViserUrdf
 
         self.client = client
@@ -119,7 +105,9 @@ class RobotScene:
         names = list(self.urdf.get_actuated_joint_names())
         self._index = [names.index(n) if n in names else -1 for n in JOINT_NAMES]
         self._cfg = np.zeros(len(names))
-        pos, wxyz, size = _screen_frame(screen_pose)
+        pos = np.asarray(screen_pose["position"], float)
+        wxyz = np.asarray(screen_pose["wxyz"], float)
+        size = float(screen_pose["size"])
         self.screen_view = screen_camera(pos, wxyz)
         self.screen = scene.add_image(
             "/kuri_screen",

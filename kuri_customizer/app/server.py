@@ -17,11 +17,14 @@ import secrets
 import threading
 import urllib.parse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app.page import Page
 from kuri_customizer.app.services import LibraryStatus, Services
 from kuri_customizer.errors import KuriError
+
+if TYPE_CHECKING:
+    from viser import ClientHandle
 
 TOKEN_PATH = "/kuri-token-"
 
@@ -167,7 +170,7 @@ class AppServer:
         return self.services.wait_ready(timeout) and self.services.status.ready
 
     # ---------------------------------------------------------------- clients
-    def _authorized(self, client: Any) -> bool:
+    def _authorized(self, client: ClientHandle) -> bool:
         if self.token is None:
             return True
         try:
@@ -177,7 +180,7 @@ class AppServer:
             return False
         return secrets.compare_digest(path.partition("?")[0], TOKEN_PATH + self.token)
 
-    def _connect(self, client: Any) -> None:
+    def _connect(self, client: ClientHandle) -> None:
         if self._stopped:
             return
         if not self._authorized(client):
@@ -192,7 +195,7 @@ class AppServer:
             page.build()
         threading.Thread(target=page.start_player, daemon=True).start()
 
-    def _hang_up(self, client: Any) -> None:
+    def _hang_up(self, client: ClientHandle) -> None:
         """Close the websocket of a page that did not present the token."""
         import asyncio
 
@@ -202,7 +205,7 @@ class AppServer:
                 conn.close(1008, "access token required"), self.server.get_event_loop()
             )
 
-    def _disconnect(self, client: Any) -> None:
+    def _disconnect(self, client: ClientHandle) -> None:
         """A page left: stop and free its player (physics, threads), end its store session,
         drop the user's cached suggester when no other page of theirs is open, and hand the
         freed memory back to the system."""
@@ -220,9 +223,8 @@ class AppServer:
                 still_open = user is not None and any(
                     p.session.user == user for p in self.pages.values()
                 )
-            release = getattr(self.services, "release_user", None)
-            if user is not None and not still_open and release is not None:
-                release(user)
+            if user is not None and not still_open:
+                self.services.release_user(user)
         release_memory()
 
     def _progress(self, status: LibraryStatus) -> None:

@@ -14,12 +14,19 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app import gallery
 from kuri_customizer.errors import KuriError
-from kuri_customizer.library.records import Behavior
+from kuri_customizer.library.records import Behavior, BehaviorData
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
+
+if TYPE_CHECKING:
+    from kuri_customizer.app.scene import ScreenFrame
+    from kuri_customizer.library.protocols import LibraryCatalog
+    from kuri_customizer.robot.outputs import PlayerOutput
+    from kuri_customizer.robot.player import Player
+    from kuri_customizer.store.protocols import EventLog
 
 RESULT_LIMIT = 100
 """The most options one explore list shows (the study's search list length)."""
@@ -79,17 +86,17 @@ class Services:
         *,
         backend: str = "mujoco",
         speaker: bool = False,
-        library: Any = None,
-        store: Any = None,
-        player_factory: Callable[[list[Any]], Any] | None = None,
+        library: LibraryCatalog | None = None,
+        store: EventLog | None = None,
+        player_factory: Callable[[list[PlayerOutput]], Player] | None = None,
         suggester_factory: Callable[[str], Any] | None = None,
         learning: bool = True,
     ) -> None:
         self.data_dir = Path(data_dir)
         self.backend = backend
         self.speaker = speaker
-        self.library = library
-        self.store = store
+        self.library: LibraryCatalog | None = library
+        self.store: EventLog | None = store
         self._player_factory = player_factory
         self.status = LibraryStatus(ready=library is not None)
         self._ready = threading.Event()
@@ -158,67 +165,81 @@ class Services:
         """Block until :meth:`open` finished (successfully or not)."""
         return self._ready.wait(timeout)
 
+    @property
+    def catalog(self) -> LibraryCatalog:
+        """The open library (RuntimeError before :meth:`open` opened it)."""
+        if self.library is None:
+            raise RuntimeError("the behavior library is not open yet")
+        return self.library
+
+    @property
+    def events(self) -> EventLog:
+        """The open store (RuntimeError before :meth:`open` opened it)."""
+        if self.store is None:
+            raise RuntimeError("the store is not open yet")
+        return self.store
+
     # ----------------------------------------------------------------- library
     def search(
         self, modality: Modality, query: str = "", tags: Sequence[str] = ()
     ) -> list[Behavior]:
         """Up to :data:`RESULT_LIMIT` behaviors of ``modality`` by relevance."""
         return list(
-            self.library.search(query, modality=modality, tags=tuple(tags), limit=RESULT_LIMIT)
+            self.catalog.search(query, modality=modality, tags=tuple(tags), limit=RESULT_LIMIT)
         )
 
     def tags(self, modality: Modality, *, limit: int = 60) -> list[str]:
         """The most used tags of a modality, most used first."""
-        pairs = sorted(self.library.all_tags(modality), key=lambda p: (-p[1], p[0]))
+        pairs = sorted(self.catalog.all_tags(modality), key=lambda p: (-p[1], p[0]))
         return [tag for tag, _ in pairs[:limit]]
 
     def behavior(self, ref: BehaviorRef) -> Behavior:
         """The record of ``ref`` (NotFoundError when unknown)."""
-        return self.library.get(ref)
+        return self.catalog.get(ref)
 
-    def load(self, ref: BehaviorRef) -> Any:
+    def load(self, ref: BehaviorRef) -> BehaviorData:
         """The data of ``ref`` (VisualData, AuditoryData or KineticData)."""
-        return self.library.load(ref)
+        return self.catalog.load(ref)
 
     def thumbnail_path(self, ref: BehaviorRef) -> Path:
         """The cached PNG summary of ``ref``."""
-        return Path(self.library.thumbnail(ref))
+        return Path(self.catalog.thumbnail(ref))
 
     # ------------------------------------------------------------------- store
     def user(self, name: str) -> str:
         """Create (if needed) the profile ``name``; returns its name."""
-        return self.store.user(name, create=True).name
+        return self.events.user(name, create=True).name
 
     def users(self) -> list[str]:
         """Every profile name."""
-        return [u.name if hasattr(u, "name") else str(u) for u in self.store.list_users()]
+        return [u.name for u in self.events.list_users()]
 
     def last_user(self) -> str | None:
         """The profile opened last on this data directory (survives reloads and restarts)."""
-        return self.store.last_user()
+        return self.events.last_user()
 
     def ui_state(self, user: str) -> dict:
         """Where ``user`` was on the page."""
-        return dict(self.store.ui_state(user) or {})
+        return dict(self.events.ui_state(user) or {})
 
     def set_ui_state(self, user: str, state: dict) -> None:
         """Remember where ``user`` is on the page."""
-        self.store.set_ui_state(user, state)
+        self.events.set_ui_state(user, state)
 
     def start_session(self, user: str, *, client: str) -> int:
         """Record that a page started working for ``user``; returns the session id."""
-        return int(self.store.start_session(user, client=client))
+        return int(self.events.start_session(user, client=client))
 
     def end_session(self, session_id: int) -> None:
         """Record that the page closed."""
-        self.store.end_session(session_id)
+        self.events.end_session(session_id)
 
     def log_search(
         self, user: str, signal: Signal, modality: Modality, query: str, tags, *, session=None
     ) -> int:
         """Commit a search; returns its id."""
         return int(
-            self.store.log_search(user, signal, modality, query, list(tags), session=session)
+            self.events.log_search(user, signal, modality, query, list(tags), session=session)
         )
 
     def log_presented(
@@ -234,7 +255,7 @@ class Services:
     ) -> int:
         """Commit the set of options a page shows; returns its id."""
         return int(
-            self.store.log_presented(
+            self.events.log_presented(
                 user,
                 signal,
                 modality,
@@ -247,7 +268,7 @@ class Services:
 
     def log_try(self, user: str, presented_id: int, ref: BehaviorRef) -> int:
         """Commit an exploratory action (a try on the robot)."""
-        event = int(self.store.log_try(user, presented_id, ref))
+        event = int(self.events.log_try(user, presented_id, ref))
         self._notify_trainer(user, ref.modality)
         return event
 
@@ -256,7 +277,7 @@ class Services:
     ) -> int:
         """Commit a quick-choice answer (``choice`` None = none of these)."""
         return int(
-            self.store.log_query_answer(
+            self.events.log_query_answer(
                 user,
                 signal,
                 modality,
@@ -272,7 +293,7 @@ class Services:
     ) -> int:
         """Commit a ranking, worst first (``trial``/``conditions`` in protocol mode)."""
         return int(
-            self.store.log_ranking(
+            self.events.log_ranking(
                 user,
                 signal,
                 modality,
@@ -285,11 +306,11 @@ class Services:
 
     def finalize(self, user: str, signal: Signal, modality: Modality, ref, *, session=None) -> int:
         """Commit the final choice (or None) of one modality of one signal."""
-        return int(self.store.finalize(user, signal, modality, ref, session=session))
+        return int(self.events.finalize(user, signal, modality, ref, session=session))
 
     def final_signals(self, user: str) -> dict[Signal, dict[Modality, BehaviorRef | None]]:
         """Every finalized modality per signal (a modality absent = not decided yet)."""
-        return self.store.final_signals(user)
+        return self.events.final_signals(user)
 
     def first_unfinished_signal(self, user: str) -> Signal:
         """The first signal with a modality not finalized yet (idle when all are done)."""
@@ -300,32 +321,32 @@ class Services:
         return SIGNALS[0]
 
     # ------------------------------------------------------------------- robot
-    def make_player(self, outputs: list[Any]) -> Any:
+    def make_player(self, outputs: list[PlayerOutput]) -> Player:
         """A signal player driving the physics backend, with ``outputs`` attached."""
         if self._player_factory is not None:
             return self._player_factory(outputs)
         from kuri_customizer.robot.player import SignalPlayer
 
-        outs = list(outputs)
+        outs: list[PlayerOutput] = list(outputs)
         if self.speaker:
             outs.append(self._speaker_output())
         return SignalPlayer(backend=self.backend, outputs=outs, control_hz=30.0, realtime=True)
 
-    def _speaker_output(self) -> Any:
+    def _speaker_output(self) -> PlayerOutput:
         from kuri_customizer.robot.speaker import SpeakerOutput
 
         return SpeakerOutput()
 
-    def robot_model(self) -> tuple[Path, Any]:
-        """The Kuri URDF path and the chest screen pose (see :func:`screen_pose`)."""
+    def robot_model(self) -> tuple[Path, ScreenFrame]:
+        """The Kuri URDF path and the chest screen in the floor frame (from
+        :func:`~kuri_customizer.robot.model.screen_pose`, which is in ``body_link``)."""
         from kuri_customizer.robot import model
 
         pose = model.screen_pose()
         # The pose is in body_link; the scene's root is the floor (base_footprint).
-        lift = float(getattr(model, "BODY_LINK_HEIGHT", 0.045))
+        lift = model.BODY_LINK_HEIGHT
         position = [float(pose.position[0]), float(pose.position[1]), pose.position[2] + lift]
-        size = pose.size[0] if isinstance(pose.size, (tuple, list)) else pose.size
-        return model.urdf_path(), {"position": position, "wxyz": pose.wxyz, "size": size}
+        return model.urdf_path(), {"position": position, "wxyz": pose.wxyz, "size": pose.size[0]}
 
     # ---------------------------------------------------------------- learning
     # The learning layer can be slow the first time a (user, signal, modality) is used (it
@@ -346,7 +367,7 @@ class Services:
             except ImportError:
                 suggester = None
             else:
-                suggester = default_suggester(self.store, self.data_dir, self.library, user=user)
+                suggester = default_suggester(self.events, self.data_dir, self.catalog, user=user)
             self._suggesters[user] = suggester
             return suggester
 
@@ -437,8 +458,7 @@ class Services:
             if ready and self._learn_lock.acquire(timeout=0.5):
                 try:
                     refs = gallery.default_refs(suggester, signal, modality, RESULT_LIMIT)
-                    many = getattr(self.library, "get_many", None)
-                    return list(many(refs)) if many else [self.behavior(r) for r in refs]
+                    return self.catalog.get_many(refs)
                 except KuriError:
                     pass
                 finally:

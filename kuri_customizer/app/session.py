@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 import zlib
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app.services import Services
 from kuri_customizer.errors import KuriError, ValidationError
@@ -25,6 +25,10 @@ from kuri_customizer.names import (
     parse_modality,
     parse_signal,
 )
+
+if TYPE_CHECKING:
+    from kuri_customizer.app.protocol import RankingProtocol
+    from kuri_customizer.robot.player import Player
 
 RANK_SIZE = 5
 """Options in one ranking."""
@@ -69,11 +73,13 @@ class ClientSession:
 
     Args:
         services: The app's access to the other layers.
-        player: Something with ``play(visual=, auditory=, kinetic=, info=)`` and ``stop()``;
-            set later with :attr:`player` when the scene is ready.
+        player: The page's robot player; set later with :attr:`player` when the scene is
+            ready.
     """
 
-    def __init__(self, services: Services, *, player: Any = None, client: str = "") -> None:
+    def __init__(
+        self, services: Services, *, player: Player | None = None, client: str = ""
+    ) -> None:
         self.services = services
         self.player = player
         self.client = client
@@ -90,7 +96,7 @@ class ClientSession:
         self.suggested: OptionSet | None = None
         self.candidates: dict[Signal, dict[Modality, BehaviorRef]] = {s: {} for s in SIGNALS}
         self.now_playing: list[BehaviorRef] = []
-        self.protocol: Any = None
+        self.protocol: RankingProtocol | None = None
         """A :class:`~kuri_customizer.app.protocol.RankingProtocol` in protocol mode."""
         self._asked = 0
         self._lock = threading.RLock()
@@ -390,7 +396,7 @@ class ClientSession:
         with self._lock:
             user = self._need_user()
             if self.protocol is not None:
-                return self._protocol_ranking(user)
+                return self._protocol_ranking(user, self.protocol)
             m = parse_modality(modality or self.modality)
             # informative and diverse when the learning layer is ready (gallery.rank_refs)
             picked: list[Behavior] = self.services.rank_options(user, self.signal, m, RANK_SIZE)
@@ -423,12 +429,11 @@ class ClientSession:
         """The next protocol trial (0-based), None when complete or not in protocol mode."""
         if self.protocol is None or self.user is None:
             return None
-        return self.protocol.next_trial(self.services.store, self.user)
+        return self.protocol.next_trial(self.services.events, self.user)
 
-    def _protocol_ranking(self, user: str) -> RankState:
-        p = self.protocol
+    def _protocol_ranking(self, user: str, p: RankingProtocol) -> RankState:
         self.signal, self.modality = p.signal, p.modality
-        trial, items = p.items(self.services.store, user)
+        trial, items = p.items(self.services.events, user)
         opts = OptionSet("ranking", [self.services.behavior(r) for r, _ in items])
         opts.presented_id = self.services.log_presented(
             user, p.signal, p.modality, opts.refs, context="ranking", session=self.session_id
@@ -508,7 +513,8 @@ class ClientSession:
         with self._lock:
             user = self._need_user()
             per = {r.modality: r for r in refs}
-            self.services.store.finalize_many(user, {self.signal: per}, session=self.session_id)
+            kept: dict[Modality, BehaviorRef | None] = dict(per)
+            self.services.events.finalize_many(user, {self.signal: kept}, session=self.session_id)
             self.candidates[self.signal].update(per)
             self._save()
         self.play_whole_signal()
@@ -519,7 +525,7 @@ class ClientSession:
         (ref, unix time)."""
         user = self._need_user()
         seen: dict[BehaviorRef, float] = {}
-        for ps in self.services.store.presented_sets(user=user, signal=self.signal):
+        for ps in self.services.events.presented_sets(user=user, signal=self.signal):
             for ref, t in ps.tries:
                 seen[ref] = max(t, seen.get(ref, 0.0))
         return sorted(seen.items(), key=lambda kv: -kv[1])[:limit]
@@ -540,7 +546,7 @@ class ClientSession:
         model too: the cached suggester is dropped and rebuilt from the store on next use."""
         with self._lock:
             user = self._need_user()
-            done = self.services.store.undo_last(user, self.signal)
+            done = self.services.events.undo_last(user, self.signal)
             if done is not None and done[0] == "answer":
                 self.services.release_user(user)
             self._save()

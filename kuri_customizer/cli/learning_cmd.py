@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -23,6 +23,9 @@ from kuri_customizer.names import (
     parse_modality,
     parse_signal,
 )
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 
 def _modalities(text: str) -> list[Modality]:
@@ -171,7 +174,13 @@ def train_cmd(
 
 
 def _needed_inputs(
-    root: Path, lib: Any, modality: Modality, source: str, collection: str | None, *, quiet: bool
+    root: Path,
+    lib: LibraryReader,
+    modality: Modality,
+    source: str,
+    collection: str | None,
+    *,
+    quiet: bool,
 ) -> Any:
     """Encoder inputs of the items a run can use, computed with a progress bar.
 

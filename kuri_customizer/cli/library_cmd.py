@@ -13,13 +13,16 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
 from kuri_customizer.errors import KuriError, NotFoundError
 from kuri_customizer.names import BehaviorRef, parse_modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.catalog import Library
 
 lib_app = typer.Typer(help="Build, search and extend the behavior library.", no_args_is_help=True)
 
@@ -99,7 +102,7 @@ def stats_cmd(data_dir: DataDirOpt = None, json_out: JsonOpt = False) -> None:
     typer.echo(f"version {stats['version']}")
 
 
-def _check_collection(lib: Any, collection: str | None) -> None:
+def _check_collection(lib: Library, collection: str | None) -> None:
     """An unknown ``--collection`` is an error, not an empty result."""
     if collection is None:
         return

@@ -16,13 +16,16 @@ import math
 import sys
 import warnings
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
 from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.names import Modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.robot.player import SignalPlayer
 
 robot_app = typer.Typer(
     help="The simulated Kuri: tracking checks of the head controller, a ROS 2 robot node.",
@@ -427,7 +430,7 @@ def _one_line_warning(message: Any, category: Any, *args: Any, **kwargs: Any) ->
 
 
 def _run_player(
-    player: Any,
+    player: SignalPlayer,
     visual: Any,
     auditory: Any,
     kinetic: Any,

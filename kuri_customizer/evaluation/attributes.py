@@ -11,20 +11,18 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from kuri_customizer.errors import KuriError
 from kuri_customizer.names import BehaviorRef, Modality
 
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
+
 MAX_CATEGORIES = 32
 """A recipe field with more distinct values keeps its 32 most frequent ones (plus "other")."""
-
-
-class _HasRecipe(Protocol):
-    recipe: dict
-    tags: tuple[str, ...]
 
 
 def _flatten(recipe: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -133,7 +131,7 @@ def tag_features(
 
 
 def recipe_attributes(
-    lib: Any, modality: Modality | str, *, collection: str | None = None
+    lib: LibraryReader, modality: Modality | str, *, collection: str | None = None
 ) -> tuple[list[BehaviorRef], np.ndarray, list[str]]:
     """Attributes of every behavior of one modality of a library (``open_library``'s object).
 
@@ -152,7 +150,7 @@ def recipe_attributes(
     refs = list(lib.refs(mod, collection=collection)) if collection else list(lib.refs(mod))
     if not refs:
         raise KuriError(f"library: no {mod.value} behaviors; build the library first")
-    records: list[_HasRecipe] = list(lib.get_many(refs))
+    records = lib.get_many(refs)
     A, cols = attributes_from_recipes([dict(b.recipe or {}) for b in records])
     if A.shape[1] == 0:
         tags_a, vocab = tag_features([b.tags for b in records], min_count=1)
@@ -160,6 +158,6 @@ def recipe_attributes(
     return refs, A, cols
 
 
-def library_tags(lib: Any, refs: Sequence[BehaviorRef]) -> list[tuple[str, ...]]:
+def library_tags(lib: LibraryReader, refs: Sequence[BehaviorRef]) -> list[tuple[str, ...]]:
     """The tags of each of ``refs`` (for :func:`tag_features`)."""
     return [tuple(lib.get(r).tags) for r in refs]

@@ -29,6 +29,7 @@ from __future__ import annotations
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -38,6 +39,9 @@ from kuri_customizer.evaluation import metrics
 from kuri_customizer.evaluation.protocol import EvalParticipant, RewardFitter
 from kuri_customizer.evaluation.ranking import split_pairs
 from kuri_customizer.names import Modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.learning.encoders import FeatureNet
 
 N_SAMPLES = 10_000
 """Fixed unit-ball samples of the linear learner."""
@@ -96,7 +100,7 @@ class AuthorsGRUTrunk(nn.Module):
         return h.permute(1, 0, 2).reshape(x.shape[0], -1)
 
 
-def authors_net(modality: Modality, dim: int, method: str, *, seed: int) -> nn.Module | None:
+def authors_net(modality: Modality, dim: int, method: str, *, seed: int) -> FeatureNet | None:
     """The network a learned method trains under this protocol (None = our default one).
 
     Kinetic: :class:`AuthorsGRUTrunk` as the encoder, its output the features (no MLP head); the

@@ -15,7 +15,7 @@ import csv
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from kuri_customizer.names import (
     parse_modality,
     parse_signal,
 )
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 
 @dataclass
@@ -69,7 +72,7 @@ def _index_and_split(sets: Sequence[Any], table: Any, *, seed: int) -> tuple[lis
 
 
 def _library_texts(
-    lib: Any, refs: Sequence[BehaviorRef]
+    lib: LibraryReader, refs: Sequence[BehaviorRef]
 ) -> tuple[list[tuple[str, ...]], list[str]]:
     tags, texts = [], []
     for b in lib.get_many(refs):
@@ -79,7 +82,7 @@ def _library_texts(
 
 
 def study_dataset(
-    lib: Any, table: Any, study_dir: Path, modality: Modality, *, seed: int = 0
+    lib: LibraryReader, table: Any, study_dir: Path, modality: Modality, *, seed: int = 0
 ) -> Dataset:
     """The study's designers (training) and ranking participants (evaluation) for a modality.
 
@@ -135,7 +138,7 @@ def study_dataset(
 
 
 def simulated_dataset(
-    lib: Any,
+    lib: LibraryReader,
     table: Any,
     modality: Modality,
     *,
@@ -218,7 +221,7 @@ def _split_refs(text: str, *, field: str) -> tuple[BehaviorRef, ...]:
 
 
 def export_dataset(
-    lib: Any, table: Any, export_dir: Path, modality: Modality, *, seed: int = 0
+    lib: LibraryReader, table: Any, export_dir: Path, modality: Modality, *, seed: int = 0
 ) -> Dataset:
     """The tool's own ``study export`` CSVs (docs/data-schema.md) as an evaluation dataset.
 

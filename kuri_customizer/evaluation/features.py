@@ -14,12 +14,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from kuri_customizer.errors import KuriError
 from kuri_customizer.names import Modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 LEARNED = ("random", "ae", "vae", "clea", "clea+ae", "clea+vae")
 BASELINES = ("tags", "text", "oracle")
@@ -77,7 +80,7 @@ def training_flag(info: dict[str, Any], *, min_steps: int) -> str:
 
 def subset_inputs(
     data_dir: Any,
-    lib: Any,
+    lib: LibraryReader,
     modality: Modality,
     refs: Sequence[Any],
     *,

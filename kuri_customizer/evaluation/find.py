@@ -37,12 +37,17 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from kuri_customizer.errors import KuriError
 from kuri_customizer.names import BehaviorRef, Modality, Signal
+
+if TYPE_CHECKING:
+    from kuri_customizer.learning.suggest import Suggester
+    from kuri_customizer.library.protocols import LibraryReader
+    from kuri_customizer.store.protocols import EventLog, EventReads
 
 ORDERINGS = ("id", "random")
 """Baselines with no suggester: library order and a seeded random order."""
@@ -237,7 +242,13 @@ def _pieces_for(
 
 
 def study_find_data(
-    lib: Any, table: Any, study_dir: Path, modality: Modality, *, folds: int = 6, seed: int = 0
+    lib: LibraryReader,
+    table: Any,
+    study_dir: Path,
+    modality: Modality,
+    *,
+    folds: int = 6,
+    seed: int = 0,
 ) -> FindData:
     """Study 1's designers as find-rank cases (kinetic ids are builtin ids; visual / auditory
     ids resolve in the ``study`` collection).
@@ -320,7 +331,7 @@ def study_find_data(
 
 
 def simulated_find_data(
-    lib: Any,
+    lib: LibraryReader,
     table: Any,
     modality: Modality,
     *,
@@ -390,7 +401,9 @@ def simulated_find_data(
                     texts, attributes=A, notes=notes)  # fmt: skip
 
 
-def _texts(lib: Any, refs: Sequence[BehaviorRef]) -> tuple[list[tuple[str, ...]], list[str]]:
+def _texts(
+    lib: LibraryReader, refs: Sequence[BehaviorRef]
+) -> tuple[list[tuple[str, ...]], list[str]]:
     tags, texts = [], []
     for b in lib.get_many(refs):
         tags.append(tuple(b.tags))
@@ -465,7 +478,7 @@ def method_features(
     fold: int | None,
     s: FindSettings,
     *,
-    lib: Any,
+    lib: LibraryReader,
     cache: FeatureCache,
     memo: dict[str, Any],
 ) -> tuple[Features, dict[str, Any]]:
@@ -564,8 +577,14 @@ def method_features(
 
 # ------------------------------------------------------------------------------ replay
 def make_suggester(
-    store: Any, features: Any, *, user: str, seed: int, n_particles: int, prior: Any = None
-) -> Any:
+    store: EventReads,
+    features: Any,
+    *,
+    user: str,
+    seed: int,
+    n_particles: int,
+    prior: Any = None,
+) -> Suggester:
     """The app's suggester for one replayed person (the one place find-rank builds it, so an
     option of the app's suggester is passed here for every method): the app's signal prior
     when ``prior`` is given (see :func:`find_prior`)."""
@@ -574,7 +593,7 @@ def make_suggester(
     return Suggester(store, features, user=user, seed=seed, n_particles=n_particles, prior=prior)
 
 
-def find_prior(data_dir: Path | None, lib: Any, s: FindSettings) -> Any:
+def find_prior(data_dir: Path | None, lib: LibraryReader, s: FindSettings) -> Any:
     """The app's signal-semantics prior (:class:`~kuri_customizer.learning.priors.SignalPrior`)
     with the study designers' finals left out — the held-out designer's own final would be
     among them; the other designers' finals reach the suggester as other users' finals."""
@@ -612,7 +631,7 @@ def evidence_draws(
 
 
 def log_pieces(
-    store: Any, user: str, signal: Signal, modality: Modality, pieces: Sequence[Piece]
+    store: EventLog, user: str, signal: Signal, modality: Modality, pieces: Sequence[Piece]
 ) -> None:
     """Log the evidence as the app would: a list shown and tried, or a quick choice answered."""
     for p in pieces:
@@ -629,7 +648,7 @@ class _OwnOnly:
     """The store as a fresh install sees it: the replayed person is its only user (no other
     users' finals reach the suggester)."""
 
-    def __init__(self, store: Any, user: str) -> None:
+    def __init__(self, store: EventReads, user: str) -> None:
         self._store, self._user = store, user
 
     def __getattr__(self, name: str) -> Any:
@@ -650,7 +669,7 @@ def run_find(
     data: FindData,
     s: FindSettings,
     *,
-    lib: Any,
+    lib: LibraryReader,
     cache_dir: Path | None = None,
     progress: Callable[[str], None] | None = None,
     data_dir: Path | None = None,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,8 +34,11 @@ from kuri_customizer.evaluation.find import (
 )
 from kuri_customizer.names import Modality
 
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
-def _study_table(data_dir: Path, lib: Any, modality: Modality) -> Any:
+
+def _study_table(data_dir: Path, lib: LibraryReader, modality: Modality) -> Any:
     """Inputs of the items the study's ids resolve to (builtin kinetic, or the ``study``
     collection for visual / auditory)."""
     from kuri_customizer.learning.inputs import library_inputs
@@ -54,7 +57,9 @@ def _study_table(data_dir: Path, lib: Any, modality: Modality) -> Any:
     return type(table)(modality, tuple(table.refs[i] for i in keep), table.x[keep], table.version)
 
 
-def _builtin_table(data_dir: Path, lib: Any, modality: Modality, n_items: int | None) -> Any:
+def _builtin_table(
+    data_dir: Path, lib: LibraryReader, modality: Modality, n_items: int | None
+) -> Any:
     """Inputs of the builtin items: all (cached on disk), or a seeded subset of ``n_items``
     computed now (only those items are loaded)."""
     from kuri_customizer.learning.inputs import library_inputs, table_from_data
@@ -150,7 +155,7 @@ def ranking_find(
     data: FindData,
     s: FindSettings,
     *,
-    lib: Any,
+    lib: LibraryReader,
     study_dir: Path,
     cache_dir: Path | None,
     data_dir: Path | None,

@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -42,6 +42,10 @@ from kuri_customizer.evaluation.features import (
     text_embeddings,
 )
 from kuri_customizer.names import Modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.catalog import Library
+    from kuri_customizer.library.protocols import LibraryReader
 
 NOISE_EPS = (0.0, 0.01, 0.05, 0.1, 0.2, 0.3)
 
@@ -471,7 +475,7 @@ def run_evaluation(
     return out
 
 
-def _study_table(data_dir: Path, lib: Any, modality: Modality, progress: bool) -> Any:
+def _study_table(data_dir: Path, lib: LibraryReader, modality: Modality, progress: bool) -> Any:
     """Inputs of the items the study's ids resolve to (builtin kinetic, or the ``study``
     collection) — only those are computed."""
     from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
@@ -488,7 +492,7 @@ def _study_table(data_dir: Path, lib: Any, modality: Modality, progress: bool) -
 
 
 def _simulated_table(
-    data_dir: Path, lib: Any, modality: Modality, n_items: int | None, progress: bool
+    data_dir: Path, lib: LibraryReader, modality: Modality, n_items: int | None, progress: bool
 ) -> Any:
     """Inputs of the builtin items (all, or a seeded subset of ``n_items``) — only those."""
     from kuri_customizer.names import BUILTIN
@@ -504,7 +508,9 @@ def _simulated_table(
     return subset_inputs(data_dir, lib, modality, refs, progress=progress)
 
 
-def _ensure_records(lib: Any, modalities: Sequence[Modality], say: Callable[[str], None]) -> None:
+def _ensure_records(
+    lib: Library, modalities: Sequence[Modality], say: Callable[[str], None]
+) -> None:
     """Write the builtin catalog records of ``modalities`` when missing or stale (no thumbnails:
     the evaluation needs none)."""
     from kuri_customizer.errors import NotFoundError

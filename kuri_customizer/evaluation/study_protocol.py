@@ -16,12 +16,15 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 N_TRIALS = 10
 """Trials per participant."""
@@ -216,10 +219,8 @@ def nearest_to_exemplars(
     return np.asarray(out, dtype=np.int64)
 
 
-def _library_refs(lib: Any, modality: Modality) -> list[BehaviorRef]:
-    if hasattr(lib, "refs"):
-        return list(lib.refs(modality))
-    return [b.ref for b in lib.search("", modality=modality, limit=1_000_000)]
+def _library_refs(lib: LibraryReader, modality: Modality) -> list[BehaviorRef]:
+    return list(lib.refs(modality))
 
 
 def study_exemplars(
@@ -240,7 +241,7 @@ def study_exemplars(
 
 
 def ranking_candidates(
-    lib: Any,
+    lib: LibraryReader,
     exemplars: Sequence[BehaviorRef],
     modality: Modality | str,
     *,
@@ -293,7 +294,9 @@ def ranking_candidates(
     return out
 
 
-def _learned(data_dir: Path, lib: Any, m: Modality, refs: list[BehaviorRef]) -> np.ndarray | None:
+def _learned(
+    data_dir: Path, lib: LibraryReader, m: Modality, refs: list[BehaviorRef]
+) -> np.ndarray | None:
     try:
         from kuri_customizer.learning.embeddings import library_embeddings
         from kuri_customizer.learning.models import find_current

@@ -29,7 +29,7 @@ import stat
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kuri_customizer import paths
 from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
@@ -45,6 +45,9 @@ from kuri_customizer.library.records import (
     VisualData,
 )
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, parse_signal
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import BehaviorReader
 
 SIGNALS_JSON = "signals.json"
 
@@ -131,7 +134,7 @@ def _assets(ref: BehaviorRef, data: Any, *, webm: bool) -> tuple[dict[str, Any],
 def build_bundle_files(
     user: str,
     choices: dict,
-    library: Any,
+    library: BehaviorReader,
     *,
     model_fp: str | None = None,
     webm: bool = True,
@@ -179,7 +182,7 @@ def build_bundle_files(
         "user": user,
         "created": _utc_now(),
         "generator": "kuri-customizer",
-        "library_version": getattr(library, "version", None),
+        "library_version": library.version,
         "model_fingerprint": model_fp,
         "joints": {
             "names": list(JOINT_NAMES),
@@ -279,7 +282,7 @@ def export_bundle(
     out_path: Path,
     *,
     zip: bool = False,
-    library: Any = None,
+    library: BehaviorReader | None = None,
     webm: bool = True,
 ) -> Path:
     """Write the bundle of ``user``'s finalized signals to ``out_path``; returns it.
@@ -301,18 +304,20 @@ def export_bundle(
     with Store.open(data_dir) as store:
         name = store.user(user, create=False).name
         choices = store.final_signals(name)
-    own_library = library is None
-    if own_library:
-        from kuri_customizer.library import open_library
-
-        library = open_library(data_dir, build=True, progress=False)
-    try:
+    if library is not None:
         files = build_bundle_files(
             name, choices, library, model_fp=model_fingerprint(Path(data_dir)), webm=webm
         )
-    finally:
-        if own_library and hasattr(library, "close"):
-            library.close()
+    else:
+        from kuri_customizer.library import open_library
+
+        own = open_library(data_dir, build=True, progress=False)
+        try:
+            files = build_bundle_files(
+                name, choices, own, model_fp=model_fingerprint(Path(data_dir)), webm=webm
+            )
+        finally:
+            own.close()
     written = write_bundle_files(files, out_path, zip=zip)
     _record_owner(Path(data_dir), name, written)
     return written

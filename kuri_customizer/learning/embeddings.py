@@ -23,7 +23,7 @@ import json
 import threading
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from kuri_customizer.learning.models import (
 )
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
+
 _MEMORY: OrderedDict[tuple[str, str, str], tuple[list[BehaviorRef], np.ndarray]] = OrderedDict()
 _MEMORY_SIZE = 12
 _LOCK = threading.Lock()
@@ -44,7 +47,7 @@ _LOCK = threading.Lock()
 
 def default_model(
     data_dir: Path,
-    lib: Any,
+    lib: LibraryReader,
     modality: Modality | str,
     *,
     user: str | None = None,
@@ -85,7 +88,7 @@ def _cache_file(data_dir: Path, key: str, lib_version: str) -> Path:
 
 def library_embeddings(
     data_dir: Path,
-    lib: Any,
+    lib: LibraryReader,
     modality: Modality | str,
     model: FeatureModel | str | Path | None = None,
     *,

@@ -19,7 +19,7 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +34,9 @@ from kuri_customizer.library.records import (
     VisualData,
 )
 from kuri_customizer.names import BehaviorRef, Modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 INPUTS_VERSION = "1"
 """Bump when any preprocessing below changes (invalidates the caches)."""
@@ -163,9 +166,11 @@ def table_from_data(
     return InputTable(modality, tuple(refs), x, version)
 
 
-def _fast_loader(lib: Any, modality: Modality) -> Callable[[BehaviorRef], BehaviorData]:
+def _fast_loader(lib: LibraryReader, modality: Modality) -> Callable[[BehaviorRef], BehaviorData]:
     """``lib.load``, or for builtin visual items the source's small fast render (64 px, 4 frames)."""
-    if modality is not Modality.VISUAL or not hasattr(lib, "source"):
+    from kuri_customizer.library.catalog import Library
+
+    if modality is not Modality.VISUAL or not isinstance(lib, Library):
         return lib.load
     try:
         src = lib.source(modality)
@@ -195,7 +200,7 @@ def cache_path(data_dir: Path, modality: Modality, lib_version: str) -> Path:
 
 def library_inputs(
     data_dir: Path,
-    lib: Any,
+    lib: LibraryReader,
     modality: Modality,
     *,
     progress: Callable[[int, int], None] | None = None,

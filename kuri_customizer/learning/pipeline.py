@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
@@ -21,10 +21,13 @@ from kuri_customizer.learning.models import FeatureModel, model_name, save_model
 from kuri_customizer.learning.train import ProgressFn, TrainConfig, train
 from kuri_customizer.names import Modality, Signal
 
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
+
 
 def train_model(
     data_dir: Path,
-    lib: Any,
+    lib: LibraryReader,
     *,
     modality: Modality,
     method: str = "clea",

@@ -15,7 +15,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.learning.inputs import INPUTS_VERSION, InputTable, library_inputs
 from kuri_customizer.learning.models import (
@@ -28,6 +28,9 @@ from kuri_customizer.learning.models import (
 )
 from kuri_customizer.learning.train import TrainConfig, train
 from kuri_customizer.names import Modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 DEFAULT_DIM = 16
 """Feature size of the default features."""
@@ -50,7 +53,7 @@ def pretrained_name(modality: Modality, dim: int = DEFAULT_DIM) -> str:
 
 def ensure_pretrained(
     data_dir: Path,
-    lib: Any,
+    lib: LibraryReader,
     modality: Modality,
     *,
     dim: int = DEFAULT_DIM,
@@ -110,7 +113,7 @@ def train_default(
 
 def _ensure(
     data_dir: Path,
-    lib: Any,
+    lib: LibraryReader,
     modality: Modality,
     *,
     dim: int,

@@ -45,7 +45,7 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -62,6 +62,9 @@ from kuri_customizer.names import (
     parse_modality,
     parse_signal,
 )
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryCatalog, LibraryReader
 
 VOCAB_VERSION = 2
 """Bump when :data:`SIGNAL_VOCABULARY` or the scoring changes (invalidates the disk cache)."""
@@ -333,7 +336,7 @@ def _cache_path(data_dir: Path, lib_version: str, text: bool) -> Path:
 
 
 def library_priors(
-    data_dir: Path, lib: Any, modality: Modality | str, *, text: bool | None = None
+    data_dir: Path, lib: LibraryReader, modality: Modality | str, *, text: bool | None = None
 ) -> dict[str, Any]:
     """The signal-semantics prior of every behavior of ``modality``, cached on disk.
 
@@ -401,7 +404,7 @@ class SignalPrior:
     def __init__(
         self,
         data_dir: Path,
-        lib: Any,
+        lib: LibraryReader,
         *,
         text: bool | None = None,
         study_dir: Path | None = None,
@@ -463,12 +466,12 @@ class SignalPrior:
         return list(dict.fromkeys(out))
 
 
-def default_prior(data_dir: Path, lib: Any) -> SignalPrior:
+def default_prior(data_dir: Path, lib: LibraryReader) -> SignalPrior:
     """The prior the app and the CLI give every :class:`Suggester` (see :class:`SignalPrior`)."""
     return SignalPrior(data_dir, lib)
 
 
-def precompute(data_dir: Path, lib: Any) -> None:
+def precompute(data_dir: Path, lib: LibraryCatalog) -> None:
     """Compute and cache every modality's prior now (``library build`` calls it)."""
     for m in MODALITIES:
         if lib.count(m):

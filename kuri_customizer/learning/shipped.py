@@ -31,12 +31,15 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from kuri_customizer import paths
 from kuri_customizer.names import BUILTIN, MODALITIES, Modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "shipped"
 """Where the shipped files live (package data)."""
@@ -128,7 +131,7 @@ _FAST: dict[tuple[str, str, str, str], tuple[list[Any], np.ndarray]] = {}
 
 
 def default_features(
-    data_dir: Path, lib: Any, modality: Modality, *, user: str | None = None
+    data_dir: Path, lib: LibraryReader, modality: Modality, *, user: str | None = None
 ) -> tuple[list[Any], np.ndarray] | None:
     """The default features of ``modality`` without loading torch, when they are the shipped
     ones: no personal or population model exists for it, the library holds only built-in

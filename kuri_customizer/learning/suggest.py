@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,12 +51,16 @@ from kuri_customizer.names import (
     parse_signal,
 )
 
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
+    from kuri_customizer.store.protocols import EventReads
+
 FeaturesProvider = Callable[[Modality, Signal], tuple[Sequence[BehaviorRef], np.ndarray]]
 """(modality, signal) → (refs in library order, features (N, d)) of the whole library."""
 
 
 def library_features_provider(
-    data_dir: Path, lib: Any, *, user: str | None = None, tags: bool = True
+    data_dir: Path, lib: LibraryReader, *, user: str | None = None, tags: bool = True
 ) -> FeaturesProvider:
     """The app's features: the current encoder's, next to the tags' (by default).
 
@@ -95,7 +99,13 @@ def library_features_provider(
 
 
 def default_suggester(
-    store: Any, data_dir: Path, lib: Any, *, user: str, seed: int = 0, **options: Any
+    store: EventReads,
+    data_dir: Path,
+    lib: LibraryReader,
+    *,
+    user: str,
+    seed: int = 0,
+    **options: Any,
 ) -> Suggester:
     """The app's and the CLI's suggester: the library's features
     (:func:`library_features_provider`), the signal-semantics and population prior
@@ -232,7 +242,7 @@ class Suggester:
 
     def __init__(
         self,
-        store: Any,
+        store: EventReads,
         features: FeaturesProvider,
         *,
         user: str,
@@ -244,7 +254,7 @@ class Suggester:
         exploration_weight: float = 0.0,
         ranking_mode: RankingMode = DEFAULT_RANKING_MODE,
         prior: Any = None,
-        library: Any = None,
+        library: LibraryReader | None = None,
     ) -> None:
         self.store = store
         self.prior = prior

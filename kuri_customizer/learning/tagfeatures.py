@@ -21,12 +21,15 @@ import math
 import threading
 from collections import Counter
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
 from kuri_customizer.names import BehaviorRef, Modality, parse_modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 TAG_DIM = 32
 """Dimensions of the tag block of the app's features."""
@@ -36,7 +39,9 @@ _RECORDS: dict[tuple[str, str, int, int], tuple[list[BehaviorRef], list[Any]]] =
 _LOCK = threading.Lock()
 
 
-def modality_records(lib: Any, modality: Modality | str) -> tuple[list[BehaviorRef], list[Any]]:
+def modality_records(
+    lib: LibraryReader, modality: Modality | str
+) -> tuple[list[BehaviorRef], list[Any]]:
     """Every behavior of ``modality`` (library order) and its record, read in one query and
     cached in memory per (library, version, modality); do not modify the lists."""
     m = parse_modality(modality)
@@ -45,11 +50,11 @@ def modality_records(lib: Any, modality: Modality | str) -> tuple[list[BehaviorR
         hit = _RECORDS.get(key)
     if hit is not None:
         return hit
+    from kuri_customizer.library.catalog import _COLUMNS, Library, _behavior
+
     refs = lib.refs(m)
     recs: list[Any] | None = None
-    if hasattr(lib, "execute"):  # one query instead of one per behavior
-        from kuri_customizer.library.catalog import _COLUMNS, _behavior
-
+    if isinstance(lib, Library):  # one query instead of one per behavior
         rows = lib.execute(
             f"SELECT {_COLUMNS} FROM lib_behaviors WHERE modality=? "
             "ORDER BY coll_order, collection, id",
@@ -118,7 +123,7 @@ def randomized_svd_rows(
 
 
 def tag_embeddings(
-    lib: Any, modality: Modality | str, *, dim: int = TAG_DIM, seed: int = 0
+    lib: LibraryReader, modality: Modality | str, *, dim: int = TAG_DIM, seed: int = 0
 ) -> tuple[list[BehaviorRef], np.ndarray]:
     """Every behavior of ``modality`` (library order) and its tag embedding, (N, dim) float32.
 
@@ -152,7 +157,7 @@ def balanced(feats: np.ndarray) -> np.ndarray:
 def hybrid_features(
     refs: Sequence[BehaviorRef],
     content: np.ndarray,
-    lib: Any,
+    lib: LibraryReader,
     modality: Modality | str,
     *,
     dim: int = TAG_DIM,

@@ -27,7 +27,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.learning.data import index_sets, local_sets
 from kuri_customizer.learning.embeddings import default_model, embed_table, library_embeddings
@@ -36,6 +36,9 @@ from kuri_customizer.learning.models import FeatureModel, model_name, save_model
 from kuri_customizer.learning.train import TrainConfig, train
 from kuri_customizer.learning.triplets import triplet_accuracy, validation_triplets
 from kuri_customizer.names import Modality, parse_modality
+
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
 
 
 @dataclass(frozen=True)
@@ -82,7 +85,7 @@ class BackgroundTrainer:
     def __init__(
         self,
         data_dir: Path,
-        lib: Any = None,
+        lib: LibraryReader | None = None,
         *,
         every: int = 10,
         method: str = "clea",

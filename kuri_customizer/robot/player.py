@@ -31,7 +31,7 @@ import threading
 import time
 import warnings
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -46,6 +46,33 @@ log = logging.getLogger(__name__)
 MIN_FRAME_HZ = 15.0
 """Screen updates per second at least (slower animations repeat frames)."""
 _SOUND, _FRAME, _JOINT = 0, 1, 2
+
+
+class Player(Protocol):
+    """What the app and the CLI drive: :class:`SignalPlayer`, or a test's synchronous one."""
+
+    def play(
+        self,
+        visual: VisualData | None = None,
+        auditory: AuditoryData | None = None,
+        kinetic: KineticData | None = None,
+        *,
+        loop: bool = False,
+        info: dict | None = None,
+        cycles: int | None = None,
+        fill: bool = False,
+        at_least_s: float | None = None,
+    ) -> None:
+        """Start playing (non-blocking); stops a playback in progress first."""
+        ...
+
+    def stop(self) -> None:
+        """Stop the playback in progress (if any)."""
+        ...
+
+    def close(self) -> None:
+        """Stop and free what the player holds (backend, threads)."""
+        ...
 
 
 class SignalPlayer:
