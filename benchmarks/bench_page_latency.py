@@ -81,7 +81,7 @@ def p95(xs: list[float]) -> float:
     return xs[min(len(xs) - 1, int(round(0.95 * (len(xs) - 1))))]
 
 
-def wait(cond, timeout: float = 60.0) -> None:  # type: ignore[no-untyped-def]
+def wait(cond, timeout: float = 60.0) -> None:
     end = time.monotonic() + timeout
     while not cond():
         if time.monotonic() > end:
@@ -92,11 +92,11 @@ def wait(cond, timeout: float = 60.0) -> None:  # type: ignore[no-untyped-def]
         time.sleep(0.002)
 
 
-def button(page, name: str):  # type: ignore[no-untyped-def]
+def button(page, name: str):
     return page.get_by_role("button", name=name, exact=True).first
 
 
-def refs(page, selector: str, text: str = "") -> str:  # type: ignore[no-untyped-def]
+def refs(page, selector: str, text: str = "") -> str:
     return page.evaluate(REFS_JS, [selector, text])
 
 
@@ -104,14 +104,14 @@ MODES = ("person", "event")
 """How a measured click is made and the DOM checked (see the module docstring)."""
 
 
-def press(locator, mode: str) -> None:  # type: ignore[no-untyped-def]
+def press(locator, mode: str) -> None:
     if mode == "event":
         locator.dispatch_event("click")
     else:
         locator.click()
 
 
-def dom_changes(  # type: ignore[no-untyped-def]
+def dom_changes(
     page, selector: str, before: str, timeout_ms: float = 60_000, text: str = "",
     mode: str = "person",
 ) -> None:  # fmt: skip

@@ -82,7 +82,7 @@ CLASSIC = {"n_particles": 512, "chain_length": 1, "n_moves": 6}
 """The baseline: classic resample-move (every particle moved 6 times after each resampling)."""
 
 
-def run_alignment(  # type: ignore[no-untyped-def]
+def run_alignment(
     d: int, seed: int, noisy: bool, *, n_queries: int = 100, model_kw: dict | None = None
 ):
     rng = np.random.default_rng(seed)
@@ -258,7 +258,7 @@ def section_suggest(n_items: int, n_events: int) -> None:
         print_refresh(f"{d:>4}", times, cpu, tq, cq)
 
 
-def refresh_times(sug, store, feats, w_true, rng, n_events, modality):  # type: ignore[no-untyped-def]
+def refresh_times(sug, store, feats, w_true, rng, n_events, modality):
     """Per answer: (log → sync → top 5) and (that + the next query) wall / CPU seconds."""
     times, cpu, tq, cq = [], [], [], []
     opts = sug.next_query("idle", modality)
@@ -276,7 +276,7 @@ def refresh_times(sug, store, feats, w_true, rng, n_events, modality):  # type: 
     return times, cpu, tq, cq
 
 
-def print_refresh(label: str, times, cpu, tq, cq) -> None:  # type: ignore[no-untyped-def]
+def print_refresh(label: str, times, cpu, tq, cq) -> None:
     t, c = np.array(times) * 1e3, np.array(cpu) * 1e3
     q, qc = np.array(tq) * 1e3, np.array(cq) * 1e3
     print(

@@ -32,7 +32,7 @@ def latency_table(root: Path, n: int, seed: int) -> list[tuple[str, float, float
     store = Store.open(root)
     times: dict[str, list[float]] = {}
 
-    def timed(name: str, fn, *args, **kwargs):  # type: ignore[no-untyped-def]
+    def timed(name: str, fn, *args, **kwargs):
         t0 = time.perf_counter()
         out = fn(*args, **kwargs)
         times.setdefault(name, []).append((time.perf_counter() - t0) * 1000)

@@ -48,7 +48,7 @@ from kuri_customizer.resources import behaviors_dir, docs_dir
 SEED = 7
 
 
-def _timed(fn) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+def _timed(fn) -> tuple[float, float]:
     """(wall seconds, CPU seconds of this process) of one call; CPU time is what a quiet
     machine's wall time would be, the shared test machine's wall time is not."""
     w, c = time.perf_counter(), time.process_time()

@@ -22,7 +22,7 @@ pytestmark = [pytest.mark.browser]
 
 
 @pytest.fixture
-def browser_app(fake_services):  # type: ignore[no-untyped-def]
+def browser_app(fake_services):
     from playwright.sync_api import sync_playwright
 
     from kuri_customizer.app.server import AppServer
@@ -46,7 +46,7 @@ def browser_app(fake_services):  # type: ignore[no-untyped-def]
         app.stop()
 
 
-def open_profile(app, page, user: str):  # type: ignore[no-untyped-def]
+def open_profile(app, page, user: str):
     e2e.field(page, "New profile name").fill(user)
     e2e.button(page, "Open profile").click()
     wait_for(lambda: len(e2e.shown_refs(page)) > 0, 60, what="the gallery")

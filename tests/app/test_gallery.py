@@ -25,10 +25,10 @@ class _S:
 class StubSuggester:
     """``top``: near-duplicates first (0, 1, 2, ...); ``suggest``: a spread head."""
 
-    def top(self, signal, modality, n):  # type: ignore[no-untyped-def]
+    def top(self, signal: Signal, modality: Modality, n: int) -> list[BehaviorRef]:
         return V[:n]
 
-    def suggest(self, signal, modality, *, top, **kw):  # type: ignore[no-untyped-def]
+    def suggest(self, signal: Signal, modality: Modality, *, top: int, **kw: object) -> list[_S]:
         return [_S(V[i]) for i in range(0, 40, 3)][:top]
 
 
@@ -46,13 +46,13 @@ def test_match_words() -> None:
     assert gallery.match_word(0.5) == "possible"
 
 
-def _ready(page, user: str, m: Modality) -> None:  # type: ignore[no-untyped-def]
+def _ready(page, user: str, m: Modality) -> None:
     services = page.services
     services.learned(user, page.session.signal, m, lambda s: None)
     wait_for(lambda: services.learning_ready(user, page.session.signal, m), 60, what="ready")
 
 
-def test_rank_five_are_informative_not_the_list_top(learning_app) -> None:  # type: ignore[no-untyped-def]
+def test_rank_five_are_informative_not_the_list_top(learning_app) -> None:
     server, page = learning_app
     page.open_user("rita")
     _ready(page, "rita", page.session.modality)
@@ -65,7 +65,7 @@ def test_rank_five_are_informative_not_the_list_top(learning_app) -> None:  # ty
     assert list(row.shown) == refs
 
 
-def test_history_replay_and_undo(learning_app) -> None:  # type: ignore[no-untyped-def]
+def test_history_replay_and_undo(learning_app) -> None:
     server, page = learning_app
     store = server.services.store
     page.open_user("hugo")
@@ -99,7 +99,7 @@ def test_history_replay_and_undo(learning_app) -> None:  # type: ignore[no-untyp
     wait_for(lambda: len(player.plays) >= n + 2, 10, what="B after A")
 
 
-def test_suggestions_words_whole_signals_and_use(learning_app) -> None:  # type: ignore[no-untyped-def]
+def test_suggestions_words_whole_signals_and_use(learning_app) -> None:
     server, page = learning_app
     store = server.services.store
     page.open_user("sue")

@@ -36,7 +36,7 @@ def _features(seed: int = 0) -> dict[Modality, tuple[list[BehaviorRef], np.ndarr
 
 
 @pytest.fixture
-def learning_app(fake_services):  # type: ignore[no-untyped-def]
+def learning_app(fake_services):
     from kuri_customizer.learning.suggest import Suggester
 
     feats = _features()
@@ -62,7 +62,7 @@ def learning_app(fake_services):  # type: ignore[no-untyped-def]
     fake_services.close()
 
 
-def show_when_ready(page, user: str) -> None:  # type: ignore[no-untyped-def]
+def show_when_ready(page, user: str) -> None:
     """Press "Show suggestions" (the first press may only schedule the warm-up) until a list
     is shown."""
     page.suggest._show()
@@ -73,7 +73,7 @@ def show_when_ready(page, user: str) -> None:  # type: ignore[no-untyped-def]
     assert page.session.suggested is not None
 
 
-def _suggestion_sets(services, user: str) -> list[list[BehaviorRef]]:  # type: ignore[no-untyped-def]
+def _suggestion_sets(services, user: str) -> list[list[BehaviorRef]]:
     rows = services.store.presented_sets(user=user, modality=Modality.AUDITORY)
     return [list(p.shown) for p in rows if p.context == "suggestions"]
 
@@ -82,7 +82,7 @@ def _is_beep(ref: BehaviorRef) -> bool:
     return ref.id % N_WORDS == BEEP
 
 
-def test_the_panel_follows_quick_choice_answers(learning_app) -> None:  # type: ignore[no-untyped-def]
+def test_the_panel_follows_quick_choice_answers(learning_app) -> None:
     server, page = learning_app
     services = server.services
     page.open_user("gus")
@@ -108,7 +108,7 @@ def test_the_panel_follows_quick_choice_answers(learning_app) -> None:  # type: 
     assert sum(map(_is_beep, before)) <= 1
 
 
-def test_no_refresh_for_another_modality_or_after_a_signal_switch(learning_app) -> None:  # type: ignore[no-untyped-def]
+def test_no_refresh_for_another_modality_or_after_a_signal_switch(learning_app) -> None:
     server, page = learning_app
     services = server.services
     page.open_user("hal")
@@ -128,7 +128,7 @@ def test_no_refresh_for_another_modality_or_after_a_signal_switch(learning_app) 
     assert len(_suggestion_sets(services, "hal")) == 1
 
 
-def test_suggestions_say_so_when_the_learning_layer_is_busy(learning_app) -> None:  # type: ignore[no-untyped-def]
+def test_suggestions_say_so_when_the_learning_layer_is_busy(learning_app) -> None:
     server, page = learning_app
     services = server.services
     page.open_user("ivy")

@@ -13,7 +13,7 @@ from kuri_customizer.names import Modality
 
 
 @pytest.fixture(scope="module")
-def kinetic_data(kinetic_home: Path, study_dir: Path):  # type: ignore[no-untyped-def]
+def kinetic_data(kinetic_home: Path, study_dir: Path):
     from kuri_customizer.learning.inputs import library_inputs
     from kuri_customizer.library import open_library
 
@@ -22,7 +22,7 @@ def kinetic_data(kinetic_home: Path, study_dir: Path):  # type: ignore[no-untype
     return lib, study_find_data(lib, table, study_dir, Modality.KINETIC)
 
 
-def test_rankers_training_pairs_never_hold_the_favorite(kinetic_data, study_dir: Path) -> None:  # type: ignore[no-untyped-def]
+def test_rankers_training_pairs_never_hold_the_favorite(kinetic_data, study_dir: Path) -> None:
     _, data = kinetic_data
     cases, notes = ranking_cases(study_dir, Modality.KINETIC, known=set(data.refs))
     assert len(cases) == 14 and not notes  # 14 kinetic participants (the pilot left out)
@@ -35,7 +35,7 @@ def test_rankers_training_pairs_never_hold_the_favorite(kinetic_data, study_dir:
     assert [c.pairs for c in again] == [c.pairs for c in cases]  # seeded
 
 
-def test_rankers_are_replayed_through_the_suggester(kinetic_data, study_dir: Path) -> None:  # type: ignore[no-untyped-def]
+def test_rankers_are_replayed_through_the_suggester(kinetic_data, study_dir: Path) -> None:
     from kuri_customizer.learning.tagfeatures import tag_embeddings
 
     lib, data = kinetic_data
@@ -57,7 +57,7 @@ def test_rankers_are_replayed_through_the_suggester(kinetic_data, study_dir: Pat
 
 def test_ranking_report_splits_by_the_favorites_condition(
     kinetic_data, study_dir: Path, tmp_path: Path
-) -> None:  # type: ignore[no-untyped-def]
+) -> None:
     from kuri_customizer.evaluation.find_report import markdown, write_find_report
 
     _, data = kinetic_data

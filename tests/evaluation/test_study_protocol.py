@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 import pytest
 
@@ -12,7 +14,7 @@ from kuri_customizer.evaluation.study_protocol import (
     ranking_candidates,
     super_trial_items,
 )
-from kuri_customizer.library.records import Behavior
+from kuri_customizer.library.records import JOINT_NEUTRAL, Behavior, KineticData
 from kuri_customizer.names import BehaviorRef, Modality
 
 
@@ -87,6 +89,11 @@ def test_nearest_to_exemplars_cosine_round_robin():
 
 
 class _Lib:
+    """A :class:`~kuri_customizer.library.protocols.LibraryReader` of 30 kinetic records
+    (ranking_candidates reads refs and get)."""
+
+    version = "fake-study-1"
+
     def __init__(self) -> None:
         words = ("nod", "shake", "spin")
         self.items = {
@@ -100,11 +107,21 @@ class _Lib:
             for r in _refs(0, 30)
         }
 
-    def refs(self, modality):
+    def refs(self, modality: Modality | str, *, collection: str | None = None) -> list[BehaviorRef]:
         return list(self.items)
 
-    def get(self, ref):
-        return self.items[ref]
+    def get(self, ref: BehaviorRef | str) -> Behavior:
+        return self.items[BehaviorRef.parse(ref)]
+
+    def get_many(self, refs: Iterable[BehaviorRef | str]) -> list[Behavior]:
+        return [self.get(r) for r in refs]
+
+    def load(self, ref: BehaviorRef | str) -> KineticData:
+        self.get(ref)
+        return KineticData(np.tile(JOINT_NEUTRAL, (10, 1)), rate=10.0)
+
+    def source_version(self, collection: str, modality: Modality | str) -> str | None:
+        return None
 
 
 def test_ranking_candidates_random_and_tags():

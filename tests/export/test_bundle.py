@@ -17,6 +17,7 @@ from kuri_customizer.export.bundle import bundle_gif, export_bundle, load_bundle
 from kuri_customizer.export.schema import load_schema
 from kuri_customizer.export.userdata import import_signals
 from kuri_customizer.export.validate import validate_bundle
+from kuri_customizer.library.records import AuditoryData, KineticData, VisualData
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 from kuri_customizer.store import Store
 
@@ -89,7 +90,7 @@ def test_zip_bundle(home: Path, tmp_path: Path, fake_library: FakeLibrary) -> No
 
 
 class FailingLibrary(FakeLibrary):
-    def load(self, ref):  # type: ignore[no-untyped-def]
+    def load(self, ref: BehaviorRef | str) -> VisualData | AuditoryData | KineticData:
         if self.loads >= 2:
             raise KuriError(f"{ref}: decoder exploded")
         return super().load(ref)

@@ -18,7 +18,9 @@ def fake_open_library(monkeypatch: pytest.MonkeyPatch) -> None:
     import kuri_customizer.library as library
 
     class Lib(FakeLibrary):
-        def count(self, modality=None, *, collection=None) -> int:  # type: ignore[no-untyped-def]
+        def count(
+            self, modality: Modality | str | None = None, *, collection: str | None = None
+        ) -> int:
             return 1000
 
         def close(self) -> None:

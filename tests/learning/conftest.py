@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 import pytest
 import torch
 
+from kuri_customizer.errors import NotFoundError
 from kuri_customizer.learning.inputs import InputTable
 from kuri_customizer.learning.triplets import IndexedSet
+from kuri_customizer.library.records import Behavior, KineticData
 from kuri_customizer.names import BehaviorRef, Modality
 
 torch.set_num_threads(1)
@@ -43,11 +47,10 @@ def kinetic_table() -> InputTable:
 
 
 class FakeLibrary:
-    """The slice of the library API the learning layer uses, over random kinetic movements."""
+    """A :class:`~kuri_customizer.library.protocols.LibraryReader` (what the learning layer
+    reads) over random kinetic movements, with no builtin source (no shipped model fits)."""
 
     def __init__(self, n: int = 40, seed: int = 0, version: str = "fake-1") -> None:
-        from kuri_customizer.library.records import KineticData
-
         rng = np.random.default_rng(seed)
         self._data = {
             BehaviorRef.builtin(Modality.KINETIC, i): KineticData(
@@ -58,12 +61,26 @@ class FakeLibrary:
         self.version = version
         self.loads = 0
 
-    def refs(self, modality, *, collection=None):  # noqa: ANN001, ANN201
+    def refs(self, modality: Modality | str, *, collection: str | None = None) -> list[BehaviorRef]:
         return [r for r in self._data if r.modality.value == Modality(modality).value]
 
-    def load(self, ref):  # noqa: ANN001, ANN201
+    def get(self, ref: BehaviorRef | str) -> Behavior:
+        r = BehaviorRef.parse(ref)
+        if r not in self._data:
+            raise NotFoundError(f"behavior {r}: not in the fake library")
+        return Behavior(
+            ref=r, name=f"move {r.id}", tags=("kinetic",), description="", source="test"
+        )
+
+    def get_many(self, refs: Iterable[BehaviorRef | str]) -> list[Behavior]:
+        return [self.get(r) for r in refs]
+
+    def load(self, ref: BehaviorRef | str) -> KineticData:
         self.loads += 1
         return self._data[BehaviorRef.parse(ref)]
+
+    def source_version(self, collection: str, modality: Modality | str) -> str | None:
+        return None
 
 
 @pytest.fixture

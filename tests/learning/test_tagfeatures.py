@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterable
 
 import numpy as np
 import pytest
@@ -15,18 +15,15 @@ from kuri_customizer.learning.tagfeatures import (
     tag_embeddings,
     tfidf_bag,
 )
+from kuri_customizer.library.records import AuditoryData, Behavior
 from kuri_customizer.names import BehaviorRef, Modality
 
 WORDS = ("bell", "chirp", "buzz", "whoosh", "click", "hum", "beep", "ping")
 
 
-@dataclass
-class _Behavior:
-    tags: tuple[str, ...]
-
-
 class FakeLibrary:
-    """refs / get_many / version: what tag_embeddings reads."""
+    """A :class:`~kuri_customizer.library.protocols.LibraryReader` of silent sounds whose
+    records carry the tags (tag_embeddings reads refs, get_many and version)."""
 
     def __init__(self, n: int, seed: int) -> None:
         rng = np.random.default_rng(seed)
@@ -43,12 +40,24 @@ class FakeLibrary:
         }
         self.calls = 0
 
-    def refs(self, modality):  # type: ignore[no-untyped-def]
+    def refs(self, modality: Modality | str, *, collection: str | None = None) -> list[BehaviorRef]:
         return list(self.tags)
 
-    def get_many(self, refs):  # type: ignore[no-untyped-def]
+    def get(self, ref: BehaviorRef | str) -> Behavior:
+        r = BehaviorRef.parse(ref)
+        return Behavior(
+            ref=r, name=f"sound {r.id}", tags=self.tags[r], description="", source="test"
+        )
+
+    def get_many(self, refs: Iterable[BehaviorRef | str]) -> list[Behavior]:
         self.calls += 1
-        return [_Behavior(self.tags[r]) for r in refs]
+        return [self.get(r) for r in refs]
+
+    def load(self, ref: BehaviorRef | str) -> AuditoryData:
+        return AuditoryData(np.zeros(800, np.float32), sample_rate=8000)
+
+    def source_version(self, collection: str, modality: Modality | str) -> str | None:
+        return None
 
 
 def test_tfidf_bag_drops_rare_and_universal_tags_and_weights_by_idf() -> None:

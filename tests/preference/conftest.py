@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import pytest
@@ -13,7 +14,8 @@ import pytest
 from kuri_customizer.errors import NotFoundError
 from kuri_customizer.learning.rewards.evidence import Choice
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
-from kuri_customizer.store.records import PresentedSet, QueryAnswer, Ranking, User
+from kuri_customizer.store.protocols import EventReads, RefLike
+from kuri_customizer.store.records import PresentedSet, QueryAnswer, Ranking, User, UserLike
 
 
 def simulate_choices(
@@ -39,8 +41,14 @@ def simulate_choices(
     return out
 
 
+class UnitFeatures(Protocol):
+    """``make(n, d, seed) -> (features (n, d) with unit rows, unit w_true (d,))``."""
+
+    def __call__(self, n: int, d: int, seed: int) -> tuple[np.ndarray, np.ndarray]: ...
+
+
 @pytest.fixture
-def unit_features() -> Callable[[int, int, int], tuple[np.ndarray, np.ndarray]]:
+def unit_features() -> UnitFeatures:
     def make(n: int, d: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         rng = np.random.default_rng(seed)
         f = rng.standard_normal((n, d))
@@ -52,8 +60,9 @@ def unit_features() -> Callable[[int, int, int], tuple[np.ndarray, np.ndarray]]:
 
 
 @dataclass
-class FakeStore:
-    """The read side of kuri_customizer.store.Store, in memory (for fast tests)."""
+class FakeStore(EventReads):
+    """The read side of kuri_customizer.store.Store, in memory (for fast tests), plus the
+    writes the simulated users make."""
 
     users: list[str] = field(default_factory=list)
     answers: list[QueryAnswer] = field(default_factory=list)
@@ -71,7 +80,14 @@ class FakeStore:
     def list_users(self) -> list[User]:
         return [User(i + 1, u, 0.0) for i, u in enumerate(self.users)]
 
-    def log_query_answer(self, user, signal, modality, options, choice) -> int:  # type: ignore[no-untyped-def]
+    def log_query_answer(
+        self,
+        user: str,
+        signal: Signal | str,
+        modality: Modality | str,
+        options: Sequence[RefLike],
+        choice: RefLike | None,
+    ) -> int:
         self._check(user)
         i = next(self._ids)
         opts = tuple(BehaviorRef.parse(o) for o in options)
@@ -83,7 +99,13 @@ class FakeStore:
         )
         return i
 
-    def log_ranking(self, user, signal, modality, worst_to_best) -> int:  # type: ignore[no-untyped-def]
+    def log_ranking(
+        self,
+        user: str,
+        signal: Signal | str,
+        modality: Modality | str,
+        worst_to_best: Sequence[RefLike],
+    ) -> int:
         self._check(user)
         i = next(self._ids)
         refs = tuple(BehaviorRef.parse(o) for o in worst_to_best)
@@ -92,30 +114,58 @@ class FakeStore:
         )
         return i
 
-    def finalize(self, user, signal, modality, ref) -> None:  # type: ignore[no-untyped-def]
+    def finalize(
+        self, user: str, signal: Signal | str, modality: Modality | str, ref: RefLike | None
+    ) -> None:
         self._check(user)
         self.finals.setdefault(user, {}).setdefault(parse_signal(signal), {})[
             parse_modality(modality)
         ] = None if ref is None else BehaviorRef.parse(ref)
 
-    def final_signals(self, user: str) -> dict[Signal, dict[Modality, BehaviorRef | None]]:
-        self._check(user)
-        return self.finals.get(user, {})
+    def final_signals(self, user: UserLike) -> dict[Signal, dict[Modality, BehaviorRef | None]]:
+        name = user if isinstance(user, str) else user.name
+        self._check(name)
+        return self.finals.get(name, {})
 
-    def _match(self, rec, user, signal, modality) -> bool:  # type: ignore[no-untyped-def]
+    def _match(
+        self,
+        rec: QueryAnswer | Ranking | PresentedSet,
+        user: UserLike | None,
+        signal: Signal | str | None,
+        modality: Modality | str | None,
+    ) -> bool:
         return (
             (user is None or rec.user == user)
             and (signal is None or rec.signal is parse_signal(signal))
             and (modality is None or rec.modality is parse_modality(modality))
         )
 
-    def query_answers(self, *, user=None, signal=None, modality=None):  # type: ignore[no-untyped-def]
+    def query_answers(
+        self,
+        *,
+        user: UserLike | None = None,
+        signal: Signal | str | None = None,
+        modality: Modality | str | None = None,
+    ) -> list[QueryAnswer]:
         return [a for a in self.answers if self._match(a, user, signal, modality)]
 
-    def rankings(self, *, user=None, signal=None, modality=None):  # type: ignore[no-untyped-def]
+    def rankings(
+        self,
+        *,
+        user: UserLike | None = None,
+        signal: Signal | str | None = None,
+        modality: Modality | str | None = None,
+    ) -> list[Ranking]:
         return [a for a in self.ranks if self._match(a, user, signal, modality)]
 
-    def presented_sets(self, *, user=None, signal=None, modality=None, context=None):  # type: ignore[no-untyped-def]
+    def presented_sets(
+        self,
+        *,
+        user: UserLike | None = None,
+        signal: Signal | str | None = None,
+        modality: Modality | str | None = None,
+        context: str | None = None,
+    ) -> list[PresentedSet]:
         return [a for a in self.sets if self._match(a, user, signal, modality)]
 
 

@@ -59,12 +59,12 @@ class Scenario:
     runs: list[Run]
 
 
-def _has_tag(lib, ref: BehaviorRef) -> bool:  # type: ignore[no-untyped-def]
+def _has_tag(lib, ref: BehaviorRef) -> bool:
     return TAG in lib.get(ref).tags
 
 
 @pytest.fixture(scope="module")
-def scenario(pretrained_copier, tmp_path_factory):  # type: ignore[no-untyped-def]
+def scenario(pretrained_copier, tmp_path_factory):
     from kuri_customizer.learning.embeddings import default_model
     from kuri_customizer.learning.suggest import Suggester, library_features_provider
     from kuri_customizer.library import open_library
@@ -114,7 +114,7 @@ def _summary(sc: Scenario) -> str:
     )
 
 
-def test_the_scripted_user_is_logged_like_the_app_and_moves_the_suggestions(scenario) -> None:  # type: ignore[no-untyped-def]
+def test_the_scripted_user_is_logged_like_the_app_and_moves_the_suggestions(scenario) -> None:
     sc = scenario
     print(
         f"\nfeatures {sc.model} (trained in {sc.model_seconds:.0f} s) + tags, d = {sc.dim}; "
@@ -145,7 +145,7 @@ def test_the_scripted_user_is_logged_like_the_app_and_moves_the_suggestions(scen
     assert base_rate < 0.08
 
 
-def test_after_15_answers_three_of_the_top_5_carry_bell(scenario) -> None:  # type: ignore[no-untyped-def]
+def test_after_15_answers_three_of_the_top_5_carry_bell(scenario) -> None:
     sc = scenario
     base_rate = len(sc.bell) / sc.n_items
     counts = [sum(r in sc.bell for r in run.after) for run in sc.runs]

@@ -146,6 +146,6 @@ def test_gradient_matches_finite_differences() -> None:
         lambda: factors_of(["not evidence"]),  # type: ignore[list-item]
     ],
 )
-def test_bad_evidence_raises_validation_error(bad) -> None:  # type: ignore[no-untyped-def]
+def test_bad_evidence_raises_validation_error(bad) -> None:
     with pytest.raises(ValidationError):
         bad()

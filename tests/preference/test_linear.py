@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -13,8 +14,11 @@ from kuri_customizer.learning.rewards.linear import LinearBayesReward
 
 from .conftest import simulate_choices
 
+if TYPE_CHECKING:
+    from tests.preference.conftest import UnitFeatures
 
-def test_posterior_concentrates_on_true_w_at_d8(unit_features) -> None:  # type: ignore[no-untyped-def]
+
+def test_posterior_concentrates_on_true_w_at_d8(unit_features: UnitFeatures) -> None:
     feats, w_true = unit_features(1000, 8, seed=3)
     rng = np.random.default_rng(4)
     model = LinearBayesReward(8, rng=np.random.default_rng(5))
@@ -31,7 +35,7 @@ def test_posterior_concentrates_on_true_w_at_d8(unit_features) -> None:  # type:
     assert corr > 0.95
 
 
-def test_noisy_user_stays_finite_and_alignment_rises(unit_features) -> None:  # type: ignore[no-untyped-def]
+def test_noisy_user_stays_finite_and_alignment_rises(unit_features: UnitFeatures) -> None:
     feats, w_true = unit_features(1000, 32, seed=7)
     rng = np.random.default_rng(8)
     model = LinearBayesReward(32, n_particles=256, rng=np.random.default_rng(9))
@@ -65,7 +69,7 @@ def test_extreme_features_give_finite_values(scale: float) -> None:
     assert np.all(np.linalg.norm(model.samples, axis=1) <= 1 + 1e-9)
 
 
-def test_batch_update_is_tempered_and_matches_sequential(unit_features) -> None:  # type: ignore[no-untyped-def]
+def test_batch_update_is_tempered_and_matches_sequential(unit_features: UnitFeatures) -> None:
     feats, w_true = unit_features(500, 8, seed=11)
     evs = simulate_choices(feats, w_true, 60, np.random.default_rng(12))
     batch = LinearBayesReward(8, rng=np.random.default_rng(13))
@@ -75,7 +79,7 @@ def test_batch_update_is_tempered_and_matches_sequential(unit_features) -> None:
     assert batch.alignment(w_true) > 0.9
 
 
-def test_serialization_round_trip_and_copy(unit_features) -> None:  # type: ignore[no-untyped-def]
+def test_serialization_round_trip_and_copy(unit_features: UnitFeatures) -> None:
     feats, w_true = unit_features(200, 5, seed=1)
     model = LinearBayesReward(5, n_particles=64, rng=np.random.default_rng(2))
     model.update(simulate_choices(feats, w_true, 10, np.random.default_rng(3)))
@@ -154,7 +158,9 @@ def test_fused_tempering_gives_the_same_exponents_as_the_reference(seed: int) ->
             )
 
 
-def test_update_at_d128_is_reproducible_and_unchanged_by_the_fused_tempering(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+def test_update_at_d128_is_reproducible_and_unchanged_by_the_fused_tempering(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """A whole d = 128 run with the fused ESS equals the run with the reference bisection."""
     from kuri_customizer.learning.rewards.evidence import Choice as C
 

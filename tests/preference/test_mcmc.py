@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 
@@ -22,6 +24,9 @@ from kuri_customizer.learning.rewards.mcmc import (
 )
 
 from .conftest import simulate_choices
+
+if TYPE_CHECKING:
+    from tests.preference.conftest import UnitFeatures
 
 
 @pytest.mark.parametrize("d", [2, 8, 128])
@@ -56,8 +61,8 @@ def test_gradient_in_gaussian_coordinates_matches_finite_differences() -> None:
 
 
 @pytest.mark.parametrize("chain_length", [1, 8, 7])  # classic; waste-free; 7 ∤ 1000 (truncated)
-def test_smc_posterior_matches_exact_importance_sampling_in_low_dimension(  # type: ignore[no-untyped-def]
-    unit_features, chain_length: int
+def test_smc_posterior_matches_exact_importance_sampling_in_low_dimension(
+    unit_features: UnitFeatures, chain_length: int
 ) -> None:
     feats, w_true = unit_features(300, 3, seed=2)
     evs = simulate_choices(feats, w_true, 25, np.random.default_rng(3), beta=20.0)
@@ -82,7 +87,7 @@ def test_smc_posterior_matches_exact_importance_sampling_in_low_dimension(  # ty
     assert model.n_resamples > 0 and model.samples.shape == (1000, 3)
 
 
-def test_gold_standard_reports_effective_samples(unit_features) -> None:  # type: ignore[no-untyped-def]
+def test_gold_standard_reports_effective_samples(unit_features: UnitFeatures) -> None:
     feats, w_true = unit_features(300, 4, seed=6)
     table = FactorTable(4)
     table.extend(factors_of(simulate_choices(feats, w_true, 20, np.random.default_rng(7))))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -18,6 +20,9 @@ from kuri_customizer.learning.queries import (
 from kuri_customizer.learning.rewards.linear import LinearBayesReward
 
 from .conftest import simulate_choices
+
+if TYPE_CHECKING:
+    from tests.preference.conftest import UnitFeatures
 
 
 @settings(max_examples=40, deadline=None)
@@ -36,7 +41,9 @@ def test_identical_draws_carry_no_information() -> None:
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 @pytest.mark.parametrize("d", [4, 16])
-def test_search_reaches_90_percent_of_exhaustive_optimum(seed: int, d: int, unit_features) -> None:  # type: ignore[no-untyped-def]
+def test_search_reaches_90_percent_of_exhaustive_optimum(
+    seed: int, d: int, unit_features: UnitFeatures
+) -> None:
     feats, w_true = unit_features(300, d, seed=seed)
     model = LinearBayesReward(d, n_particles=256, rng=np.random.default_rng(seed + 10))
     model.update(simulate_choices(feats, w_true, 5, np.random.default_rng(seed + 20)))
@@ -49,7 +56,7 @@ def test_search_reaches_90_percent_of_exhaustive_optimum(seed: int, d: int, unit
     assert ig >= 0.9 * best
 
 
-def test_select_query_draws_distinct_items_from_the_library(unit_features) -> None:  # type: ignore[no-untyped-def]
+def test_select_query_draws_distinct_items_from_the_library(unit_features: UnitFeatures) -> None:
     feats, w_true = unit_features(2000, 8, seed=5)
     model = LinearBayesReward(8, n_particles=128, rng=np.random.default_rng(6))
     model.update(simulate_choices(feats, w_true, 10, np.random.default_rng(7)))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from kuri_customizer.learning import shipped
 from kuri_customizer.names import BUILTIN, MODALITIES, BehaviorRef, Modality
 
 
-def test_every_modality_ships_a_model_its_features_and_the_word_table(library_home) -> None:  # type: ignore[no-untyped-def]
+def test_every_modality_ships_a_model_its_features_and_the_word_table(library_home: Path) -> None:
     from kuri_customizer.library import open_library
 
     lib = open_library(library_home, build=False)
@@ -27,7 +29,7 @@ def test_every_modality_ships_a_model_its_features_and_the_word_table(library_ho
     assert {"scan", "still", "nod", "bell"} <= set(words)
 
 
-def test_a_fresh_install_uses_the_shipped_features_without_training(fresh_home) -> None:  # type: ignore[no-untyped-def]
+def test_a_fresh_install_uses_the_shipped_features_without_training(fresh_home: Path) -> None:
     from kuri_customizer.learning.embeddings import clear_memory_cache, library_embeddings
     from kuri_customizer.library import open_library
 
@@ -46,7 +48,7 @@ def test_a_fresh_install_uses_the_shipped_features_without_training(fresh_home) 
     assert [d.name for d in models] == ["pretrained.kinetic.all.ae.d16"]
 
 
-def test_shipped_features_are_the_shipped_models_features(library_home) -> None:  # type: ignore[no-untyped-def]
+def test_shipped_features_are_the_shipped_models_features(library_home: Path) -> None:
     """The weights and the features agree: 12 behaviors per modality re-embedded here."""
     from kuri_customizer.learning.inputs import _fast_loader, encoder_input
     from kuri_customizer.learning.models import load_file
@@ -91,7 +93,9 @@ def test_shipped_word_affinities_match_the_text_model() -> None:
 
 
 @pytest.mark.slow
-def test_remaking_the_kinetic_files_gives_the_shipped_ones(fresh_home, tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_remaking_the_kinetic_files_gives_the_shipped_ones(
+    fresh_home: Path, tmp_path: Path
+) -> None:
     """The remake command (``python -m kuri_customizer.learning.shipped``) on kinetic, the
     fastest modality (about a minute of CPU): same weights and features as shipped."""
     shipped.make_files(fresh_home, tmp_path, modalities=[Modality.KINETIC], words=False)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -11,10 +13,15 @@ from kuri_customizer.errors import ValidationError
 from kuri_customizer.learning.suggest import Suggester
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
+if TYPE_CHECKING:
+    from tests.preference.conftest import FakeStore
+
 N_ITEMS, DIM, BELL_RATE = 3000, 16, 0.08
+Items = tuple[list[BehaviorRef], np.ndarray, np.ndarray]
+"""(refs, features, which are bells) of the synthetic library."""
 
 
-def _library(seed: int = 0) -> tuple[list[BehaviorRef], np.ndarray, np.ndarray]:
+def _library(seed: int = 0) -> Items:
     rng = np.random.default_rng(seed)
     bell = rng.random(N_ITEMS) < BELL_RATE
     feats = rng.standard_normal((N_ITEMS, DIM)).astype(np.float32)
@@ -24,11 +31,11 @@ def _library(seed: int = 0) -> tuple[list[BehaviorRef], np.ndarray, np.ndarray]:
 
 
 @pytest.fixture
-def library() -> tuple[list[BehaviorRef], np.ndarray, np.ndarray]:
+def library() -> Items:
     return _library()
 
 
-def _provider(refs, feats):  # type: ignore[no-untyped-def]
+def _provider(refs, feats):
     return lambda modality, signal: (refs, feats)
 
 
@@ -41,7 +48,7 @@ def _answer_like_a_bell_lover(
     return max(with_bell, key=lambda r: float(feats[r.id, 1]))  # mild second preference
 
 
-def test_scripted_bell_lover_moves_the_suggestions(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+def test_scripted_bell_lover_moves_the_suggestions(fake_store: FakeStore, library: Items) -> None:
     refs, feats, bell = library
     fake_store.users += ["alice"]
     sug = Suggester(fake_store, _provider(refs, feats), user="alice", seed=1, n_particles=256)
@@ -69,7 +76,7 @@ def test_scripted_bell_lover_moves_the_suggestions(fake_store, library) -> None:
     assert sum(bell[r.id] for r in ordered[:5]) >= sum(bell[r.id] for r in refs[:5])
 
 
-def test_rejected_items_never_suggested_and_no_near_duplicates(fake_store) -> None:  # type: ignore[no-untyped-def]
+def test_rejected_items_never_suggested_and_no_near_duplicates(fake_store: FakeStore) -> None:
     rng = np.random.default_rng(3)
     base = rng.standard_normal((200, 8)).astype(np.float32)
     feats = np.vstack([base, base + 1e-4])  # every item has a near-duplicate twin
@@ -91,7 +98,9 @@ def test_rejected_items_never_suggested_and_no_near_duplicates(fake_store) -> No
     assert len(ids) == len(set(ids)), "twins (near-duplicates) suggested together"
 
 
-def test_incremental_refresh_is_fast_and_tracks_new_events(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+def test_incremental_refresh_is_fast_and_tracks_new_events(
+    fake_store: FakeStore, library: Items
+) -> None:
     refs, feats, bell = library
     fake_store.users += ["carol"]
     sug = Suggester(fake_store, _provider(refs, feats), user="carol", seed=2, n_particles=256)
@@ -116,7 +125,7 @@ def test_incremental_refresh_is_fast_and_tracks_new_events(fake_store, library) 
     assert refs[100] not in {s.ref for s in top}  # worst of a ranking counts as rejected
 
 
-def test_population_exemplars_and_whole_signal(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+def test_population_exemplars_and_whole_signal(fake_store: FakeStore, library: Items) -> None:
     refs, feats, bell = library
     fake_store.users += ["dan", "eve", "fay"]
     kin = [BehaviorRef.builtin("kinetic", i) for i in range(N_ITEMS)]
@@ -156,7 +165,7 @@ def test_population_exemplars_and_whole_signal(fake_store, library) -> None:  # 
         bad.suggest("idle", "auditory")
 
 
-def test_works_with_the_real_store(tmp_path, library) -> None:  # type: ignore[no-untyped-def]
+def test_works_with_the_real_store(tmp_path: Path, library: Items) -> None:
     from kuri_customizer.store import Store
 
     refs, feats, bell = library
@@ -188,7 +197,9 @@ def test_works_with_the_real_store(tmp_path, library) -> None:  # type: ignore[n
         store.close()
 
 
-def test_equal_features_in_a_new_array_keep_the_posterior(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+def test_equal_features_in_a_new_array_keep_the_posterior(
+    fake_store: FakeStore, library: Items
+) -> None:
     refs, feats, _ = library
     fake_store.users += ["hal"]
     sug = Suggester(fake_store, lambda m, s: (refs, feats.copy()), user="hal", n_particles=64)
@@ -202,8 +213,8 @@ def test_equal_features_in_a_new_array_keep_the_posterior(fake_store, library) -
 
 
 def test_before_any_answer_suggestions_resemble_what_the_user_tried(
-    fake_store, library, monkeypatch
-) -> None:  # type: ignore[no-untyped-def]
+    fake_store: FakeStore, library: Items, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from kuri_customizer.learning import suggest as suggest_module
     from kuri_customizer.store.records import PresentedSet
 
@@ -243,7 +254,9 @@ def test_before_any_answer_suggestions_resemble_what_the_user_tried(
     assert {s.basis for s in sug.suggest("searching", "auditory", top=3)} == {"posterior"}
 
 
-def test_a_full_top_k_even_when_the_best_candidates_are_near_duplicates(fake_store) -> None:  # type: ignore[no-untyped-def]
+def test_a_full_top_k_even_when_the_best_candidates_are_near_duplicates(
+    fake_store: FakeStore,
+) -> None:
     rng = np.random.default_rng(0)
     n = 1000
     feats = rng.standard_normal((n, 8))
@@ -271,7 +284,9 @@ def test_a_full_top_k_even_when_the_best_candidates_are_near_duplicates(fake_sto
     assert len(same.suggest("idle", "visual", top=5)) == 5
 
 
-def test_tries_refine_the_population_ordering_instead_of_replacing_it(fake_store, library) -> None:  # type: ignore[no-untyped-def]
+def test_tries_refine_the_population_ordering_instead_of_replacing_it(
+    fake_store: FakeStore, library: Items
+) -> None:
     from kuri_customizer.learning.suggest import POPULATION_WITH_TRIES
     from kuri_customizer.store.records import PresentedSet
 

@@ -3,19 +3,26 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
+
+import pytest
 
 from kuri_customizer.cli import main
 from kuri_customizer.names import BehaviorRef
 
 
-def test_unknown_user_is_a_one_line_error(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_unknown_user_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     code = main(["suggest", "--user", "nobody", "--signal", "idle", "--data-dir", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 2
     assert err.startswith("error: ") and "nobody" in err and err.count("\n") == 1
 
 
-def test_bad_signal_and_top_are_rejected(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_bad_signal_and_top_are_rejected(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert (
         main(["suggest", "--user", "a", "--signal", "sleeping", "--data-dir", str(tmp_path)]) == 2
     )
@@ -39,7 +46,9 @@ def test_bad_signal_and_top_are_rejected(tmp_path, capsys) -> None:  # type: ign
     assert "--top" in capsys.readouterr().err
 
 
-def test_json_keeps_refs_and_text_prints_names(fresh_home, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_json_keeps_refs_and_text_prints_names(
+    fresh_home: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """The real library and store, the app's default features and prior."""
     from kuri_customizer.library import open_library
     from kuri_customizer.store import Store
@@ -76,7 +85,9 @@ def test_json_keeps_refs_and_text_prints_names(fresh_home, capsys) -> None:  # t
     assert "kinetic:" not in text  # names, not refs
 
 
-def test_fresh_install_top_ten_differs_between_idle_and_searching(fresh_home, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_fresh_install_top_ten_differs_between_idle_and_searching(
+    fresh_home: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from kuri_customizer.store import Store
 
     with Store.open(fresh_home) as store:

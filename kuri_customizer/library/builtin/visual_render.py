@@ -9,10 +9,14 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from kuri_customizer.errors import KuriError
+
+if TYPE_CHECKING:
+    from PIL.ImageFont import FreeTypeFont
 
 RGB = tuple[int, int, int]
 _FONT_LOCK = threading.Lock()
@@ -121,7 +125,7 @@ def scheme(pal: Palette, background: str) -> tuple[RGB, RGB, RGB]:
 
 
 @lru_cache(maxsize=64)
-def _font(path: str, px: int):  # type: ignore[no-untyped-def]
+def _font(path: str, px: int) -> FreeTypeFont:
     from PIL import ImageFont
 
     return ImageFont.truetype(path, px)

@@ -71,7 +71,7 @@ def test_overrides_match_the_library_version() -> None:
         assert {**generated[int(k)], **change} == entries[int(k)].recipe
 
 
-def test_bad_vocabulary_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_bad_vocabulary_file(tmp_path) -> None:
     bad = tmp_path / "v.json"
     bad.write_text('{"groups": []}', encoding="utf-8")
     with pytest.raises(KuriError, match="top_words"):
