@@ -54,19 +54,19 @@ class Reading:
     seconds: float = 0.0
 
 
-def _panel(page) -> tuple[list[str], list[str]]:  # type: ignore[no-untyped-def]
+def _panel(page) -> tuple[list[str], list[str]]:
     """(refs, button texts) of the suggestions on display, top first."""
     buttons = page.locator("button:visible:has(img[data-ref])")
     refs = buttons.locator("img[data-ref]").evaluate_all("els => els.map(e => e.dataset.ref)")
     return refs, [t.strip() for t in buttons.all_inner_texts()]
 
 
-def _suggestion_sets(store) -> list[list[str]]:  # type: ignore[no-untyped-def]
+def _suggestion_sets(store) -> list[list[str]]:
     rows = store.presented_sets(user=USER, signal=SIGNAL, modality=Modality.AUDITORY)
     return [[str(r) for r in p.shown] for p in rows if p.context == "suggestions"]
 
 
-def _read_panel(page, store, n_sets: int) -> tuple[list[str], list[str]]:  # type: ignore[no-untyped-def]
+def _read_panel(page, store, n_sets: int) -> tuple[list[str], list[str]]:
     """Wait until the panel shows the ``n_sets``-th suggestions list logged; read it."""
     page.get_by_role("tab", name="Suggestions").click()
     sets = e2e.wait_until(
@@ -78,7 +78,7 @@ def _read_panel(page, store, n_sets: int) -> tuple[list[str], list[str]]:  # typ
 
 
 @pytest.fixture(scope="module")
-def reading(pretrained_copier, tmp_path_factory) -> Reading:  # type: ignore[no-untyped-def]
+def reading(pretrained_copier, tmp_path_factory) -> Reading:
     from playwright.sync_api import sync_playwright
 
     from kuri_customizer.app.server import AppServer
@@ -91,8 +91,8 @@ def reading(pretrained_copier, tmp_path_factory) -> Reading:  # type: ignore[no-
     out = Reading()
     try:
         assert app.wait_library(600), services.status
-        store = services.store
-        lib = services.library
+        store = services.events
+        lib = services.catalog
         out.bell = {str(r) for r in lib.refs(Modality.AUDITORY) if TAG in lib.get(r).tags}
         out.n_items = lib.count(Modality.AUDITORY)
         store.user(USER, create=True)
@@ -181,7 +181,7 @@ def _n_bell(reading: Reading, refs: list[str]) -> int:
     return sum(r in reading.bell for r in refs)
 
 
-def test_the_suggestions_panel_follows_the_quick_choice_answers(reading) -> None:  # type: ignore[no-untyped-def]
+def test_the_suggestions_panel_follows_the_quick_choice_answers(reading) -> None:
     r = reading
     print(
         f"\nbefore ({_n_bell(r, r.before)} bell): {r.before_names}\n"
@@ -206,7 +206,7 @@ def test_the_suggestions_panel_follows_the_quick_choice_answers(reading) -> None
     assert all(p.is_file() and p.stat().st_size > 10_000 for p in r.shots)
 
 
-def test_after_15_answers_the_panel_lists_three_bells(reading) -> None:  # type: ignore[no-untyped-def]
+def test_after_15_answers_the_panel_lists_three_bells(reading) -> None:
     r = reading
     assert _n_bell(r, r.after) >= 3, r.after_names
     assert _n_bell(r, r.after) / 5 > 3 * len(r.bell) / r.n_items  # far above the base rate

@@ -12,6 +12,7 @@ import re
 import shutil
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -19,6 +20,9 @@ import pytest
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 from .conftest import wait_for
+
+if TYPE_CHECKING:
+    from playwright.sync_api import FloatRect
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -91,7 +95,7 @@ def shown_refs(page) -> list[str]:
     )
 
 
-def wait_until(predicate, timeout: float = 60.0, what: str = "condition"):  # type: ignore[no-untyped-def]
+def wait_until(predicate, timeout: float = 60.0, what: str = "condition"):
     """:func:`conftest.wait_for` with the browser's longer timeout."""
     return wait_for(predicate, timeout, interval=0.1, what=what)
 
@@ -107,7 +111,7 @@ def latest_search(store, user: str, modality) -> list[str]:
     return [str(r) for r in sets[-1].shown]
 
 
-def screen_box(app_page, canvas_box: dict) -> tuple[int, int, int, int]:
+def screen_box(app_page, canvas_box: FloatRect) -> tuple[int, int, int, int]:
     """Pixel box (x0, y0, x1, y1) of the chest screen in a page screenshot.
 
     Projects the screen's corners with the page's camera (viser: T_world_camera, OpenCV

@@ -29,25 +29,25 @@ RAW = re.compile(r"\w_\w")
 """An underscore-joined study string ("None_shake head no small_None_lin")."""
 
 
-def tiles(page) -> list[str]:  # type: ignore[no-untyped-def]
+def tiles(page) -> list[str]:
     """The refs of the visible gallery tiles (their ``data-ref`` hook), in order."""
     return page.locator("button:visible img.kuri-preview").evaluate_all(
         "els => els.map(e => e.dataset.ref)"
     )
 
 
-def of_modality(page, modality: str) -> bool:  # type: ignore[no-untyped-def]
+def of_modality(page, modality: str) -> bool:
     """The gallery shows options of ``modality`` only (not the last modality's any more)."""
     refs = tiles(page)
     return bool(refs) and all(r.startswith(f"{modality}:") for r in refs)
 
 
-def bg(page, name: str) -> str:  # type: ignore[no-untyped-def]
+def bg(page, name: str) -> str:
     btn = page.get_by_role("button", name=name, exact=True).first
     return btn.evaluate("e => getComputedStyle(e).backgroundColor")
 
 
-def raw_labels(page) -> list[str]:  # type: ignore[no-untyped-def]
+def raw_labels(page) -> list[str]:
     """Visible option labels holding a raw study string: every button, and the titles of the
     option cards (Quick choice, Rank); a card's muted subtitle is its detail view."""
     texts = page.locator("button:visible").all_inner_texts()
@@ -55,21 +55,21 @@ def raw_labels(page) -> list[str]:  # type: ignore[no-untyped-def]
     return [t for t in texts if RAW.search(t)]
 
 
-def brightness(app, ref: str) -> float:  # type: ignore[no-untyped-def]
+def brightness(app, ref: str) -> float:
     from kuri_customizer.names import BehaviorRef
 
     return float(np.asarray(app.services.load(BehaviorRef.parse(ref)).frames).mean())
 
 
-def tab(page, name: str) -> None:  # type: ignore[no-untyped-def]
+def tab(page, name: str) -> None:
     page.get_by_role("tab", name=name).click()
 
 
-def click(page, name: str) -> None:  # type: ignore[no-untyped-def]
+def click(page, name: str) -> None:
     e2e.button(page, name).click()
 
 
-def wait_text(page, text: str, timeout: float = 60.0) -> None:  # type: ignore[no-untyped-def]
+def wait_text(page, text: str, timeout: float = 60.0) -> None:
     e2e.wait_until(lambda: text in page.locator("body").inner_text(), timeout, what=text)
 
 
@@ -132,14 +132,14 @@ def test_design_all_four_signals(fresh_home: Path, tmp_path: Path) -> None:
                 e2e.wait_until(lambda: of_modality(page, "visual"), what="visuals")
                 time.sleep(0.5)  # the click's own list is logged and shown
                 e2e.field(page, "Search words").fill("heart" if first else "")
-                n_sets = len(app.services.store.presented_sets(user=user))
+                n_sets = len(app.services.events.presented_sets(user=user))
                 click(page, "Search")
                 # the searched gallery, not the one shown before it
                 e2e.wait_until(
-                    lambda n=n_sets: len(app.services.store.presented_sets(user=user)) > n,
+                    lambda n=n_sets: len(app.services.events.presented_sets(user=user)) > n,
                     what="the search",
                 )
-                searched = [str(r) for r in app.services.store.presented_sets(user=user)[-1].shown]
+                searched = [str(r) for r in app.services.events.presented_sets(user=user)[-1].shown]
                 e2e.wait_until(lambda x=searched: tiles(page) == x, what="the searched gallery")
                 assert not raw_labels(page), raw_labels(page)[:3]
                 box = e2e.screen_box(server, canvas)
@@ -247,14 +247,13 @@ def test_design_all_four_signals(fresh_home: Path, tmp_path: Path) -> None:
                     )
                 if n == 1:  # use a suggestion
                     tab(page, "Suggestions")
-                    e2e.wait_until(
-                        lambda: (
-                            (click(page, "Show suggestions"), time.sleep(1.0))
-                            and "Use whole signal 1" in page.locator("body").inner_text()
-                        ),
-                        240,
-                        what="whole-signal suggestions",
-                    )
+
+                    def shown_whole_signals() -> bool:
+                        click(page, "Show suggestions")
+                        time.sleep(1.0)
+                        return "Use whole signal 1" in page.locator("body").inner_text()
+
+                    e2e.wait_until(shown_whole_signals, 240, what="whole-signal suggestions")
                     assert re.search(
                         r"strong match|good match|possible", page.locator("body").inner_text()
                     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -212,9 +213,9 @@ def test_loopback_and_bad_options():
     assert is_loopback("127.0.0.1") and is_loopback("localhost") and is_loopback("::1")
     assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.2")
     with pytest.raises(KuriError, match="--backend"):
-        AppServer(".", backend="bullet")
+        AppServer(Path("."), backend="bullet")
     with pytest.raises(KuriError, match="--port"):
-        AppServer(".", port=70000)
+        AppServer(Path("."), port=70000)
 
 
 def test_library_progress_is_shown_until_the_panels_can_be_built(fake_services):

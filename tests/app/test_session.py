@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import pytest
@@ -10,6 +11,14 @@ import pytest
 from kuri_customizer.app.session import ClientSession
 from kuri_customizer.errors import KuriError
 from kuri_customizer.names import BehaviorRef, Modality, Signal
+
+if TYPE_CHECKING:
+    from tests.app.conftest import SyncPlayer
+
+
+def plays(session: ClientSession) -> list[dict]:
+    """What the session's synchronous test player was asked to play."""
+    return cast("SyncPlayer", session.player).plays
 
 
 def make_session(services, name: str = "alice") -> ClientSession:
@@ -34,7 +43,7 @@ def test_search_logs_the_presented_list_and_tries_split_it(fake_services):
     assert set(row.explored).isdisjoint(row.ignored)
     assert len(row.tries) == 3
     assert s.candidates[Signal.IDLE][Modality.VISUAL] == a
-    assert len(s.player.plays) == 3
+    assert len(plays(s)) == 3
 
 
 def test_full_list_is_capped_at_one_hundred(fake_services):
@@ -128,7 +137,7 @@ def test_play_whole_signal_plays_each_modality_once(fake_services):
         s.try_option(shown.refs[0])
     refs = s.play_whole_signal()
     assert sorted(r.modality.value for r in refs) == ["auditory", "kinetic", "visual"]
-    last = s.player.plays[-1]
+    last = plays(s)[-1]
     assert all(last[m.value] is not None for m in Modality)
 
 
@@ -136,18 +145,18 @@ def test_a_try_loops_and_keeps_the_chosen_visual_on_the_screen(fake_services):
     s = make_session(fake_services)
     sound = s.search(Modality.AUDITORY, "").refs[0]
     s.try_option(sound)  # nothing on the screen chosen yet: the sound alone
-    first = s.player.plays[-1]
+    first = plays(s)[-1]
     assert first["visual"] is None and first["auditory"] is not None
     assert first["loop"] and first["at_least_s"] >= 3.0 and not first["fill"]
     visual = s.search(Modality.VISUAL, "").refs[0]
     s.try_option(visual)
     s.try_option(sound)
     s.try_option(s.search(Modality.KINETIC, "").refs[0])
-    for play in s.player.plays[-2:]:
+    for play in plays(s)[-2:]:
         assert play["visual"] is not None and play["loop"]
     assert s.candidates[Signal.IDLE][Modality.VISUAL] == visual
     s.play_whole_signal()
-    assert s.player.plays[-1]["fill"] and s.player.plays[-1]["loop"]
+    assert plays(s)[-1]["fill"] and plays(s)[-1]["loop"]
 
 
 def test_export_writes_json_of_the_choices(fake_services, monkeypatch):

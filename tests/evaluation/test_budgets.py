@@ -7,6 +7,7 @@ import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -22,7 +23,7 @@ TINY = EvalSettings(
 )  # fmt: skip
 
 
-def _numbers(out: Path) -> tuple[list[dict[str, str]], list[tuple[str, ...]]]:
+def _numbers(out: Path) -> tuple[list[dict[Any, Any]], list[tuple[Any, ...]]]:
     rows = list(csv.DictReader((out / "results.csv").open()))
     train = [
         (r["method"], r["dim"], r["epochs_run"], r["steps"], r["val_triplet_acc"])

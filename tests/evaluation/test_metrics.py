@@ -128,14 +128,14 @@ def test_rm_anova_matches_the_one_way_formula_and_finds_an_effect() -> None:
     ss_e = ((Y - g) ** 2).sum() - ss_m - ss_s
     f = (ss_m / 2) / (ss_e / (2 * (n - 1)))
     assert row["effect"] == "method" and row["F"] == pytest.approx(f)
-    assert (row["df_num"], row["df_den"]) == (2, 22) and row["p"] < 1e-3
+    assert (row["df_num"], row["df_den"]) == (2, 22) and float(row["p"]) < 1e-3
     # two-way: a method effect, no dimension effect; participants missing a cell are left out
     cells2 = {(m, d): {f"p{i}": float(y[m][i] + rng.normal(0, 0.5)) for i in range(n)}
               for m in methods for d in (8, 16)}  # fmt: skip
     del cells2[("a", 16)]["p0"]
     rows = {r["effect"]: r for r in rm_anova(cells2)}
     assert set(rows) == {"method", "dim", "method:dim"} and rows["method"]["n"] == n - 1
-    assert rows["method"]["p"] < 0.01 and rows["dim"]["p"] > 0.01
+    assert float(rows["method"]["p"]) < 0.01 and float(rows["dim"]["p"]) > 0.01
 
 
 def test_posthoc_tests_are_bonferroni_over_every_dim() -> None:

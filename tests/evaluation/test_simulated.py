@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -100,7 +102,7 @@ def test_explore_tries_at_least_one_and_never_more_than_shown() -> None:
 def test_population_is_seeded_and_seeds_differ() -> None:
     A = _attributes()
     world = PopulationModel.create(A.shape[1], seed=0)
-    kw = dict(model=world, n_users=3, signals=[Signal.IDLE, Signal.SEARCHING])
+    kw: dict[str, Any] = dict(model=world, n_users=3, signals=[Signal.IDLE, Signal.SEARCHING])
     p1 = simulate_population(A, range(200), Modality.KINETIC, seed=1, **kw)
     p2 = simulate_population(A, range(200), Modality.KINETIC, seed=1, **kw)
     p3 = simulate_population(A, range(200), Modality.KINETIC, seed=2, **kw)

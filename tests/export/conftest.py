@@ -13,7 +13,7 @@ from export_fakes import FakeLibrary  # noqa: E402
 
 from kuri_customizer.store import Store  # noqa: E402
 
-CHOICES = {
+CHOICES: dict[str, dict[str, str | None]] = {
     "idle": {"visual": "visual:3", "auditory": "auditory:2", "kinetic": "kinetic:4"},
     "searching": {"visual": "visual:3", "auditory": None, "kinetic": "kinetic:7"},
     "has_item": {"kinetic": "kinetic:8"},

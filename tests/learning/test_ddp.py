@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 
 from kuri_customizer.learning.train import TrainConfig, train
@@ -13,7 +15,9 @@ from .conftest import preference_sets, tiny_table
 def test_two_processes_match_one() -> None:
     table = tiny_table(Modality.KINETIC, n=32)
     sets = preference_sets(table, 20, users=4)
-    base = dict(method="clea+vae", dim=8, epochs=3, batch_size=8, seed=11, patience=0)
+    base: dict[str, Any] = dict(
+        method="clea+vae", dim=8, epochs=3, batch_size=8, seed=11, patience=0
+    )
     one = train(TrainConfig(Modality.KINETIC, nproc=1, **base), table.x, sets[:16], sets[16:])
     seen: list[int] = []
     two = train(

@@ -55,6 +55,7 @@ def test_versions_and_atomic_current(tmp_path: Path) -> None:
     m1 = save_model(tmp_path, net, {"name": name, "metrics": {"val_acc": 0.6}})
     m2 = save_model(tmp_path, make_net(Modality.KINETIC, 8, "clea", seed=1), {"name": name})
     assert (m1.version, m2.version) == (1, 2) and versions(tmp_path, name) == [1, 2]
+    assert m2.path is not None
     assert current_version(tmp_path, name) == 2 and m1.key != m2.key
     assert load_model(tmp_path, name).version == 2
     assert (

@@ -69,7 +69,7 @@ def test_queries_and_finals(study_dir: Path) -> None:
     finals = load_final_signals(study_dir)
     assert len(finals) == 100
     assert any(f.auditory is None for f in finals)  # -2 = left out
-    assert all(f.get(Modality.KINETIC) is None or 0 <= f.kinetic <= 2124 for f in finals)
+    assert all(f.kinetic is None or 0 <= f.kinetic <= 2124 for f in finals)
 
 
 def test_missing_and_bad_files(tmp_path: Path) -> None:

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.encoders import INPUT_SHAPES, METHODS, make_net
+from kuri_customizer.learning.encoders import INPUT_SHAPES, METHODS, FeatureNet, make_net
 from kuri_customizer.learning.train import TrainConfig, train
 from kuri_customizer.learning.triplets import IndexedSet
 from kuri_customizer.names import Modality
@@ -123,7 +123,7 @@ def test_budget_is_steps_and_last_selection_keeps_the_final_state() -> None:
     )
 
 
-def _sets_the_untrained_net_gets_right(net: torch.nn.Module, x: np.ndarray) -> list[IndexedSet]:
+def _sets_the_untrained_net_gets_right(net: FeatureNet, x: np.ndarray) -> list[IndexedSet]:
     """Validation sets {a, b} tried / {c, d} ignored with every triplet right for ``net``."""
     emb = net.embed(torch.as_tensor(x.astype(np.float32))).numpy()
     dist = ((emb[:, None] - emb[None]) ** 2).sum(-1)

@@ -15,7 +15,7 @@ from kuri_customizer.learning.encoders import make_net
 from kuri_customizer.learning.inputs import library_inputs
 from kuri_customizer.learning.models import current_version, save_model
 from kuri_customizer.learning.pipeline import train_model
-from kuri_customizer.learning.worker import BackgroundTrainer
+from kuri_customizer.learning.worker import BackgroundTrainer, RetrainEvent
 from kuri_customizer.names import Modality, Signal
 from kuri_customizer.store import Store
 
@@ -45,7 +45,7 @@ def test_swap_version_and_refreshed_embeddings(tmp_path: Path) -> None:
     save_model(tmp_path, make_net(Modality.KINETIC, 8, "clea", seed=0), {"name": POP})
     log_user(tmp_path, lib, "alice", 30, seed=1)
     _, before = emb.library_embeddings(tmp_path, lib, Modality.KINETIC, user="alice")
-    swaps = []
+    swaps: list[RetrainEvent] = []
     trainer = BackgroundTrainer(tmp_path, lib, every=10, epochs=25, on_swap=swaps.append)
     try:
         t0 = time.perf_counter()

@@ -10,6 +10,7 @@ import pytest
 
 from kuri_customizer.errors import NotFoundError, ValidationError
 from kuri_customizer.library import open_library
+from kuri_customizer.library.catalog import Library
 from kuri_customizer.library.decode import DecodeError, Decoder
 from kuri_customizer.library.importers import (
     import_collection,
@@ -21,10 +22,32 @@ from kuri_customizer.library.records import AuditoryData, KineticData, VisualDat
 from kuri_customizer.names import BehaviorRef, Modality
 
 
+def visual(lib: Library, ref: str) -> VisualData:
+    """The data of ``ref``, which must be a screen animation."""
+    data = lib.load(ref)
+    assert isinstance(data, VisualData), ref
+    return data
+
+
+def sound(lib: Library, ref: str) -> AuditoryData:
+    """The data of ``ref``, which must be a sound."""
+    data = lib.load(ref)
+    assert isinstance(data, AuditoryData), ref
+    return data
+
+
+def movement(lib: Library, ref: str) -> KineticData:
+    """The data of ``ref``, which must be a head movement."""
+    data = lib.load(ref)
+    assert isinstance(data, KineticData), ref
+    return data
+
+
 def _video(path, fourcc: str, n: int = 8, size=(64, 48)) -> None:
     import cv2
 
-    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), 10, size)
+    codec = cv2.VideoWriter_fourcc(*fourcc)  # type: ignore[attr-defined]  # absent from cv2's stubs
+    w = cv2.VideoWriter(str(path), codec, 10, size)
     assert w.isOpened()
     for i in range(n):
         frame = np.zeros((size[1], size[0], 3), np.uint8)
@@ -71,13 +94,13 @@ def test_visual_import(fresh_home, visual_dir) -> None:
         and gif.fps == pytest.approx(10)
     )
     assert gif.frames[0, 0, 0].tolist() == [0, 80, 200]
-    still = lib.load("mine/visual:6")
+    still = visual(lib, "mine/visual:6")
     assert still.frames.shape == (1, 128, 256, 3)  # downscaled to <= 256 px, 1-frame animation
     assert tuple(still.frames[0, 0, 0]) == (0, 255, 0)  # RGB order
-    mp4 = lib.load("mine/visual:7")
+    mp4 = visual(lib, "mine/visual:7")
     assert mp4.frames.shape[0] == 8 and mp4.fps == pytest.approx(10)
     assert mp4.frames[-1, 24, 60, 0] > 200  # red, in RGB
-    assert lib.load("mine/visual:5").frames.shape[0] == 8
+    assert visual(lib, "mine/visual:5").frames.shape[0] == 8
     b = lib.get("mine/visual:0")
     assert b.tags == ("blue", "light") and b.name == "blueLight"
     assert lib.get("mine/visual:6").tags == ("still", "check")
@@ -127,7 +150,7 @@ def test_auditory_import_with_ids_and_tags(fresh_home, audio_dir, tmp_path) -> N
     assert lib.get("study/auditory:536").tags == ("short", "high", "robot")
     assert lib.get("study/auditory:2").tags == ("bird", "happy")
     assert lib.get("study/auditory:9").tags == ("alarm",)
-    stereo = lib.load("study/auditory:11")
+    stereo = sound(lib, "study/auditory:11")
     assert stereo.waveform.ndim == 1 and stereo.sample_rate == 22050
     assert lib.get("study/auditory:7").duration_s == pytest.approx(1.0)
     assert lib.thumbnail("study/auditory:7").is_file()
@@ -167,9 +190,9 @@ def test_kinetic_import(fresh_home, kinetic_dir) -> None:
     assert (
         a.times is not None and a.rate == pytest.approx(10.0) and a.duration_s == pytest.approx(2.0)
     )
-    b = lib.load("moves/kinetic:1")
+    b = movement(lib, "moves/kinetic:1")
     assert b.times is None and b.rate == 10.0 and b.trajectory[2].tolist() == [0.3, 0.2, 0.3]
-    g = lib.load("moves/kinetic:6")
+    g = movement(lib, "moves/kinetic:6")
     assert g.trajectory[0].tolist() == [0.1, -0.5, 0.2]
     assert lib.thumbnail("moves/kinetic:2").is_file()
 
@@ -182,7 +205,7 @@ def test_reimport_updates_consistently(fresh_home, kinetic_dir, tmp_path) -> Non
     # move the originals: data was cached, so it still loads
     moved = tmp_path / "moved"
     shutil.move(str(kinetic_dir), moved)
-    assert lib.load("moves/kinetic:0").trajectory.shape == (21, 3)
+    assert movement(lib, "moves/kinetic:0").trajectory.shape == (21, 3)
     # break b_plain, delete g_reordered, change c_traj, then re-import
     (moved / "b_plain.csv").write_text("garbage,,\n")
     (moved / "g_reordered.csv").unlink()
@@ -190,7 +213,7 @@ def test_reimport_updates_consistently(fresh_home, kinetic_dir, tmp_path) -> Non
     rep = import_collection(lib, moved, modality="kinetic", collection="moves", in_process=True)
     assert [str(r) for r in rep.removed] == ["moves/kinetic:6"]  # 6 files left: ids 0..5
     assert lib.get("moves/kinetic:1") == before  # broken this time: keeps its previous record
-    assert lib.load("moves/kinetic:2").trajectory.shape == (5, 3)
+    assert movement(lib, "moves/kinetic:2").trajectory.shape == (5, 3)
     assert lib.count(collection="moves") == 3
     assert lib.version != v1
 

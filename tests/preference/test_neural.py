@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -44,10 +46,14 @@ def test_learns_held_out_preferences_and_reports_uncertainty() -> None:
     assert np.isfinite(model.last_loss)
 
 
-def test_seeded_training_is_reproducible_and_handles_choices_and_rankings(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_seeded_training_is_reproducible_and_handles_choices_and_rankings(tmp_path: Path) -> None:
     rng = np.random.default_rng(2)
     feats = rng.standard_normal((30, 4))
-    ev = [Choice(feats[[0, 1, 2]], None), Choice(feats[[3, 4, 5]], 1), Ranking(feats[6:11])]
+    ev: list[Choice | Ranking] = [
+        Choice(feats[[0, 1, 2]], None),
+        Choice(feats[[3, 4, 5]], 1),
+        Ranking(feats[6:11]),
+    ]
     a = NeuralReward(4, seed=5, n_members=2, epochs=5, hidden=16).fit(ev)
     b = NeuralReward(4, seed=5, n_members=2, epochs=5, hidden=16).fit(ev)
     np.testing.assert_allclose(a.expected_reward(feats), b.expected_reward(feats))

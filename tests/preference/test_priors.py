@@ -6,6 +6,10 @@ features, a real SQLite store where the app's path is tested.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 
@@ -23,9 +27,16 @@ from kuri_customizer.learning.suggest import EVIDENCE_HALF, PRIOR_BLEND, Suggest
 from kuri_customizer.learning.whole_signal import whole_signal_triples
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
 
+if TYPE_CHECKING:
+    from kuri_customizer.library.catalog import Library
+    from tests.preference.conftest import FakeStore
+
+LibHome = tuple[Path, "Library"]
+"""(data dir, its open library) of a writable copy of the built library."""
+
 
 @pytest.fixture(scope="module")
-def lib_home(library_home, tmp_path_factory):  # type: ignore[no-untyped-def]
+def lib_home(library_home: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[LibHome]:
     """A writable copy of the built library (module scope: the prior is computed once)."""
     from kuri_customizer.library import clone_data_dir, open_library
 
@@ -56,7 +67,7 @@ def test_behavior_words_are_tags_then_name_and_description_words() -> None:
     assert ws[:2] == ["head", "scan"] and "left" in ws and "linear" in ws and "the" not in ws
 
 
-def test_cold_start_is_deterministic(lib_home) -> None:  # type: ignore[no-untyped-def]
+def test_cold_start_is_deterministic(lib_home: LibHome) -> None:
     from kuri_customizer.learning import priors
 
     root, lib = lib_home
@@ -73,7 +84,7 @@ def test_cold_start_is_deterministic(lib_home) -> None:  # type: ignore[no-untyp
 
 
 @pytest.mark.parametrize("modality", list(MODALITIES))
-def test_idle_and_searching_differ_and_each_fits_its_words(lib_home, modality) -> None:  # type: ignore[no-untyped-def]
+def test_idle_and_searching_differ_and_each_fits_its_words(lib_home: LibHome, modality) -> None:
     root, lib = lib_home
     prior = SignalPrior(root, lib)
     tops = {}
@@ -86,14 +97,14 @@ def test_idle_and_searching_differ_and_each_fits_its_words(lib_home, modality) -
     assert len({tuple(t) for t in tops.values()}) == 4
 
 
-def _features(lib, modality, d=8, seed=0):  # type: ignore[no-untyped-def]
+def _features(lib, modality, d=8, seed=0):
     refs = lib.refs(modality)
     rng = np.random.default_rng(seed)
     return refs, rng.standard_normal((len(refs), d)).astype(np.float32)
 
 
-def test_before_evidence_the_suggester_ranks_by_the_prior_and_says_which_word(  # type: ignore[no-untyped-def]
-    lib_home, fake_store
+def test_before_evidence_the_suggester_ranks_by_the_prior_and_says_which_word(
+    lib_home: LibHome, fake_store: FakeStore
 ) -> None:
     root, lib = lib_home
     refs, feats = _features(lib, Modality.KINETIC)
@@ -123,7 +134,9 @@ def test_before_evidence_the_suggester_ranks_by_the_prior_and_says_which_word(  
     assert sug.top("searching", "kinetic", 100) == best
 
 
-def test_the_prior_is_blended_in_and_fades_with_answers(lib_home, fake_store) -> None:  # type: ignore[no-untyped-def]
+def test_the_prior_is_blended_in_and_fades_with_answers(
+    lib_home: LibHome, fake_store: FakeStore
+) -> None:
     root, lib = lib_home
     refs, feats = _features(lib, Modality.KINETIC)
     fake_store.users += ["ann", "bo"]
@@ -158,7 +171,7 @@ def test_the_prior_is_blended_in_and_fades_with_answers(lib_home, fake_store) ->
     assert np.allclose(post, keep * zb + zr, atol=1e-4)
 
 
-def test_no_prior_keeps_todays_behaviour(lib_home, fake_store) -> None:  # type: ignore[no-untyped-def]
+def test_no_prior_keeps_todays_behaviour(lib_home: LibHome, fake_store: FakeStore) -> None:
     _, lib = lib_home
     refs, feats = _features(lib, Modality.AUDITORY)
     fake_store.users += ["ann"]
@@ -169,7 +182,9 @@ def test_no_prior_keeps_todays_behaviour(lib_home, fake_store) -> None:  # type:
 
 
 @pytest.mark.parametrize("modality", list(MODALITIES))
-def test_no_near_duplicate_pair_in_a_top_five(lib_home, fake_store, modality) -> None:  # type: ignore[no-untyped-def]
+def test_no_near_duplicate_pair_in_a_top_five(
+    lib_home: LibHome, fake_store: FakeStore, modality
+) -> None:
     """On the real library with the app's features: no two of a top 5 are variants of one
     recipe (easing / palette / timbre / tempo) nor have feature cosine ≥ .95."""
     from kuri_customizer.learning.suggest import default_suggester
@@ -190,14 +205,16 @@ def test_no_near_duplicate_pair_in_a_top_five(lib_home, fake_store, modality) ->
         assert sims[~np.eye(5, dtype=bool)].max() < 0.95
 
 
-def test_attribute_groups_join_variants_of_one_recipe_only(lib_home) -> None:  # type: ignore[no-untyped-def]
+def test_attribute_groups_join_variants_of_one_recipe_only(lib_home: LibHome) -> None:
     _, lib = lib_home
     recs = lib.get_many([BehaviorRef.builtin("kinetic", i) for i in range(10)])
     g = attribute_groups(recs)
     assert g.tolist() == [0] * 5 + [1] * 5  # ids 0–4 differ only in easing
 
 
-def test_each_explanation_says_what_the_pair_shares(lib_home, fake_store) -> None:  # type: ignore[no-untyped-def]
+def test_each_explanation_says_what_the_pair_shares(
+    lib_home: LibHome, fake_store: FakeStore
+) -> None:
     from kuri_customizer.learning.suggest import default_suggester
 
     root, lib = lib_home
@@ -211,7 +228,7 @@ def test_each_explanation_says_what_the_pair_shares(lib_home, fake_store) -> Non
     assert all(s.explanation is not None and s.explanation.shared for s in top)
 
 
-def _presented(pid, user, modality, ignored, *, explored):  # type: ignore[no-untyped-def]
+def _presented(pid, user, modality, ignored, *, explored):
     import time
 
     from kuri_customizer.store.records import PresentedSet
@@ -262,7 +279,7 @@ def test_whole_signal_triples_favour_parts_finalized_together() -> None:
         for i, a in enumerate(alone)
         for b in alone[i + 1 :]
     )
-    finals = [
+    finals: list[tuple[str, dict[Modality, BehaviorRef | None]]] = [
         ("bo", {m: refs[m][2] for m in MODALITIES}),
         ("cy", {m: refs[m][2] for m in MODALITIES}),
     ]
@@ -278,13 +295,15 @@ def test_prior_dataclass_reason() -> None:
     assert "scan" in p.reason(0, Signal.SEARCHING)
 
 
-def test_without_a_population_model_there_are_no_designer_finals(lib_home) -> None:  # type: ignore[no-untyped-def]
+def test_without_a_population_model_there_are_no_designer_finals(lib_home: LibHome) -> None:
     root, lib = lib_home
     assert SignalPrior(root, lib).designer_finals("idle", "kinetic") == []
 
 
 @pytest.mark.study
-def test_the_study_designers_finals_join_the_population(lib_home, study_dir, fake_store) -> None:  # type: ignore[no-untyped-def]
+def test_the_study_designers_finals_join_the_population(
+    lib_home: LibHome, study_dir: Path, fake_store: FakeStore
+) -> None:
     from kuri_customizer.learning.study import load_final_signals
 
     root, lib = lib_home
@@ -308,7 +327,9 @@ def test_the_study_designers_finals_join_the_population(lib_home, study_dir, fak
     )
 
 
-def test_the_first_quick_choice_comes_from_the_best_of_the_ordering(lib_home, fake_store) -> None:  # type: ignore[no-untyped-def]
+def test_the_first_quick_choice_comes_from_the_best_of_the_ordering(
+    lib_home: LibHome, fake_store: FakeStore
+) -> None:
     root, lib = lib_home
     refs, feats = _features(lib, Modality.VISUAL)
     fake_store.users += ["ann"]

@@ -38,7 +38,7 @@ def backend(request: pytest.FixtureRequest):
 
 def test_backend_protocol(backend) -> None:
     assert isinstance(backend, SimBackend)
-    backend.reset([0.2, -0.3, 0.3])
+    backend.reset(np.array([0.2, -0.3, 0.3]))
     assert np.allclose(backend.joint_positions(), [0.2, -0.3, 0.3], atol=1e-6)
     assert np.allclose(backend.joint_velocities(), 0, atol=1e-6)
     backend.reset()
@@ -53,12 +53,12 @@ def test_velocity_limits_and_ranges_are_respected(backend) -> None:
         backend.set_targets([3.0, -3.0, 3.0])
         backend.step(dt)
         q.append(backend.joint_positions())
-    q = np.array(q)
-    speed = np.abs(np.diff(q, axis=0)) / dt
+    path = np.array(q)
+    speed = np.abs(np.diff(path, axis=0)) / dt
     assert (speed <= JOINT_VELOCITY_LIMIT * 1.05).all()
     assert speed[1:10, 0].mean() == pytest.approx(2.0, rel=0.05)  # moving at the limit
-    assert np.allclose(q[-1], [JOINT_MAX[0], JOINT_MIN[1], JOINT_MAX[2]], atol=0.01)
-    assert (q >= JOINT_MIN - 0.01).all() and (q <= JOINT_MAX + 0.01).all()
+    assert np.allclose(path[-1], [JOINT_MAX[0], JOINT_MIN[1], JOINT_MAX[2]], atol=0.01)
+    assert (path >= JOINT_MIN - 0.01).all() and (path <= JOINT_MAX + 0.01).all()
 
 
 @pytest.mark.parametrize("ident", IDS)

@@ -12,6 +12,15 @@ from kuri_customizer.robot import meshes, model_gen
 from kuri_customizer.robot.model import mjcf_path, screen_pose, urdf_path
 
 
+def attr(el: ET.Element, path: str, name: str) -> str:
+    """Attribute ``name`` of the element at ``path`` under ``el`` (fails when either is absent)."""
+    child = el.find(path)
+    assert child is not None, path
+    value = child.get(name)
+    assert value is not None, f"{path}/@{name}"
+    return value
+
+
 @pytest.fixture(scope="module")
 def mj():
     import mujoco
@@ -39,7 +48,9 @@ def test_stale_check_notices_a_changed_number(tmp_path) -> None:
 def test_urdf_and_mjcf_agree_on_joints(mj) -> None:
     mujoco, m, d = mj
     root = ET.parse(urdf_path()).getroot()
-    urdf_joints = {j.get("name"): j for j in root.findall("joint") if j.get("type") == "revolute"}
+    urdf_joints = {
+        j.get("name", ""): j for j in root.findall("joint") if j.get("type") == "revolute"
+    }
     assert sorted(urdf_joints) == sorted(JOINT_NAMES)
     assert [m.joint(i).name for i in range(m.njnt)] == list(JOINT_NAMES)
     assert [m.actuator(i).name for i in range(m.nu)] == list(JOINT_NAMES)
@@ -48,14 +59,14 @@ def test_urdf_and_mjcf_agree_on_joints(mj) -> None:
     u = yourdfpy.URDF.load(str(urdf_path()), load_meshes=False, build_scene_graph=True)
     for i, name in enumerate(JOINT_NAMES):
         uj = urdf_joints[name]
-        axis = np.array([float(x) for x in uj.find("axis").get("xyz").split()])
-        lim = uj.find("limit")
+        axis = np.array([float(x) for x in attr(uj, "axis", "xyz").split()])
+        lower, upper = float(attr(uj, "limit", "lower")), float(attr(uj, "limit", "upper"))
         assert np.allclose(m.jnt_axis[i], axis)
-        assert np.allclose(m.jnt_range[i], [float(lim.get("lower")), float(lim.get("upper"))])
+        assert np.allclose(m.jnt_range[i], [lower, upper])
         assert np.allclose(m.jnt_range[i], [JOINT_MIN[i], JOINT_MAX[i]])
-        assert float(lim.get("velocity")) == pytest.approx(JOINT_VELOCITY_LIMIT[i])
+        assert float(attr(uj, "limit", "velocity")) == pytest.approx(JOINT_VELOCITY_LIMIT[i])
         # Joint frame origin in the world: MuJoCo's anchor vs the URDF's forward kinematics.
-        child = uj.find("child").get("link")
+        child = attr(uj, "child", "link")
         T = u.get_transform(child, "base_footprint")
         assert np.allclose(d.xanchor[i], T[:3, 3], atol=1e-6)
         assert m.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_JOINT
@@ -70,7 +81,7 @@ def test_urdf_and_mjcf_agree_on_masses(mj) -> None:
         name = link.get("name")
         if name == "base_footprint":
             continue
-        mass = float(link.find("inertial/mass").get("value"))
+        mass = float(attr(link, "inertial/mass", "value"))
         bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
         assert bid > 0, name
         assert m.body_mass[bid] == pytest.approx(mass, rel=1e-5)

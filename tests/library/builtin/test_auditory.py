@@ -77,8 +77,8 @@ def test_normalized_and_not_clipped(sample: list[tuple[BuiltinEntry, AuditoryDat
     for _, d in sample:
         assert float(np.max(np.abs(d.waveform))) <= 0.99
         levels.append(loudness_lufs(d.waveform, SAMPLE_RATE))
-    levels = np.array(levels)
-    assert np.all(np.abs(levels - TARGET_LUFS) < 1.0), levels.min()
+    lufs = np.array(levels)
+    assert np.all(np.abs(lufs - TARGET_LUFS) < 1.0), lufs.min()
 
 
 def test_no_clicks_at_the_ends(sample: list[tuple[BuiltinEntry, AuditoryData]]) -> None:
