@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
@@ -23,10 +23,13 @@ from kuri_customizer.learning.train import ProgressFn, TrainConfig, train
 from kuri_customizer.names import Modality, Signal
 from kuri_customizer.store import Store
 
+if TYPE_CHECKING:
+    from kuri_customizer.library.protocols import LibraryReader
+
 
 def train_model(
     data_dir: Path,
-    lib: Any,
+    lib: LibraryReader,
     *,
     modality: Modality,
     method: str = "clea",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -127,7 +128,7 @@ def test_the_page_lists_exactly_the_presented_set(app):
         assert list(page.explore.buttons) == [str(r) for r in shown]
         sets = app.services.store.presented_sets(user="carol", modality=Modality.VISUAL)
         assert list(sets[-1].shown) == shown
-        assert "data-ref" in button_icon_html(page.explore.buttons[str(shown[0])])
+        assert "data-ref" in (button_icon_html(page.explore.buttons[str(shown[0])]) or "")
     finally:
         c.close()
 
@@ -213,9 +214,9 @@ def test_loopback_and_bad_options():
     assert is_loopback("127.0.0.1") and is_loopback("localhost") and is_loopback("::1")
     assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.2")
     with pytest.raises(KuriError, match="--backend"):
-        AppServer(".", backend="bullet")
+        AppServer(Path("."), backend="bullet")
     with pytest.raises(KuriError, match="--port"):
-        AppServer(".", port=70000)
+        AppServer(Path("."), port=70000)
 
 
 def test_library_progress_is_shown_until_the_panels_can_be_built(fake_services):
