@@ -16,7 +16,7 @@ import json
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -492,30 +492,13 @@ class Store(queries.StoreReads):
         session: int | None = None,
     ) -> int:
         """Make ``ref_or_none`` the user's current choice (None = leave the modality out)."""
-        sig, mod = parse_signal(signal), parse_modality(modality)
-        ref = None
-        if ref_or_none is not None:
-            ref = _refs([ref_or_none], mod, field=f"{sig.value}.{mod.value}")[0]
-        uid, _ = self._uid(user)
-        with self._write() as conn:
-            cur = conn.execute(
-                "INSERT INTO finalizations (user_id, session_id, time, signal, modality, ref)"
-                " VALUES (?, ?, ?, ?, ?, ?)",
-                (
-                    uid,
-                    session,
-                    time.time(),
-                    sig.value,
-                    mod.value,
-                    None if ref is None else str(ref),
-                ),
-            )
-        return int(cur.lastrowid or 0)
+        choice = {parse_signal(signal): {parse_modality(modality): ref_or_none}}
+        return self.finalize_many(user, choice, session=session)[0]
 
     def finalize_many(
         self,
         user: UserLike,
-        choices: dict[Signal, dict[Modality, BehaviorRef | None]],
+        choices: Mapping[Signal, Mapping[Modality, RefLike | None]],
         *,
         session: int | None = None,
     ) -> list[int]:
