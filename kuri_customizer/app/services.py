@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app import exporting, gallery
 from kuri_customizer.errors import KuriError
+from kuri_customizer.learning import explain
 from kuri_customizer.library.records import Behavior, BehaviorData
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
 
@@ -41,15 +42,17 @@ SEARCH_ORDER = "tiebreak"
 
 
 @dataclass(frozen=True)
-class Suggestion:
-    """One suggested behavior with its score and the reason it is suggested."""
+class SuggestionRow:
+    """One row of the Suggestions panel: a suggested behavior, its score and the reason
+    rendered as text (the learning layer's ``Suggestion`` carries the structured record)."""
 
     ref: BehaviorRef
     """The suggested behavior."""
     score: float
     """Predicted preference (higher is better; the scale is the reward model's)."""
     why: str
-    """Short human-readable reason ("resembles X that you chose")."""
+    """Short human-readable reason ("resembles X that you chose"), worded by
+    :func:`kuri_customizer.learning.explain.why`."""
 
 
 @dataclass
@@ -510,7 +513,7 @@ class Services:
 
     def suggestions(
         self, user: str, signal: Signal, modality: Modality, *, k: int = 5
-    ) -> list[Suggestion] | str:
+    ) -> list[SuggestionRow] | str:
         """The top ``k`` suggestions, or a sentence saying what suggestions still need."""
         if self._suggester(user) is None:
             return (
@@ -541,11 +544,8 @@ class Services:
             self._learn_lock.release()
         out = []
         for item in raw:
-            expl = getattr(item, "explanation", None)
-            why = "" if expl is None else expl.render(self._name)
-            if evidence == 0 and not why:
-                why = "no preferences from you yet: try options, answer a quick choice or rank"
-            out.append(Suggestion(BehaviorRef.parse(item.ref), float(item.score), why))
+            reason = explain.why(getattr(item, "explanation", None), self._name, evidence=evidence)
+            out.append(SuggestionRow(BehaviorRef.parse(item.ref), float(item.score), reason))
         if not out:
             return "No suggestions yet: try a few options or answer a quick choice first."
         return out

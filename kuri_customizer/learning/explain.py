@@ -5,7 +5,8 @@ ranked high, tried or finalized, or that another user finalized — and *in what
 attributes the two share (motion, pitch, pan…) or else their shared tags; or, before any
 evidence, which word of the signal's vocabulary it matches
 (:mod:`kuri_customizer.learning.priors`). :meth:`Explanation.render` turns it into text with
-the behaviors' names; the app and the CLI both call it.
+the behaviors' names; the app and the CLI both call it, the app through :func:`why` (which
+also words "no preferences yet").
 """
 
 from __future__ import annotations
@@ -76,6 +77,24 @@ class Explanation:
         if self.source.startswith("you "):
             return f"resembles {label} that {self.source}{what}"
         return f"resembles {label}, {self.source}{what}"
+
+
+NO_EVIDENCE = "no preferences from you yet: try options, answer a quick choice or rank"
+"""The reason shown when a suggestion has no explanation and the user has given no evidence."""
+
+
+def why(
+    explanation: Explanation | None,
+    name: Callable[[BehaviorRef], str] | None = None,
+    *,
+    evidence: int,
+) -> str:
+    """The reason line of one suggestion: its explanation rendered with ``name``, or before
+    any ``evidence`` (answers and rankings) and without one, :data:`NO_EVIDENCE`."""
+    text = "" if explanation is None else explanation.render(name)
+    if evidence == 0 and not text:
+        return NO_EVIDENCE
+    return text
 
 
 def shared_aspects(a: Any, b: Any) -> tuple[str, ...]:
