@@ -38,8 +38,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from kuri_customizer.learning.queries import information_gain, select_query  # noqa: E402
 from kuri_customizer.learning.rewards._threads import single_blas_thread  # noqa: E402
 from kuri_customizer.learning.rewards.evidence import (  # noqa: E402
-    Choice,
-    Exploration,
+    ChoiceEvidence,
+    ExplorationEvidence,
     FactorTable,
     factors_of,
     logsumexp_rows,
@@ -96,7 +96,7 @@ def run_alignment(
     for _ in range(n_queries):
         idx = rng.choice(2000, 3, replace=False)
         c = answer(feats[idx] @ w_true, rng, noisy)
-        ev = Choice(feats[idx], None if c == 3 else c)
+        ev = ChoiceEvidence(feats[idx], None if c == 3 else c)
         table.extend(factors_of(ev))
         t, c0 = time.perf_counter(), time.process_time()
         model.update(ev)
@@ -186,14 +186,16 @@ def section_exploration(seeds: list[int]) -> None:
             for q in range(100):
                 idx = rng.choice(2000, 3, replace=False)
                 c = answer(feats[idx] @ w_true, rng, noisy=True)
-                evs: list = [Choice(feats[idx], None if c == 3 else c)]
+                evs: list = [ChoiceEvidence(feats[idx], None if c == 3 else c)]
                 shown = rng.choice(2000, 20, replace=False)
                 r = BETA * (feats[shown] @ w_true)
                 p = np.exp(r - r.max())
                 t = int(rng.choice(20, p=p / p.sum()))
                 if weight > 0:
                     evs.append(
-                        Exploration(feats[shown[t]], feats[np.delete(shown, t)], weight=weight)
+                        ExplorationEvidence(
+                            feats[shown[t]], feats[np.delete(shown, t)], weight=weight
+                        )
                     )
                 model.update(evs)
                 if q == 29:
@@ -213,7 +215,7 @@ def section_queries(n_items: int, repeats: int) -> None:
         for _ in range(20):
             idx = rng.choice(n_items, 3, replace=False)
             c = answer(feats[idx] @ w_true, rng, noisy=False)
-            model.update(Choice(feats[idx], None if c == 3 else c))
+            model.update(ChoiceEvidence(feats[idx], None if c == 3 else c))
         times, cpu, igs = [], [], []
         u = model.reward_samples(feats, n=256)
         for i in range(repeats):

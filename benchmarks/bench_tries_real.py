@@ -39,7 +39,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from kuri_customizer.learning.rewards._threads import single_blas_thread  # noqa: E402
-from kuri_customizer.learning.rewards.evidence import Choice, Evidence, Exploration  # noqa: E402
+from kuri_customizer.learning.rewards.evidence import (  # noqa: E402
+    ChoiceEvidence,
+    Evidence,
+    ExplorationEvidence,
+)
 from kuri_customizer.learning.rewards.linear import LinearBayesReward  # noqa: E402
 from kuri_customizer.names import Modality  # noqa: E402
 
@@ -137,7 +141,7 @@ def main() -> None:
             n_cases += 1
             for name, f in features.items():
                 answers: list[Evidence] = [
-                    Choice(f[[index[i] for i in q.options]], q.choice) for q in qs
+                    ChoiceEvidence(f[[index[i] for i in q.options]], q.choice) for q in qs
                 ]
                 tries: dict[float, list[Evidence]] = {w: [] for w in (*WEIGHTS, 0.3)}
                 tried_rows: list[int] = []
@@ -147,7 +151,9 @@ def main() -> None:
                         if r.id in index and r.id != fin.kinetic:
                             tried_rows.append(index[r.id])
                             for w in tries:
-                                tries[w].append(Exploration(f[index[r.id]], f[ign], weight=w))
+                                tries[w].append(
+                                    ExplorationEvidence(f[index[r.id]], f[ign], weight=w)
+                                )
                 res = results[name]
                 res["none"].append(0.5)
                 got = posterior_scores(f, answers, seed=case)

@@ -130,7 +130,7 @@ def alignment_curves(
     Returns:
         ``(paper, authors)``: shape (n_queries + 1,) each; index 0 is the prior.
     """
-    from kuri_customizer.learning.rewards.evidence import Preference
+    from kuri_customizer.learning.rewards.evidence import PreferenceEvidence
     from kuri_customizer.learning.rewards.linear import LinearBayesReward
 
     d = features.shape[1]
@@ -142,7 +142,7 @@ def alignment_curves(
     authors[0] = metrics.alignment_of_mean(reward.samples, w_true, reward.weights)
     for q, k in enumerate(order, start=1):
         loser, winner = pairs[k]
-        reward.update(Preference(features[winner], features[loser]))
+        reward.update(PreferenceEvidence(features[winner], features[loser]))
         paper[q] = metrics.alignment(reward.samples, w_true, reward.weights)
         authors[q] = metrics.alignment_of_mean(reward.samples, w_true, reward.weights)
     return paper, authors

@@ -178,11 +178,11 @@ class _Bar:
 
 def _neural_fitter(epochs: int) -> protocol.RewardFitter:
     def fit(F: np.ndarray, pairs: np.ndarray, seed: int) -> np.ndarray:
-        from kuri_customizer.learning.rewards.evidence import Preference
+        from kuri_customizer.learning.rewards.evidence import PreferenceEvidence
         from kuri_customizer.learning.rewards.neural import NeuralReward
 
         model = NeuralReward(F.shape[1], seed=seed, n_members=1, bootstrap=False, epochs=epochs)
-        model.fit([Preference(F[w], F[lo]) for lo, w in pairs])
+        model.fit([PreferenceEvidence(F[w], F[lo]) for lo, w in pairs])
         return model.expected_reward(F)
 
     return fit

@@ -34,10 +34,10 @@ from kuri_customizer.learning.queries import select_query
 from kuri_customizer.learning.rewards._threads import single_blas_thread
 from kuri_customizer.learning.rewards.evidence import (
     DEFAULT_RANKING_MODE,
-    Choice,
+    ChoiceEvidence,
     Evidence,
-    Exploration,
-    Ranking,
+    ExplorationEvidence,
+    RankingEvidence,
     RankingMode,
 )
 from kuri_customizer.learning.rewards.linear import LinearBayesReward
@@ -340,11 +340,11 @@ class Suggester:
             idx = [st.index[r] for r in qa.options]
             if qa.choice is None:
                 st.rejected.update(qa.options)
-                evidence.append(Choice(st.feats[idx], None))
+                evidence.append(ChoiceEvidence(st.feats[idx], None))
             elif qa.choice in qa.options:
                 st.chosen.setdefault(qa.choice, "you chose")
                 st.rejected.discard(qa.choice)  # a later choice overrides a "none of these"
-                evidence.append(Choice(st.feats[idx], list(qa.options).index(qa.choice)))
+                evidence.append(ChoiceEvidence(st.feats[idx], list(qa.options).index(qa.choice)))
         for rk in self.store.rankings(user=self.user, signal=signal, modality=modality):
             if ("r", rk.id) in st.seen:
                 continue
@@ -355,7 +355,7 @@ class Suggester:
             st.rejected.add(rk.worst_to_best[0])
             st.rejected.discard(rk.worst_to_best[-1])
             st.chosen.setdefault(rk.worst_to_best[-1], "you ranked high")
-            evidence.append(Ranking(st.feats[idx], mode=self.ranking_mode))
+            evidence.append(RankingEvidence(st.feats[idx], mode=self.ranking_mode))
         for ps in self.store.presented_sets(user=self.user, signal=signal, modality=modality):
             done = st.tried.setdefault(ps.id, set())
             for r in ps.explored:
@@ -366,7 +366,7 @@ class Suggester:
                 ign = [st.index[x] for x in ps.ignored if x in st.index]
                 if self.exploration_weight > 0 and r in st.index and ign:
                     evidence.append(
-                        Exploration(
+                        ExplorationEvidence(
                             st.feats[st.index[r]], st.feats[ign], weight=self.exploration_weight
                         )
                     )

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import NotFoundError
-from kuri_customizer.learning.rewards.evidence import Choice
+from kuri_customizer.learning.rewards.evidence import ChoiceEvidence
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 from kuri_customizer.store.protocols import EventReads, RefLike
 from kuri_customizer.store.records import PresentedSet, QueryAnswer, Ranking, User, UserLike
@@ -25,7 +25,7 @@ def simulate_choices(
     rng: np.random.Generator,
     *,
     beta: float | None = None,
-) -> list[Choice]:
+) -> list[ChoiceEvidence]:
     """n random 3-option queries answered by a noiseless (beta None) or Boltzmann user."""
     out = []
     for _ in range(n):
@@ -37,7 +37,7 @@ def simulate_choices(
         else:
             p = np.exp(beta * (r - r.max()))
             c = int(rng.choice(4, p=p / p.sum()))
-        out.append(Choice(features[idx], None if c == 3 else c))
+        out.append(ChoiceEvidence(features[idx], None if c == 3 else c))
     return out
 
 

@@ -10,12 +10,12 @@ from hypothesis.extra.numpy import arrays
 
 from kuri_customizer.errors import ValidationError
 from kuri_customizer.learning.rewards.evidence import (
-    Choice,
+    ChoiceEvidence,
     ChoiceFactor,
-    Exploration,
+    ExplorationEvidence,
     FactorTable,
-    Preference,
-    Ranking,
+    PreferenceEvidence,
+    RankingEvidence,
     choice_log_probs,
     choice_probs,
     factors_of,
@@ -54,7 +54,7 @@ def test_factor_table_matches_naive_softmax_and_is_finite(
     opts: np.ndarray, w: np.ndarray, chosen: int | None
 ) -> None:
     table = FactorTable(5)
-    table.extend(factors_of(Choice(opts, chosen)))
+    table.extend(factors_of(ChoiceEvidence(opts, chosen)))
     lp = table.factor_log_probs(w, beta=3.0)
     rows = np.vstack([opts, -opts.mean(axis=0)])
     expect = choice_log_probs(w @ rows.T, beta=3.0)[:, 3 if chosen is None else chosen]
@@ -65,28 +65,28 @@ def test_factor_table_matches_naive_softmax_and_is_finite(
 
 def test_zero_features_give_uniform_choice() -> None:
     table = FactorTable(4)
-    table.extend(factors_of(Choice(np.zeros((3, 4)), 1)))
+    table.extend(factors_of(ChoiceEvidence(np.zeros((3, 4)), 1)))
     lp = table.factor_log_probs(np.ones((2, 4)) * 0.5, beta=50.0)
     np.testing.assert_allclose(lp, np.log(1 / 4))
 
 
 def test_none_option_scores_minus_mean_of_options() -> None:
     opts = np.array([[1.0, 0.0], [0.0, 2.0], [3.0, 1.0]])
-    (f,) = Choice(opts, None).factors()
+    (f,) = ChoiceEvidence(opts, None).factors()
     assert f.chosen == 3
     np.testing.assert_allclose(f.options[3], -opts.mean(axis=0))
-    (g,) = Choice(opts, 2, none_option=False).factors()
+    (g,) = ChoiceEvidence(opts, 2, none_option=False).factors()
     assert g.options.shape == (3, 2) and g.chosen == 2
 
 
 def test_ranking_as_pairs_or_plackett_luce() -> None:
     items = np.arange(10.0).reshape(5, 2)
-    pairs = Ranking(items, mode="pairs").factors()
+    pairs = RankingEvidence(items, mode="pairs").factors()
     assert len(pairs) == 10
     assert all(f.chosen == 0 for f in pairs)
     # every pair puts the later (better) item first
     assert all(f.options[0, 0] > f.options[1, 0] for f in pairs)
-    pl = Ranking(items).factors()
+    pl = RankingEvidence(items).factors()
     assert [f.options.shape[0] for f in pl] == [5, 4, 3, 2]
     np.testing.assert_allclose(pl[0].options[0], items[-1])
 
@@ -100,7 +100,7 @@ def test_plackett_luce_probabilities_of_all_orders_sum_to_one() -> None:
     total = 0.0
     for perm in permutations(range(4)):
         table = FactorTable(3)
-        table.extend(Ranking(items[list(perm)]).factors())
+        table.extend(RankingEvidence(items[list(perm)]).factors())
         total += float(np.exp(table.log_likelihood(w, beta=2.0))[0])
     assert total == pytest.approx(1.0, abs=1e-9)
 
@@ -108,17 +108,17 @@ def test_plackett_luce_probabilities_of_all_orders_sum_to_one() -> None:
 def test_exploration_is_weighted_and_off_at_zero() -> None:
     tried = np.ones(3)
     ign = np.zeros((4, 3))
-    (f,) = Exploration(tried, ign, weight=0.2).factors()
+    (f,) = ExplorationEvidence(tried, ign, weight=0.2).factors()
     assert f.weight == 0.2 and f.options.shape == (5, 3)
-    assert Exploration(tried, ign, weight=0.0).factors() == []
-    assert Exploration(tried, np.zeros((0, 3))).factors() == []
+    assert ExplorationEvidence(tried, ign, weight=0.0).factors() == []
+    assert ExplorationEvidence(tried, np.zeros((0, 3))).factors() == []
 
 
 def test_gradient_matches_finite_differences() -> None:
     rng = np.random.default_rng(1)
     table = FactorTable(6)
-    table.extend(factors_of([Choice(rng.standard_normal((3, 6)), i % 3) for i in range(5)]))
-    table.extend(Ranking(rng.standard_normal((5, 6))).factors())
+    table.extend(factors_of([ChoiceEvidence(rng.standard_normal((3, 6)), i % 3) for i in range(5)]))
+    table.extend(RankingEvidence(rng.standard_normal((5, 6))).factors())
     eff = rng.random(table.n_factors)
     w = rng.standard_normal((3, 6)) * 0.3
     _, g = table.log_probs_and_gradient(w, eff, beta=4.0)
@@ -136,12 +136,12 @@ def test_gradient_matches_finite_differences() -> None:
 @pytest.mark.parametrize(
     "bad",
     [
-        lambda: Choice(np.zeros((3, 2)), 3).factors(),
-        lambda: Choice(np.zeros((3, 2)), None, none_option=False).factors(),
-        lambda: Choice(np.array([[np.nan, 1.0]]), 0).factors(),
-        lambda: Preference(np.zeros(2), np.zeros(3)).factors(),
-        lambda: Ranking(np.zeros((1, 2))).factors(),
-        lambda: Ranking(np.zeros((3, 2)), mode="borda").factors(),  # type: ignore[arg-type]
+        lambda: ChoiceEvidence(np.zeros((3, 2)), 3).factors(),
+        lambda: ChoiceEvidence(np.zeros((3, 2)), None, none_option=False).factors(),
+        lambda: ChoiceEvidence(np.array([[np.nan, 1.0]]), 0).factors(),
+        lambda: PreferenceEvidence(np.zeros(2), np.zeros(3)).factors(),
+        lambda: RankingEvidence(np.zeros((1, 2))).factors(),
+        lambda: RankingEvidence(np.zeros((3, 2)), mode="borda").factors(),  # type: ignore[arg-type]
         lambda: FactorTable(3).extend([ChoiceFactor(np.zeros((2, 4)), 0)]),
         lambda: factors_of(["not evidence"]),  # type: ignore[list-item]
     ],

@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.rewards.evidence import Choice, Preference, Ranking
+from kuri_customizer.learning.rewards.evidence import (
+    ChoiceEvidence,
+    PreferenceEvidence,
+    RankingEvidence,
+)
 from kuri_customizer.learning.rewards.linear import LinearBayesReward
 
 from .conftest import simulate_choices
@@ -55,9 +59,9 @@ def test_extreme_features_give_finite_values(scale: float) -> None:
     model = LinearBayesReward(4, n_particles=64, rng=np.random.default_rng(1))
     feats = rng.standard_normal((20, 4)) * scale
     for i in range(10):
-        model.update(Choice(feats[[i, i + 1, i + 2]], i % 3))
-        model.update(Preference(feats[i], feats[i + 5]))
-    model.update(Ranking(feats[:5]))
+        model.update(ChoiceEvidence(feats[[i, i + 1, i + 2]], i % 3))
+        model.update(PreferenceEvidence(feats[i], feats[i + 5]))
+    model.update(RankingEvidence(feats[:5]))
     for arr in (
         model.samples,
         model.weights,
@@ -162,7 +166,7 @@ def test_update_at_d128_is_reproducible_and_unchanged_by_the_fused_tempering(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """A whole d = 128 run with the fused ESS equals the run with the reference bisection."""
-    from kuri_customizer.learning.rewards.evidence import Choice as C
+    from kuri_customizer.learning.rewards.evidence import ChoiceEvidence as C
 
     def run(reference: bool) -> np.ndarray:
         rng = np.random.default_rng(5)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kuri_customizer.learning.rewards.evidence import (
-    Choice,
+    ChoiceEvidence,
     FactorTable,
     factors_of,
     logsumexp_rows,
@@ -45,7 +45,7 @@ def test_gradient_in_gaussian_coordinates_matches_finite_differences() -> None:
     rng = np.random.default_rng(0)
     d = 6
     table = FactorTable(d)
-    table.extend(factors_of([Choice(rng.standard_normal((3, d)), i % 3) for i in range(6)]))
+    table.extend(factors_of([ChoiceEvidence(rng.standard_normal((3, d)), i % 3) for i in range(6)]))
     v = rng.standard_normal((3, d)) * 1.3
     eff = table.weights
     _, _, _, g = _target_v(v, table, eff, 3.0, fast=False)

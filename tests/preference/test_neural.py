@@ -9,7 +9,11 @@ import pytest
 import torch
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.rewards.evidence import Choice, Preference, Ranking
+from kuri_customizer.learning.rewards.evidence import (
+    ChoiceEvidence,
+    PreferenceEvidence,
+    RankingEvidence,
+)
 from kuri_customizer.learning.rewards.neural import NeuralReward
 
 
@@ -18,12 +22,14 @@ def _one_thread() -> None:
     torch.set_num_threads(1)
 
 
-def _pairs(feats: np.ndarray, w: np.ndarray, n: int, rng: np.random.Generator) -> list[Preference]:
+def _pairs(
+    feats: np.ndarray, w: np.ndarray, n: int, rng: np.random.Generator
+) -> list[PreferenceEvidence]:
     out = []
     for _ in range(n):
         i, j = rng.choice(feats.shape[0], 2, replace=False)
         a, b = (i, j) if feats[i] @ w > feats[j] @ w else (j, i)
-        out.append(Preference(feats[a], feats[b]))
+        out.append(PreferenceEvidence(feats[a], feats[b]))
     return out
 
 
@@ -49,10 +55,10 @@ def test_learns_held_out_preferences_and_reports_uncertainty() -> None:
 def test_seeded_training_is_reproducible_and_handles_choices_and_rankings(tmp_path: Path) -> None:
     rng = np.random.default_rng(2)
     feats = rng.standard_normal((30, 4))
-    ev: list[Choice | Ranking] = [
-        Choice(feats[[0, 1, 2]], None),
-        Choice(feats[[3, 4, 5]], 1),
-        Ranking(feats[6:11]),
+    ev: list[ChoiceEvidence | RankingEvidence] = [
+        ChoiceEvidence(feats[[0, 1, 2]], None),
+        ChoiceEvidence(feats[[3, 4, 5]], 1),
+        RankingEvidence(feats[6:11]),
     ]
     a = NeuralReward(4, seed=5, n_members=2, epochs=5, hidden=16).fit(ev)
     b = NeuralReward(4, seed=5, n_members=2, epochs=5, hidden=16).fit(ev)
@@ -61,7 +67,7 @@ def test_seeded_training_is_reproducible_and_handles_choices_and_rankings(tmp_pa
     a.save(path)
     c = NeuralReward.load(path)
     np.testing.assert_allclose(c.expected_reward(feats), a.expected_reward(feats))
-    a.update(Preference(feats[12], feats[13]))
+    a.update(PreferenceEvidence(feats[12], feats[13]))
     assert a.n_answers == 4
     (tmp_path / "bad.pt").write_bytes(b"nope")
     with pytest.raises(ValidationError):
@@ -73,6 +79,6 @@ def test_extreme_features_stay_finite() -> None:
     feats = rng.standard_normal((20, 4)) * 1e6
     feats[:5] = 0.0
     model = NeuralReward(4, seed=0, n_members=2, epochs=3, hidden=16)
-    model.fit([Preference(feats[i], feats[i + 1]) for i in range(0, 18, 2)])
+    model.fit([PreferenceEvidence(feats[i], feats[i + 1]) for i in range(0, 18, 2)])
     assert np.all(np.isfinite(model.expected_reward(feats)))
     assert np.all(np.isfinite(model.uncertainty(feats)))

@@ -1,21 +1,21 @@
 """Reward models over behavior features: linear Bayesian (SMC posterior) and neural (ensemble).
 
-from kuri_customizer.learning.rewards import Choice, LinearBayesReward
+from kuri_customizer.learning.rewards import ChoiceEvidence, LinearBayesReward
 belief = LinearBayesReward(16, rng=np.random.default_rng(0))
-belief.update(Choice(features[[3, 8, 9]], chosen=1))     # or chosen=None: "none of these"
+belief.update(ChoiceEvidence(features[[3, 8, 9]], chosen=1))     # or chosen=None: "none of these"
 belief.expected_reward(features), belief.uncertainty(features)
 """
 
 from kuri_customizer.learning.rewards.evidence import (
     DEFAULT_RANKING_MODE,
     RANKING_MODES,
-    Choice,
+    ChoiceEvidence,
     ChoiceFactor,
     Evidence,
-    Exploration,
+    ExplorationEvidence,
     FactorTable,
-    Preference,
-    Ranking,
+    PreferenceEvidence,
+    RankingEvidence,
     RankingMode,
     choice_log_probs,
     choice_probs,
@@ -27,15 +27,15 @@ from kuri_customizer.learning.rewards.neural import NeuralReward
 __all__ = [
     "DEFAULT_RANKING_MODE",
     "RANKING_MODES",
-    "Choice",
+    "ChoiceEvidence",
     "ChoiceFactor",
     "Evidence",
-    "Exploration",
+    "ExplorationEvidence",
     "FactorTable",
     "LinearBayesReward",
     "NeuralReward",
-    "Preference",
-    "Ranking",
+    "PreferenceEvidence",
+    "RankingEvidence",
     "RankingMode",
     "choice_log_probs",
     "choice_probs",

@@ -1,8 +1,10 @@
 """What a user tells us, as choice factors a softmax (Boltzmann) user model can score.
 
-The vocabulary follows APReL (Bıyık et al. 2022): a pairwise :class:`Preference`, a k-option
-:class:`Choice` with an optional "none of these" option, a :class:`Ranking` and, as weak
-evidence, an :class:`Exploration` (the user tried one item of a presented list).
+The vocabulary follows APReL (Bıyık et al. 2022): a pairwise :class:`PreferenceEvidence`, a
+k-option :class:`ChoiceEvidence` with an optional "none of these" option, a
+:class:`RankingEvidence` and, as weak evidence, an :class:`ExplorationEvidence` (the user tried
+one item of a presented list). They are named ``...Evidence`` (feature-space evidence) apart
+from the store's event records (:mod:`kuri_customizer.store.records`, e.g. its ``Ranking``).
 
 Every piece of evidence reduces to one or more :class:`ChoiceFactor`: "among these options
 (rows of features), the user picked row ``chosen``", with a weight. Under the softmax user
@@ -67,7 +69,7 @@ def _as_vector(x: np.ndarray | Sequence[float], *, field_name: str) -> np.ndarra
 
 
 @dataclass(frozen=True)
-class Preference:
+class PreferenceEvidence:
     """A pairwise comparison: ``preferred`` over ``other``."""
 
     preferred: np.ndarray
@@ -87,7 +89,7 @@ class Preference:
 
 
 @dataclass(frozen=True)
-class Choice:
+class ChoiceEvidence:
     """A k-option query answered with one option, or with "none of these" (``chosen=None``)."""
 
     options: np.ndarray
@@ -119,7 +121,7 @@ class Choice:
 
 
 @dataclass(frozen=True)
-class Ranking:
+class RankingEvidence:
     """Items ordered from worst to best (the study's 5-item rankings)."""
 
     worst_to_best: np.ndarray
@@ -155,7 +157,7 @@ class Ranking:
 
 
 @dataclass(frozen=True)
-class Exploration:
+class ExplorationEvidence:
     """Weak evidence: the user tried ``tried`` out of a presented list, ignoring the rest."""
 
     tried: np.ndarray
@@ -179,20 +181,27 @@ class Exploration:
         return [ChoiceFactor(np.vstack([t, ign]), 0, float(self.weight))]
 
 
-Evidence = Preference | Choice | Ranking | Exploration
+Evidence = PreferenceEvidence | ChoiceEvidence | RankingEvidence | ExplorationEvidence
 """Any piece of evidence a reward model accepts."""
 
 
 def factors_of(evidence: Evidence | Iterable[Evidence]) -> list[ChoiceFactor]:
     """The choice factors of one piece of evidence or of several."""
     items = (
-        [evidence] if isinstance(evidence, (Preference, Choice, Ranking, Exploration)) else evidence
+        [evidence]
+        if isinstance(
+            evidence, (PreferenceEvidence, ChoiceEvidence, RankingEvidence, ExplorationEvidence)
+        )
+        else evidence
     )
     out: list[ChoiceFactor] = []
     for ev in items:
-        if not isinstance(ev, (Preference, Choice, Ranking, Exploration)):
+        if not isinstance(
+            ev, (PreferenceEvidence, ChoiceEvidence, RankingEvidence, ExplorationEvidence)
+        ):
             raise ValidationError(
-                f"evidence: expected Preference/Choice/Ranking/Exploration, got {type(ev).__name__}"
+                "evidence: expected PreferenceEvidence/ChoiceEvidence/RankingEvidence/"
+                f"ExplorationEvidence, got {type(ev).__name__}"
             )
         out.extend(ev.factors())
     return out

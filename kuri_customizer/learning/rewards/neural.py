@@ -23,11 +23,11 @@ import numpy as np
 
 from kuri_customizer.errors import ValidationError
 from kuri_customizer.learning.rewards.evidence import (
-    Choice,
+    ChoiceEvidence,
     Evidence,
-    Exploration,
-    Preference,
-    Ranking,
+    ExplorationEvidence,
+    PreferenceEvidence,
+    RankingEvidence,
 )
 from kuri_customizer.paths import atomic_write_bytes
 
@@ -45,11 +45,11 @@ class _Group:
 def _groups_of(evidence: Iterable[Evidence], dim: int) -> list[_Group]:
     out: list[_Group] = []
     for ev in evidence:
-        if isinstance(ev, Choice):
+        if isinstance(ev, ChoiceEvidence):
             f = ev.factors()[0]
             k = f.options.shape[0] - (1 if ev.none_option else 0)
             out.append(_Group(f.options[:k], f.chosen, ev.none_option, f.weight))
-        elif isinstance(ev, (Preference, Ranking, Exploration)):
+        elif isinstance(ev, (PreferenceEvidence, RankingEvidence, ExplorationEvidence)):
             for f in ev.factors():
                 out.append(_Group(f.options, f.chosen, False, f.weight))
         else:
@@ -133,7 +133,9 @@ class NeuralReward:
         """Add evidence and retrain every member from scratch (seconds, not milliseconds)."""
         items = (
             [evidence]
-            if isinstance(evidence, (Preference, Choice, Ranking, Exploration))
+            if isinstance(
+                evidence, (PreferenceEvidence, ChoiceEvidence, RankingEvidence, ExplorationEvidence)
+            )
             else list(evidence)
         )
         self.fit(self._evidence + items)
