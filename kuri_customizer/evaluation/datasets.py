@@ -229,7 +229,7 @@ def export_dataset(
     ``rankings.csv`` with a ranking of this modality; favorite = best item of the last trial;
     exemplars = the other users' ``final_signals.csv`` choices for the same signal.
     """
-    from kuri_customizer.learning.study import PresentedSet
+    from kuri_customizer.learning.study import ExplorationSet
 
     root = Path(export_dir)
     ps_path, rk_path, fs_path = (
@@ -250,7 +250,7 @@ def export_dataset(
                     continue
                 ex = _split_refs(r["explored"], field=f"{ps_path} line {n}: explored")
                 ig = _split_refs(r["ignored"], field=f"{ps_path} line {n}: ignored")
-                sets.append(PresentedSet(r["user"], parse_signal(r["signal"]), modality, ex, ig,
+                sets.append(ExplorationSet(r["user"], parse_signal(r["signal"]), modality, ex, ig,
                                          "query" if r.get("context", "") == "query" else "search", n))  # fmt: skip
                 times.append(float(r["time"] or 0.0))
             except (KeyError, ValueError) as exc:

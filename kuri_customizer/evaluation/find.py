@@ -109,7 +109,7 @@ class FindData:
     finals: dict[str, dict[Signal, BehaviorRef]]
     """Every person's finalized behaviors of this modality (the population's exemplars)."""
     sets: list[Any]
-    """Every person's presented sets (``learning.study.PresentedSet``) — training data."""
+    """Every person's presented sets (``learning.study.ExplorationSet``) — training data."""
     folds: dict[str, int]
     """person → fold."""
     tags: list[tuple[str, ...]] = field(default_factory=list)
@@ -365,10 +365,10 @@ def simulated_find_data(
             val = float(u.utility(i))
             if (s.pid, s.signal) not in best or val > best[(s.pid, s.signal)][0]:
                 best[(s.pid, s.signal)] = (val, i)
-    from kuri_customizer.learning.study import PresentedSet
+    from kuri_customizer.learning.study import ExplorationSet
 
     sets = [
-        PresentedSet(f"sim:{s.pid}", s.signal, modality, tuple(refs[i] for i in s.explored),
+        ExplorationSet(f"sim:{s.pid}", s.signal, modality, tuple(refs[i] for i in s.explored),
                      tuple(refs[i] for i in s.ignored), s.kind, k)
         for k, s in enumerate(pop.sets)
     ]  # fmt: skip

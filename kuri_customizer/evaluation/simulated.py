@@ -37,7 +37,7 @@ from kuri_customizer.errors import KuriError
 from kuri_customizer.names import BUILTIN, SIGNALS, BehaviorRef, Modality, Signal, parse_signal
 
 if TYPE_CHECKING:
-    from kuri_customizer.learning.study import PresentedSet
+    from kuri_customizer.learning.study import ExplorationSet
 
 
 @dataclass(frozen=True)
@@ -237,15 +237,15 @@ class SimPopulation:
     sets: list[SimPresentedSet] = field(default_factory=list)
     queries: list[SimQueryAnswer] = field(default_factory=list)
 
-    def presented_sets(self, *, collection: str = BUILTIN) -> list[PresentedSet]:
-        """The sets as ``learning.study.PresentedSet`` (user ``sim:PID``), in ``self.sets`` order.
+    def presented_sets(self, *, collection: str = BUILTIN) -> list[ExplorationSet]:
+        """The sets as ``learning.study.ExplorationSet`` (user ``sim:PID``), in ``self.sets`` order.
 
         Their timestamps are :meth:`times` (same order); ``line`` is the set's index.
         """
-        from kuri_customizer.learning.study import PresentedSet
+        from kuri_customizer.learning.study import ExplorationSet
 
         return [
-            PresentedSet(
+            ExplorationSet(
                 user=f"sim:{s.pid}",
                 signal=s.signal,
                 modality=s.modality,

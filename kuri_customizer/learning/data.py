@@ -27,7 +27,7 @@ import numpy as np
 
 from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.learning.inputs import InputTable
-from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, PresentedSet, load_explorations
+from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, ExplorationSet, load_explorations
 from kuri_customizer.learning.triplets import IndexedSet
 from kuri_customizer.names import Modality, Signal
 
@@ -42,8 +42,8 @@ def local_sets(
     user: str | None = None,
     modality: Modality | None = None,
     signal: Signal | None = None,
-) -> list[PresentedSet]:
-    """The presented sets ``events`` logged (oldest first) as :class:`PresentedSet`.
+) -> list[ExplorationSet]:
+    """The presented sets ``events`` logged (oldest first) as :class:`ExplorationSet`.
 
     ``events`` is the store's read side (``presented_sets(user=, signal=, modality=)``, as
     :class:`~kuri_customizer.store.queries.StoreReads` has it); the caller opens and closes
@@ -57,7 +57,7 @@ def local_sets(
         if kind is None:
             continue
         out.append(
-            PresentedSet(
+            ExplorationSet(
                 user=r.user,
                 signal=r.signal,
                 modality=r.modality,
@@ -80,7 +80,7 @@ def gather_sets(
     user: str | None = None,
     include_queries: bool = True,
     collection: str | None = None,
-) -> list[PresentedSet]:
+) -> list[ExplorationSet]:
     """The presented sets a run trains and validates on.
 
     Args:
@@ -99,7 +99,7 @@ def gather_sets(
     """
     if source not in SOURCES:
         raise ValidationError(f"source: unknown {source!r}; expected one of {', '.join(SOURCES)}")
-    sets: list[PresentedSet] = []
+    sets: list[ExplorationSet] = []
     if source in ("study", "both"):
         if study_dir is None:
             raise KuriError("--study DIR: needed for --source study/both (the study's folder)")
@@ -131,7 +131,7 @@ class IndexedData:
     """Sets left with no possible triplet."""
 
 
-def index_sets(sets: Sequence[PresentedSet], table: InputTable) -> IndexedData:
+def index_sets(sets: Sequence[ExplorationSet], table: InputTable) -> IndexedData:
     """Map each set's refs to rows of ``table``; refs missing from the library are dropped."""
     index = table.index()
     out: list[IndexedSet] = []
@@ -184,7 +184,7 @@ def split_by_user(
     )
 
 
-def fingerprint(sets: Sequence[PresentedSet], *extra: object) -> str:
+def fingerprint(sets: Sequence[ExplorationSet], *extra: object) -> str:
     """A short hash of the sets' contents (and ``extra`` settings): the model's data fingerprint."""
     h = hashlib.sha256()
     for s in sets:

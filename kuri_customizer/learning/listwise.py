@@ -1,7 +1,7 @@
 """A CLEA-family member that fits the study's data: listwise explored-vs-ignored, per signal.
 
     cfg = ListwiseConfig(modality=Modality.KINETIC, dim=16)
-    out = train_listwise(cfg, x, refs, presented_sets)     # learning.study.PresentedSet rows
+    out = train_listwise(cfg, x, refs, presented_sets)     # learning.study.ExplorationSet rows
     out.features[None]        # (N, d) item features;  out.features[Signal.IDLE] with signal_feature
 
 CLEA's triplets ask that two items one person explored in a list be closer than an explored and

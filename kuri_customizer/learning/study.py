@@ -65,8 +65,10 @@ KINDS = ("search", "query")
 
 
 @dataclass(frozen=True)
-class PresentedSet:
-    """One list of options a person saw, split into what they tried and what they ignored."""
+class ExplorationSet:
+    """One list of options a person saw, split into what they tried and what they ignored
+    (the learning view; the store's event row is
+    :class:`kuri_customizer.store.records.PresentedSet`)."""
 
     user: str
     """Who saw it: ``study:14`` for a study designer, else the local user's name."""
@@ -102,8 +104,9 @@ class PresentedSet:
 
 
 @dataclass(frozen=True)
-class QueryAnswer:
-    """One answered 3-option query of study 1."""
+class StudyQueryAnswer:
+    """One answered 3-option query of study 1, in study ids (the store's event row is
+    :class:`kuri_customizer.store.records.QueryAnswer`)."""
 
     pid: int
     """Designer id."""
@@ -186,7 +189,7 @@ def load_explorations(
     dedupe: bool = True,
     fix_labels: bool = True,
     collections: Mapping[Modality, str] | None = None,
-) -> list[PresentedSet]:
+) -> list[ExplorationSet]:
     """Load the study's presented sets.
 
     Args:
@@ -214,7 +217,7 @@ def load_explorations(
             (q.pid, q.modality, q.signal, tuple(sorted(q.options))) for q in load_queries(study_dir)
         }
     seen: set[tuple] = set()
-    out: list[PresentedSet] = []
+    out: list[ExplorationSet] = []
     for line, row in _rows(path, ("pid", "type", "signal", "explored", "ignored")):
         try:
             pid = int(row["pid"])
@@ -239,7 +242,7 @@ def load_explorations(
             is_query = len(options) == 3
         col = cols[modality]
         out.append(
-            PresentedSet(
+            ExplorationSet(
                 user=f"study:{pid}",
                 signal=signal,
                 modality=modality,
@@ -252,7 +255,7 @@ def load_explorations(
     return out
 
 
-def load_queries(study_dir: Path) -> list[QueryAnswer]:
+def load_queries(study_dir: Path) -> list[StudyQueryAnswer]:
     """Load ``queries.csv`` (study: 1,035 answers); choice 3 ("none of these") → None."""
     path = _file(study_dir, QUERIES_FILE)
     out = []
@@ -268,7 +271,7 @@ def load_queries(study_dir: Path) -> list[QueryAnswer]:
         if not 0 <= choice <= 3:
             raise ValidationError(f"{path} line {line}: choice must be 0-3, got {choice}")
         out.append(
-            QueryAnswer(
+            StudyQueryAnswer(
                 pid=pid,
                 signal=parse_signal(row["signal"], field=f"{path} line {line}: signal"),
                 modality=parse_modality(row["type"], field=f"{path} line {line}: type"),
@@ -307,13 +310,13 @@ def load_final_signals(study_dir: Path) -> list[FinalSignal]:
 
 
 def filter_sets(
-    sets: Iterable[PresentedSet],
+    sets: Iterable[ExplorationSet],
     *,
     modality: Modality | None = None,
     signal: Signal | None = None,
     kinds: Iterable[str] = KINDS,
     users: Iterable[str] | None = None,
-) -> list[PresentedSet]:
+) -> list[ExplorationSet]:
     """The sets matching every given criterion (None = any)."""
     kind_set = set(kinds)
     user_set = None if users is None else set(users)

@@ -211,7 +211,7 @@ def test_listwise_training_learns_a_signal_direction(kinetic_home: Path) -> None
     the listwise model's held-out list AUC rises well above the untrained encoder's."""
     from kuri_customizer.learning.inputs import library_inputs
     from kuri_customizer.learning.listwise import ListwiseConfig, train_listwise
-    from kuri_customizer.learning.study import PresentedSet
+    from kuri_customizer.learning.study import ExplorationSet
     from kuri_customizer.library import open_library
 
     lib = open_library(kinetic_home, build=False, progress=False)
@@ -226,7 +226,7 @@ def test_listwise_training_learns_a_signal_direction(kinetic_home: Path) -> None
             shown = rng.choice(400, 20, replace=False)
             top = shown[np.argsort(-key[shown])[:3]]
             rest = [i for i in shown if i not in top]
-            sets.append(PresentedSet(f"u{u}", Signal.IDLE, Modality.KINETIC,
+            sets.append(ExplorationSet(f"u{u}", Signal.IDLE, Modality.KINETIC,
                                      tuple(refs[i] for i in top), tuple(refs[i] for i in rest)))  # fmt: skip
     out = train_listwise(ListwiseConfig(Modality.KINETIC, dim=8, epochs=25, patience=0), x, refs,
                          sets)  # fmt: skip
