@@ -197,7 +197,9 @@ class SimulatedUser:
 
 @dataclass(frozen=True)
 class SimPresentedSet:
-    """One presented list of a simulated participant, as in the study's exploration table."""
+    """One presented list of a simulated participant, as in the study's exploration table
+    (behavior ids and session time; :meth:`SimPopulation.presented_sets` gives the learning
+    view, :class:`kuri_customizer.learning.study.ExplorationSet`)."""
 
     pid: int
     """Participant id."""

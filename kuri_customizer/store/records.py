@@ -1,4 +1,11 @@
-"""Plain data the store returns: users, presented sets, answers, rankings, finalizations."""
+"""Plain data the store returns: users, presented sets, answers, rankings, finalizations.
+
+These are event rows as logged (row ids, times, the order shown). The learning layer's views of
+the same events have their own names: :class:`kuri_customizer.learning.study.ExplorationSet`
+(explored/ignored split), :class:`kuri_customizer.learning.study.StudyQueryAnswer` (study ids)
+and the feature-space evidence of :mod:`kuri_customizer.learning.rewards` (``ChoiceEvidence``,
+``RankingEvidence``...).
+"""
 
 from __future__ import annotations
 
