@@ -51,11 +51,13 @@ def test_deleted_user_is_not_recreated_by_a_click_on_their_page(real_open_app) -
 def test_100_pages_in_waves_give_back_memory_and_threads(fresh_home: Path) -> None:
     """100 pages on the real library (learning on, as ``launch``): RSS flat across waves and
     the thread count back after each wave; a normal page still works at the end."""
-    from tests.harness.pagewaves import run_waves
+    from tests.harness.pagewaves import POOL_LIMIT, run_waves
 
     rows = run_waves(fresh_home, pages=100, wave=10, learning=True)
     assert len(rows) == 11
     assert rows[5]["rss"] - rows[2]["rss"] <= 100, [round(r["rss"]) for r in rows]
     assert all(r["threads"] <= rows[0]["threads"] for r in rows), [r["threads"] for r in rows]
+    # Executor workers are reused and bounded (how many depends on the load), never per page.
+    assert all(r["pool"] <= POOL_LIMIT for r in rows), [r["pool"] for r in rows]
     assert rows[-1].get("last_page_ok") == 1.0
     assert rows[-1]["errors"] == 0

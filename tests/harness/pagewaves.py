@@ -32,6 +32,27 @@ def wait(cond: Any, timeout: float = 60.0) -> None:
         time.sleep(0.01)
 
 
+POOL_LIMIT = min(32, (os.cpu_count() or 1) + 4)
+"""The most workers a ``ThreadPoolExecutor`` made without ``max_workers`` keeps (asyncio's
+default executor, which viser's blocking handlers run on): it starts one more whenever a task
+arrives while every worker is busy, so how many it reaches depends on the machine's load."""
+
+
+def thread_counts() -> tuple[int, int]:
+    """(threads other than executor workers, the most workers of any one executor).
+
+    Executor workers are bounded (:data:`POOL_LIMIT`) and reused, so they are counted apart:
+    a page that leaves a thread behind shows in the first number."""
+    pools: collections.Counter[str] = collections.Counter()
+    other = 0
+    for t in threading.enumerate():
+        if t.name.startswith("ThreadPoolExecutor-"):
+            pools[t.name.rpartition("_")[0]] += 1
+        else:
+            other += 1
+    return other, max(pools.values(), default=0)
+
+
 _CONNECT = threading.Lock()
 
 
@@ -78,9 +99,9 @@ def run_waves(
     home: Path, pages: int, wave: int, *, learning: bool = True
 ) -> list[dict[str, float]]:
     """``pages`` visits in waves of ``wave`` (after a warm-up wave); one row per wave: ``rss``
-    (MiB), ``threads``, ``wall`` and ``cpu`` (s), ``errors`` (failed visits so far); the
-    first row (wave 0) also has ``start`` (threads before any page) and the last
-    ``last_page_ok``."""
+    (MiB), ``threads`` and ``pool`` (:func:`thread_counts`), ``wall`` and ``cpu`` (s),
+    ``errors`` (failed visits so far); the first row (wave 0) also has ``start`` (threads
+    before any page) and the last ``last_page_ok``."""
     from kuri_customizer.app.server import AppServer, release_memory
     from kuri_customizer.app.services import Services
 
@@ -99,9 +120,16 @@ def run_waves(
             w.join()
         wait(lambda: not app.pages)
         release_memory()
-        threads0 = threading.active_count()
+        threads0, pool0 = thread_counts()
         rows.append(
-            {"wave": 0, "pages": 0, "rss": rss_mib(), "threads": threads0, "start": threads_start}
+            {
+                "wave": 0,
+                "pages": 0,
+                "rss": rss_mib(),
+                "threads": threads0,
+                "pool": pool0,
+                "start": threads_start,
+            }
         )
         done = 0
         n = 0
@@ -118,15 +146,17 @@ def run_waves(
                 w.join()
             wait(lambda: not app.pages)
             with contextlib.suppress(TimeoutError):  # a leak shows in the table
-                wait(lambda: threading.active_count() <= threads0, timeout=10.0)
+                wait(lambda: thread_counts()[0] <= threads0, timeout=10.0)
             release_memory()
             done += k
+            threads, pool = thread_counts()
             rows.append(
                 {
                     "wave": n,
                     "pages": done,
                     "rss": rss_mib(),
-                    "threads": threading.active_count(),
+                    "threads": threads,
+                    "pool": pool,
                     "wall": time.perf_counter() - t0,
                     "cpu": time.process_time() - c0,
                     "errors": float(len(ERRORS)),
