@@ -21,19 +21,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kuri_customizer.errors import KuriError, ValidationError
-from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, load_final_signals
+from kuri_customizer.learning.study import (
+    DEFAULT_COLLECTIONS,
+    N_TRIALS,
+    PER_TRIAL,
+    SUPER_TRIALS,
+    load_final_signals,
+)
 from kuri_customizer.learning.tagfeatures import tag_features
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 
 if TYPE_CHECKING:
     from kuri_customizer.library.protocols import LibraryReader
-
-N_TRIALS = 10
-"""Trials per participant."""
-PER_TRIAL = 5
-"""Items per trial."""
-SUPER_TRIALS = (4, 9)
-"""0-based indices of the super rankings."""
 
 
 @dataclass(frozen=True)

@@ -60,8 +60,8 @@ def ranking_cases(
     study_dir: Path, modality: Modality, *, known: set[BehaviorRef], seed: int = 0
 ) -> tuple[list[RankingCase], list[str]]:
     """Study 2's participants of ``modality`` whose items are all in ``known``; and notes."""
-    from kuri_customizer.evaluation.ranking import SUPER_TRIALS, load_rankings, participant_pairs
-    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
+    from kuri_customizer.evaluation.ranking import load_rankings, participant_pairs
+    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, SUPER_TRIALS
 
     collection = DEFAULT_COLLECTIONS[modality]
     cases: list[RankingCase] = []

@@ -21,14 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from kuri_customizer.errors import NotFoundError, ValidationError
+from kuri_customizer.learning.study import N_TRIALS, PER_TRIAL
 from kuri_customizer.names import Modality, Signal, parse_modality, parse_signal
 
 RESULTS_DIR = Path("ranking") / "results"
 PILOT_FILES = frozenset({"0idle.csv"})
 REQUIRED = ("condition", "rank", "signal", "trial", "modality", "id", "pid")
-N_TRIALS = 10
-PER_TRIAL = 5
-SUPER_TRIALS = (4, 9)
 
 
 @dataclass(frozen=True)

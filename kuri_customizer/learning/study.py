@@ -63,6 +63,13 @@ need a collection imported with the study's numbering (``library import ... --co
 
 KINDS = ("search", "query")
 
+N_TRIALS = 10
+"""Study 2: trials per participant."""
+PER_TRIAL = 5
+"""Study 2: items ranked per trial."""
+SUPER_TRIALS = (4, 9)
+"""Study 2: 0-based indices of the super rankings (the best of earlier trials)."""
+
 
 @dataclass(frozen=True)
 class ExplorationSet:
