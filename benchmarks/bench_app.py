@@ -53,6 +53,7 @@ def server_run(home: Path, user: str) -> tuple[float, float]:
         page.open_user(user)
         assert len(page.explore.buttons) == 100, len(page.explore.buttons)
         assert page.session.modality == Modality.VISUAL
+        assert app.server is not None
         app.server.flush()
         t_open = time.perf_counter() - t1
         client.close()

@@ -126,15 +126,15 @@ def main() -> None:
         )
         print("\n| features | k | median find-rank [q1–q3] | top 100 |")
         print("|---|---|---|---|")
-        per: dict[tuple[str, str], dict[tuple[str, str], float]] = {}
-        for u, sig, name, k, r in rows:
-            per.setdefault((name, k), {})[(u, sig)] = r
-        for (name, k), vals in per.items():
+        by_features: dict[tuple[str, str], dict[tuple[str, str], float]] = {}
+        for u, sig_value, name, k, r in rows:
+            by_features.setdefault((name, k), {})[(u, sig_value)] = r
+        for (name, k), vals in by_features.items():
             x = np.array(list(vals.values()))
             print(f"| {name} | {k} | {np.median(x):.0f} [{np.percentile(x, 25):.0f}–"
                   f"{np.percentile(x, 75):.0f}] | {np.mean(x <= 100):.2f} |")  # fmt: skip
         for k in ("0", "all"):
-            a, b = per[("fine-tuned", k)], per[("population", k)]
+            a, b = by_features[("fine-tuned", k)], by_features[("population", k)]
             users = sorted({u for u, _ in a})
             pa = np.array([np.mean([v for (u2, _), v in a.items() if u2 == u]) for u in users])
             pb = np.array([np.mean([v for (u2, _), v in b.items() if u2 == u]) for u in users])

@@ -90,10 +90,10 @@ def main() -> None:
     ]
     lists = []
     for s in sets:
-        ex = sorted({row[r] for r in s.explored if r in row})
-        ig = sorted({row[r] for r in s.ignored if r in row} - set(ex))
-        if ex and ig:
-            lists.append((s.user, s.signal, np.array(ex), np.array(ig)))
+        ex_ids = sorted({row[r] for r in s.explored if r in row})
+        ig_ids = sorted({row[r] for r in s.ignored if r in row} - set(ex_ids))
+        if ex_ids and ig_ids:
+            lists.append((s.user, s.signal, np.array(ex_ids), np.array(ig_ids)))
     rng = np.random.default_rng(0)
     print(f"# {len(lists)} kinetic search lists of {len({u for u, *_ in lists})} designers; "
           f"median {np.median([len(e) for _, _, e, _ in lists]):.0f} tried of "
@@ -102,7 +102,7 @@ def main() -> None:
     print("\n## 1. Triplet accuracy by orientation (2,000 seeded triplets per orientation)\n")
     print("| features | explored side (a, p tried) | ignored side (a, p ignored) | CLEA's mix |")
     print("|---|---|---|---|")
-    for name, f in feats.items():
+    for name, feat in feats.items():
         acc = {}
         for side in ("explored", "ignored"):
             ok = []
@@ -112,8 +112,10 @@ def main() -> None:
                 if len(same) < 2:
                     continue
                 a, p = rng.choice(same, 2, replace=False)
-                n = rng.choice(other)
-                ok.append(float(np.sum((f[a] - f[p]) ** 2) < np.sum((f[a] - f[n]) ** 2)))
+                neg_i = rng.choice(other)
+                ok.append(
+                    float(np.sum((feat[a] - feat[p]) ** 2) < np.sum((feat[a] - feat[neg_i]) ** 2))
+                )
             acc[side] = (float(np.mean(ok)), len(ok))
         mix = (acc["explored"][0] * acc["explored"][1] + acc["ignored"][0] * acc["ignored"][1]) / (
             acc["explored"][1] + acc["ignored"][1]
@@ -132,27 +134,29 @@ def main() -> None:
         T = U[ig] @ U[ig].T
         ii.append(float(T[np.triu_indices(len(ig), 1)].mean()))
     finals = [f for f in load_final_signals(args.study) if f.kinetic is not None]
-    same_sig, diff_sig = [], []
+    same_sig: list[float] = []
+    diff_sig: list[float] = []
     for a in range(len(finals)):
         for b in range(a + 1, len(finals)):
             fa, fb = finals[a], finals[b]
             if fa.pid == fb.pid:
                 continue
-            c = float(U[fa.kinetic] @ U[fb.kinetic])  # type: ignore[index]
-            (same_sig if fa.signal is fb.signal else diff_sig).append(c)
+            cos_ab = float(U[fa.kinetic] @ U[fb.kinetic])  # type: ignore[index]
+            (same_sig if fa.signal is fb.signal else diff_sig).append(cos_ab)
     print("| pairs | mean cos | n |")
     print("|---|---|---|")
-    for name, v in (("explored-explored, same list", ee), ("explored-ignored, same list", ei),
+    for name, cosines in (("explored-explored, same list", ee), ("explored-ignored, same list", ei),
                     ("ignored-ignored, same list", ii),
                     ("finals of two designers, same signal", same_sig),
                     ("finals of two designers, different signals", diff_sig)):  # fmt: skip
-        print(f"| {name} | {np.mean(v):.3f} | {len(v)} |")
+        print(f"| {name} | {np.mean(cosines):.3f} | {len(cosines)} |")
     print("\n## 3. What is shared across people (a population prior with no features)\n")
     n = len(refs)
     explored_by: dict[tuple[str, Signal], set[int]] = {}
     for u, sig, ex, _ in lists:
         explored_by.setdefault((u, sig), set()).update(int(i) for i in ex)
-    aucs, aucs_other = [], []
+    aucs: list[float] = []
+    aucs_other: list[float] = []
     for (u, sig), mine in explored_by.items():
         count = np.zeros(n)
         count_other = np.zeros(n)
@@ -160,7 +164,7 @@ def main() -> None:
             if v == u:
                 continue
             (count if sig2 is sig else count_other)[list(theirs)] += 1
-        shown = set()
+        shown: set[int] = set()
         for u2, s2, ex, ig in lists:
             if u2 == u and s2 is sig:
                 shown.update(int(i) for i in np.r_[ex, ig])
@@ -179,19 +183,19 @@ def main() -> None:
     print(
         f"| other designers' tries, other signals | {np.mean(aucs_other):.3f} | {len(aucs_other)} |"
     )
-    exact = sum(
+    n_exact = sum(
         1 for f in finals
         if any(g.kinetic == f.kinetic and g.pid != f.pid and g.signal is f.signal for g in finals)
     )  # fmt: skip
-    print(f"\nfinals that another designer finalized too (same signal): {exact} of {len(finals)}")
+    print(f"\nfinals that another designer finalized too (same signal): {n_exact} of {len(finals)}")
     print("\n## 4. Feature-free population priors: find-rank of each final at k = 0\n")
     print("Each item scored by the other designers' finals alone (mid-ranks over ties, 1 = first).")
     fields = ("tilt", "pan", "eyelids", "easing")
     R = np.array([[b.recipe[k] for k in fields] for b in lib.get_many(refs)])
     tried_by: dict[tuple[str, Signal], np.ndarray] = {}
     for u, sig, ex, _ in lists:
-        c = tried_by.setdefault((u, sig), np.zeros(n))
-        c[ex] = 1
+        tried = tried_by.setdefault((u, sig), np.zeros(n))
+        tried[ex] = 1
     priors: dict[str, list[float]] = {k: [] for k in (
         "same recipe parts as others' finals, same signal",
         "same recipe parts as others' finals, any signal",
@@ -216,9 +220,9 @@ def main() -> None:
 
     for f in finals:
         others = [g for g in finals if g.pid != f.pid]
-        same = [g for g in others if g.signal is f.signal]
+        same_pool = [g for g in others if g.signal is f.signal]
         priors["recipe-part frequencies of others' finals (naive Bayes), same signal"].append(
-            _rank(naive_bayes(same), f.kinetic)
+            _rank(naive_bayes(same_pool), f.kinetic)
         )
         priors["CEILING: the same fitted on every final, the person's own included"].append(
             _rank(naive_bayes([g for g in finals if g.signal is f.signal]), f.kinetic)
@@ -236,16 +240,16 @@ def main() -> None:
             if g.signal is f.signal:
                 exact[g.kinetic] += 1  # type: ignore[index]
         priors["others' finals, exact item, same signal"].append(_rank(exact, f.kinetic))
-        for key, same in (("same signal", True), ("any signal", False)):
+        for key, same_only in (("same signal", True), ("any signal", False)):
             score = np.zeros(n)
             for (u, sig), c in tried_by.items():
-                if u != f"study:{f.pid}" and (sig is f.signal or not same):
+                if u != f"study:{f.pid}" and (sig is f.signal or not same_only):
                     score += c
             priors[f"others' tries, {key}"].append(_rank(score, f.kinetic))
     print("\n| prior | median find-rank [q1–q3] | top 100 | n |")
     print("|---|---|---|---|")
-    for name, v in priors.items():
-        x = np.array(v)
+    for name, ranks in priors.items():
+        x = np.array(ranks)
         print(f"| {name} | {np.median(x):.0f} [{np.percentile(x, 25):.0f}–{np.percentile(x, 75):.0f}] | "
               f"{np.mean(x <= 100):.2f} | {len(x)} |")  # fmt: skip
     print("\nHow the finals of one signal spread over the recipe parts (distinct values among the "

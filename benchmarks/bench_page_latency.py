@@ -124,7 +124,7 @@ def dom_changes(
     )
 
 
-def run(home: Path, rounds: int) -> dict[str, list[float]]:
+def run(home: Path, rounds: int) -> dict[tuple[str, str], list[float]]:
     from playwright.sync_api import sync_playwright
 
     from kuri_customizer.app.server import AppServer
@@ -154,6 +154,7 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
             page.wait_for_function(f"() => ({VISIBLE_REFS})('{TILES}', '').length > 0")
             server = next(p for p in app.pages.values() if p.session.user == "bench")
             store = services.store
+            assert store is not None
             wait(lambda: server.session.player is not None)
             # warm every signal's ordering once (a fresh install's first lists)
             for s in SIGNALS[1:] + SIGNALS[:1]:
@@ -178,6 +179,7 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                     button(page, m.value).click()
                     dom_changes(page, TILES, before)
                 scene, output = server.scene, server.output
+                assert scene is not None and output is not None
                 n0 = scene.frames_shown
                 output.max_joint_change = 0.0
                 tile = page.locator("button:visible:has(img.kuri-preview)").nth(i % 10)

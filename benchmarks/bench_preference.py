@@ -235,7 +235,7 @@ def section_queries(n_items: int, repeats: int) -> None:
 
 def section_suggest(n_items: int, n_events: int) -> None:
     from kuri_customizer.learning.suggest import Suggester
-    from kuri_customizer.names import BehaviorRef
+    from kuri_customizer.names import BehaviorRef, Modality, Signal
     from kuri_customizer.store import Store
 
     print(
@@ -253,7 +253,13 @@ def section_suggest(n_items: int, n_events: int) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             store = Store.open(Path(tmp))
             store.user("bench")
-            sug = Suggester(store, lambda m, s, r=refs, f=feats: (r, f), user="bench", seed=0)
+
+            def provide(
+                m: Modality, s: Signal, r: list[BehaviorRef] = refs, f: np.ndarray = feats
+            ) -> tuple[list[BehaviorRef], np.ndarray]:
+                return r, f
+
+            sug = Suggester(store, provide, user="bench", seed=0)
             sug.suggest("idle", "visual")
             times, cpu, tq, cq = refresh_times(sug, store, feats, w_true, rng, n_events, "visual")
             store.close()
@@ -379,6 +385,7 @@ def section_search_order(library_home: Path | None, n_answers: int) -> None:
             user = f"likes-{timbre}"
             store.user(user)
             sug = services._suggester(user)
+            assert sug is not None
             for _ in range(n_answers):
                 opts = sug.next_query(Signal.IDLE, Modality.AUDITORY)
                 recs = lib.get_many(opts)

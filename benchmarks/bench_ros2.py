@@ -49,7 +49,7 @@ from kuri_customizer.export.ros2_output import (  # noqa: E402
 from kuri_customizer.library.records import Behavior  # noqa: E402
 from kuri_customizer.names import BehaviorRef  # noqa: E402
 
-SIGNALS = {
+SIGNALS: dict[str, dict[str, str | None]] = {
     # feasible movement, 24 fps animation, a sound
     "idle": {"visual": "visual:12", "auditory": "auditory:5", "kinetic": "kinetic:83"},
     # a movement over the speed limits (the robot lags at its limits), 24 fps animation

@@ -8,5 +8,5 @@ export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 mkdir -p artifacts
 .venv/bin/ruff check kuri_customizer tests benchmarks
 .venv/bin/ruff format --check kuri_customizer tests benchmarks
-.venv/bin/mypy kuri_customizer tests
+.venv/bin/mypy kuri_customizer tests benchmarks
 .venv/bin/python -m pytest "$@"

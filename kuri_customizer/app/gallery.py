@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from kuri_customizer.library.records import Behavior
 from kuri_customizer.names import BehaviorRef, Modality, Signal
+
+if TYPE_CHECKING:
+    from kuri_customizer.learning.protocols import Ordering, SuggesterSurface
 
 _TOKEN = re.compile(r"[a-z0-9][a-z0-9_\-]*")
 
@@ -27,7 +30,9 @@ GALLERY_DIVERSITY = 0.5
 Suggestions panel's default is .3): a person browsing wants variety first."""
 
 
-def default_refs(suggester: Any, signal: Signal, modality: Modality, n: int) -> list[BehaviorRef]:
+def default_refs(
+    suggester: Ordering, signal: Signal, modality: Modality, n: int
+) -> list[BehaviorRef]:
     """The ``n`` refs of the empty-query gallery: a diverse head of :data:`FIRST_SCREEN`
     picks, then the rest of the suggester's ordering (no repeats)."""
     head: list[BehaviorRef] = []
@@ -40,7 +45,9 @@ def default_refs(suggester: Any, signal: Signal, modality: Modality, n: int) -> 
     return (head + rest)[:n]
 
 
-def rank_refs(suggester: Any, signal: Signal, modality: Modality, k: int) -> list[BehaviorRef]:
+def rank_refs(
+    suggester: SuggesterSurface, signal: Signal, modality: Modality, k: int
+) -> list[BehaviorRef]:
     """``k`` options to rank: the most informative query of the user's model (expected
     information gain, :meth:`Suggester.next_query`) among a diverse pool, so a ranking
     both teaches the model and compares behaviors that differ."""
@@ -81,7 +88,9 @@ def match_word(share: float) -> str:
     return "possible"
 
 
-def shares(suggester: Any, signal: Signal, modality: Modality) -> dict[BehaviorRef, float]:
+def shares(
+    suggester: SuggesterSurface, signal: Signal, modality: Modality
+) -> dict[BehaviorRef, float]:
     """Per behavior of the modality, the share of the library it scores strictly above
     (0..1) in the suggester's ordering (all 0 before the ordering knows anything)."""
     import numpy as np

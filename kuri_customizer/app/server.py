@@ -25,7 +25,7 @@ from kuri_customizer.app.services import LibraryStatus, Services
 from kuri_customizer.errors import KuriError
 
 if TYPE_CHECKING:
-    from viser import ClientHandle
+    from viser import ClientHandle, ViserServer
 
 TOKEN_PATH = "/kuri-token-"
 
@@ -107,7 +107,7 @@ class AppServer:
         self._lock = threading.RLock()
         self._close_lock = threading.Lock()
         self._stopped = False
-        self.server: Any = None
+        self.server: ViserServer | None = None
         self._opener: threading.Thread | None = None
 
     # ------------------------------------------------------------------- life
@@ -152,6 +152,7 @@ class AppServer:
     @property
     def port(self) -> int:
         """The port actually bound (the next free one when the requested one was busy)."""
+        assert self.server is not None, "AppServer.start() first"
         return int(self.server.get_port())
 
     @property

@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from kuri_customizer.app import exporting, gallery
 from kuri_customizer.errors import KuriError
@@ -25,6 +25,7 @@ from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Si
 
 if TYPE_CHECKING:
     from kuri_customizer.app.scene import ScreenFrame
+    from kuri_customizer.learning.protocols import SuggesterSurface
     from kuri_customizer.library.protocols import LibraryCatalog
     from kuri_customizer.robot.outputs import PlayerOutput
     from kuri_customizer.robot.player import Player
@@ -93,7 +94,7 @@ class Services:
         library: LibraryCatalog | None = None,
         store: EventLog | None = None,
         player_factory: Callable[[list[PlayerOutput]], Player] | None = None,
-        suggester_factory: Callable[[str], Any] | None = None,
+        suggester_factory: Callable[[str], SuggesterSurface] | None = None,
         learning: bool = True,
     ) -> None:
         self.data_dir = Path(data_dir)
@@ -109,7 +110,7 @@ class Services:
         self._trainer: Any = None
         self._lock = threading.RLock()
         self._learn_lock = threading.Lock()
-        self._suggesters: dict[str, Any] = {}
+        self._suggesters: dict[str, SuggesterSurface] = {}
         self._warmed: set[tuple[str, Signal, Modality]] = set()
         self._warming: set[tuple[str, Signal, Modality]] = set()
         self._learn_errors: dict[tuple[str, Signal, Modality], str] = {}
@@ -357,7 +358,7 @@ class Services:
     # computes the library's features); that happens on one background thread, and until it
     # is done the page keeps relevance order, random quick choices and says suggestions are
     # being prepared. Nothing here blocks a click on the learning layer.
-    def _suggester(self, user: str) -> Any:
+    def _suggester(self, user: str) -> SuggesterSurface | None:
         with self._lock:
             if user in self._suggesters:
                 return self._suggesters[user]
@@ -372,7 +373,7 @@ class Services:
             self._suggesters[user] = suggester
             return suggester
 
-    def _warm(self, user: str, signal: Signal, modality: Modality) -> Any:
+    def _warm(self, user: str, signal: Signal, modality: Modality) -> SuggesterSurface | None:
         """The user's suggester when it is ready for (signal, modality) and not busy, else
         None (and a warm-up is scheduled)."""
         suggester = self._suggester(user)
@@ -396,7 +397,7 @@ class Services:
                 )
             return self._pool
 
-    def _warm_up(self, suggester: Any, key: tuple[str, Signal, Modality]) -> None:
+    def _warm_up(self, suggester: SuggesterSurface, key: tuple[str, Signal, Modality]) -> None:
         try:
             # the slow part — the library's first features of this modality (up to a minute)
             # — runs outside the lock, so answers and suggestions of ready modalities go on
@@ -458,7 +459,9 @@ class Services:
             ready = suggester is not None and hasattr(suggester, "top")
             if ready and self._learn_lock.acquire(timeout=0.5):
                 try:
-                    refs = gallery.default_refs(suggester, signal, modality, RESULT_LIMIT)
+                    refs = gallery.default_refs(
+                        cast("SuggesterSurface", suggester), signal, modality, RESULT_LIMIT
+                    )
                     return self.catalog.get_many(refs)
                 except KuriError:
                     pass
@@ -582,7 +585,7 @@ class Services:
         return [pool[int(i)] for i in idx]
 
     def learned(
-        self, user: str, signal: Signal, modality: Modality, fn: Callable[[Any], Any]
+        self, user: str, signal: Signal, modality: Modality, fn: Callable[[SuggesterSurface], Any]
     ) -> Any:
         """``fn(suggester)`` under the learning lock once (user, signal, modality) is ready;
         None while it is not (a warm-up is scheduled), when busy, or when ``fn`` fails."""
