@@ -24,7 +24,9 @@ from pathlib import Path
 
 from kuri_customizer import dbhealth, paths
 from kuri_customizer.errors import KuriError
+from kuri_customizer.library import db as libdb
 from kuri_customizer.names import BUILTIN
+from kuri_customizer.store.schema import migrate
 
 STORE_TABLES: tuple[str, ...] = (
     "users",
@@ -122,8 +124,6 @@ def doctor(data_dir: Path, *, force: bool = False) -> DoctorReport:
 
 
 def _salvage(src_path: Path, new: Path, report: DoctorReport) -> None:
-    from kuri_customizer.library import db as libdb
-    from kuri_customizer.store.schema import migrate
 
     dst = sqlite3.connect(new, isolation_level=None)
     try:

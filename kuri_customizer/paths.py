@@ -12,9 +12,12 @@ Layout under the data directory::
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 from pathlib import Path
+
+import platformdirs
 
 from kuri_customizer.errors import KuriError
 
@@ -33,8 +36,6 @@ def data_dir(override: str | os.PathLike[str] | None = None, *, create: bool = T
     elif os.environ.get(ENV_HOME):
         path = Path(os.environ[ENV_HOME]).expanduser()
     else:
-        import platformdirs
-
         path = Path(platformdirs.user_data_dir(APP_NAME, appauthor=False))
     if create:
         try:
@@ -90,8 +91,6 @@ def user_file_key(name: str) -> str:
             out.append("".join(f"_{b:02x}" for b in ch.encode("utf-8")))
     key = "".join(out) or "_"
     if len(key) > MAX_USER_KEY:
-        import hashlib
-
         key = "+" + hashlib.sha256(str(name).encode("utf-8")).hexdigest()[:40]
     return key
 

@@ -15,7 +15,10 @@ import re
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from kuri_customizer.library.records import Behavior
+from kuri_customizer.library.search import synonyms, words
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 if TYPE_CHECKING:
@@ -60,7 +63,6 @@ def rank_refs(
 def query_tiers(query: str, behaviors: Sequence[Behavior]) -> dict[BehaviorRef, int]:
     """Per behavior, how well its name, tags and description hold the query's words: 2 per
     word they hold (or a word it begins), 1 per word only a synonym of which they hold."""
-    from kuri_customizer.library.search import synonyms, words
 
     groups = [synonyms(w) for w in dict.fromkeys(words(query))]
     out: dict[BehaviorRef, int] = {}
@@ -93,7 +95,6 @@ def shares(
 ) -> dict[BehaviorRef, float]:
     """Per behavior of the modality, the share of the library it scores strictly above
     (0..1) in the suggester's ordering (all 0 before the ordering knows anything)."""
-    import numpy as np
 
     refs, scores, _, _ = suggester.ranking(signal, modality)
     scores = np.asarray(scores, dtype=np.float64)

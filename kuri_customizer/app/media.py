@@ -14,6 +14,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from kuri_customizer.library.records import AuditoryData
 
@@ -25,7 +26,6 @@ _lock = threading.Lock()
 
 @lru_cache(maxsize=4096)
 def _thumbnail_uri_cached(path: str, mtime: float, px: int) -> str:
-    from PIL import Image
 
     with Image.open(path) as src:
         img = src.convert("RGB")

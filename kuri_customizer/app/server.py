@@ -12,6 +12,9 @@ URL); a page without it receives no scene or GUI at all.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import gc
 import ipaddress
 import secrets
 import threading
@@ -32,9 +35,6 @@ TOKEN_PATH = "/kuri-token-"
 
 def release_memory() -> None:
     """Collect garbage and hand freed heap back to the system (glibc ``malloc_trim``)."""
-    import ctypes
-    import ctypes.util
-    import gc
 
     gc.collect()
     name = ctypes.util.find_library("c")

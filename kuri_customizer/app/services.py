@@ -13,15 +13,23 @@ import contextlib
 import threading
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
+import numpy as np
+
 from kuri_customizer.app import exporting, gallery
 from kuri_customizer.errors import KuriError
 from kuri_customizer.learning import explain
+from kuri_customizer.library import open_library
 from kuri_customizer.library.records import Behavior, BehaviorData
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
+from kuri_customizer.robot import model
+from kuri_customizer.robot.player import SignalPlayer
+from kuri_customizer.robot.speaker import SpeakerOutput
+from kuri_customizer.store import Store
 
 if TYPE_CHECKING:
     from kuri_customizer.app.scene import ScreenFrame
@@ -137,12 +145,8 @@ class Services:
 
         try:
             if self.store is None:
-                from kuri_customizer.store import Store
-
                 self.store = Store.open(self.data_dir, create_users=False)  # see Store docs
             if self.library is None:
-                from kuri_customizer.library import open_library
-
                 report("Opening the behavior library (the first start builds it)…", 0.0)
                 self.library = open_library(
                     self.data_dir,
@@ -330,7 +334,6 @@ class Services:
         """A signal player driving the physics backend, with ``outputs`` attached."""
         if self._player_factory is not None:
             return self._player_factory(outputs)
-        from kuri_customizer.robot.player import SignalPlayer
 
         outs: list[PlayerOutput] = list(outputs)
         if self.speaker:
@@ -338,14 +341,12 @@ class Services:
         return SignalPlayer(backend=self.backend, outputs=outs, control_hz=30.0, realtime=True)
 
     def _speaker_output(self) -> PlayerOutput:
-        from kuri_customizer.robot.speaker import SpeakerOutput
 
         return SpeakerOutput()
 
     def robot_model(self) -> tuple[Path, ScreenFrame]:
         """The Kuri URDF path and the chest screen in the floor frame (from
         :func:`~kuri_customizer.robot.model.screen_pose`, which is in ``body_link``)."""
-        from kuri_customizer.robot import model
 
         pose = model.screen_pose()
         # The pose is in body_link; the scene's root is the floor (base_footprint).
@@ -388,7 +389,6 @@ class Services:
         return suggester if ready else None
 
     def _executor(self) -> Any:
-        from concurrent.futures import ThreadPoolExecutor
 
         with self._lock:
             if self._pool is None:
@@ -565,7 +565,6 @@ class Services:
     ) -> list[Behavior]:
         """Three options for a quick choice: the most informative ones once the learning
         layer is ready, else three spread over ``pool`` (deterministic given ``seed``)."""
-        import numpy as np
 
         suggester = self._warm(user, signal, modality)
         if suggester is not None and self._learn_lock.acquire(timeout=2.0):

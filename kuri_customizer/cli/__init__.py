@@ -14,6 +14,16 @@ import sys
 
 import typer
 
+from kuri_customizer.cli import (
+    app_cmd,
+    doctor_cmd,
+    evaluate_cmd,
+    export_cmd,
+    learning_cmd,
+    library_cmd,
+    robot_cmd,
+    suggest_cmd,
+)
 from kuri_customizer.errors import KuriError
 
 app = typer.Typer(
@@ -43,16 +53,6 @@ def _root(
 
 
 def _register() -> None:
-    from kuri_customizer.cli import (
-        app_cmd,
-        doctor_cmd,
-        evaluate_cmd,
-        export_cmd,
-        learning_cmd,
-        library_cmd,
-        robot_cmd,
-        suggest_cmd,
-    )
 
     for module in (
         library_cmd,

@@ -8,7 +8,10 @@ kuri-customizer launch --protocol ranking --modality kinetic --signal idle \
 
 from __future__ import annotations
 
+import socket
+import threading
 import time
+import webbrowser
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -27,8 +30,6 @@ def check_host(host: str, *, timeout_s: float = HOST_CHECK_S) -> None:
     Raises:
         KuriError: one line naming the host and the reason.
     """
-    import socket
-    import threading
 
     found: dict[str, Any] = {}
 
@@ -130,8 +131,6 @@ def launch(
         typer.echo(f"Access token: {app.token} (pages without it get nothing)")
     typer.echo("Press Ctrl+C to stop.")
     if open_browser:
-        import webbrowser
-
         webbrowser.open(app.url)
     try:
         while True:

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 import typer
 
 from kuri_customizer import paths
@@ -33,7 +34,6 @@ def print_json(obj: Any) -> None:
 
 
 def _default(obj: Any) -> Any:
-    import numpy as np
 
     if isinstance(obj, np.ndarray):
         return obj.tolist()

@@ -9,6 +9,7 @@ summary with p-values into ``--out`` (see docs/evaluation.md).
 
 from __future__ import annotations
 
+import dataclasses
 import shlex
 import sys
 from pathlib import Path
@@ -17,6 +18,7 @@ from typing import Annotated
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, resolve_data_dir
+from kuri_customizer.cli.find_task import evaluate_find
 from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.names import parse_modality
 
@@ -137,13 +139,10 @@ def evaluate(
 ) -> None:
     """Run the paper's evaluation (completeness, simplicity, minimality, explainability, noise,
     time weighting) and write CSV / Markdown / PNG results; ``--task find`` runs find-rank."""
-    import dataclasses
 
     if task not in ("paper", "find"):
         raise ValidationError(f"--task: expected paper or find, got {task!r}")
     if task == "find":
-        from kuri_customizer.cli.find_task import evaluate_find
-
         evaluate_find(
             out=out, study=study, population=population, modality=modality, methods=methods,
             epochs=epochs, patience=patience, recon_epochs=recon_epochs, max_cases=participants,

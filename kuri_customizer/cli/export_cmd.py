@@ -13,6 +13,7 @@ kuri-customizer user delete alice --yes
 
 from __future__ import annotations
 
+import datetime as dt
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -219,7 +220,6 @@ def study_merge(
 
 def user_list(data_dir: DataDirOpt = None, json: JsonOpt = False) -> None:
     """List user profiles with their event counts."""
-    import datetime as dt
 
     from kuri_customizer.store import Store
 

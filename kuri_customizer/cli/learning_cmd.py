@@ -8,9 +8,12 @@
 
 from __future__ import annotations
 
+import io
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
+import numpy as np
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
@@ -223,9 +226,6 @@ def embed_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Embed the whole library with a feature model (cached; refreshed when the model changes)."""
-    import time
-
-    import numpy as np
 
     from kuri_customizer import paths
     from kuri_customizer.learning.embeddings import default_model, library_embeddings
@@ -243,8 +243,6 @@ def embed_cmd(
     refs, feats = library_embeddings(root, lib, fm.modality, fm)
     seconds = time.perf_counter() - t0
     if output is not None:
-        import io
-
         buf = io.BytesIO()
         np.savez(buf, feats=feats, refs=np.array([str(r) for r in refs]))
         paths.atomic_write_bytes(output, buf.getvalue())

@@ -12,12 +12,16 @@ kuri-customizer render kinetic:83 --time 2.5 -o mid.png
 
 from __future__ import annotations
 
+import itertools
 import math
+import signal as signals
 import sys
+import threading
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
+import numpy as np
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
@@ -114,8 +118,6 @@ def check(
     try:
         stream = iter(items)
         if not only_files:
-            import itertools
-
             stream = itertools.chain(
                 stream, kinetic_items(collection=collection, data_dir=data_dir, limit=limit)
             )
@@ -368,8 +370,6 @@ def serve(
 ) -> None:
     """Run the simulated Kuri as a robot: it executes the JointTrajectory topics in the
     simulator (as the app) and publishes sensor_msgs/JointState at 30 Hz."""
-    import signal as signals
-    import threading
 
     if not ros2:
         raise ValidationError("robot serve: give --ros2 (the robot's only transport for now)")
@@ -523,7 +523,6 @@ def render(
     data_dir: DataDirOpt = None,
 ) -> None:
     """Render the Kuri offscreen with MuJoCo (MUJOCO_GL=egl) in a pose or mid-behavior."""
-    import numpy as np
 
     from kuri_customizer.robot.render import render_pose, save_png
 

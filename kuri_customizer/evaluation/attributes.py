@@ -18,7 +18,7 @@ import numpy as np
 
 from kuri_customizer.errors import KuriError
 from kuri_customizer.learning.tagfeatures import tag_features
-from kuri_customizer.names import BehaviorRef, Modality
+from kuri_customizer.names import BehaviorRef, Modality, parse_modality
 
 if TYPE_CHECKING:
     from kuri_customizer.library.protocols import LibraryReader
@@ -117,7 +117,6 @@ def recipe_attributes(
     Raises:
         KuriError: when the library holds no behavior of ``modality``.
     """
-    from kuri_customizer.names import parse_modality
 
     mod = parse_modality(modality)
     refs = list(lib.refs(mod, collection=collection)) if collection else list(lib.refs(mod))

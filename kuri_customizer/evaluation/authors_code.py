@@ -38,6 +38,7 @@ from torch import nn
 from kuri_customizer.evaluation import metrics
 from kuri_customizer.evaluation.protocol import EvalParticipant, RewardFitter
 from kuri_customizer.evaluation.ranking import split_pairs
+from kuri_customizer.learning.inputs import JOINT_MAX, JOINT_MIN
 from kuri_customizer.names import Modality
 
 if TYPE_CHECKING:
@@ -87,7 +88,6 @@ class AuthorsGRUTrunk(nn.Module):
         self.out_features = dim
         self._gen = torch.Generator().manual_seed(int(seed) + 11)
         self.input_scale = input_scale
-        from kuri_customizer.learning.inputs import JOINT_MAX, JOINT_MIN
 
         self._lo = torch.as_tensor(np.asarray(JOINT_MIN, dtype=np.float32))
         self._span = torch.as_tensor(np.asarray(JOINT_MAX, dtype=np.float32)) - self._lo

@@ -20,8 +20,23 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.evaluation.attributes import recipe_attributes
 from kuri_customizer.evaluation.protocol import EvalParticipant
-from kuri_customizer.evaluation.ranking import participant_pairs
+from kuri_customizer.evaluation.ranking import load_rankings, participant_pairs
+from kuri_customizer.evaluation.simulated import (
+    PopulationModel,
+    SimulatedUser,
+    simulate_population,
+    simulate_rankings,
+)
+from kuri_customizer.learning.data import index_sets, split_by_user
+from kuri_customizer.learning.study import (
+    DEFAULT_COLLECTIONS,
+    ExplorationSet,
+    load_explorations,
+    load_final_signals,
+)
+from kuri_customizer.learning.triplets import IndexedSet
 from kuri_customizer.names import (
     BUILTIN,
     BehaviorRef,
@@ -64,7 +79,6 @@ class Dataset:
 
 
 def _index_and_split(sets: Sequence[Any], table: Any, *, seed: int) -> tuple[list, list, int, int]:
-    from kuri_customizer.learning.data import index_sets, split_by_user
 
     indexed = index_sets(sets, table)
     train, val, _ = split_by_user(indexed.sets, val_fraction=0.25, seed=seed)
@@ -93,12 +107,6 @@ def study_dataset(
         KuriError: when the study's items are not in the library (the message says what to
             import).
     """
-    from kuri_customizer.evaluation.ranking import load_rankings
-    from kuri_customizer.learning.study import (
-        DEFAULT_COLLECTIONS,
-        load_explorations,
-        load_final_signals,
-    )
 
     collection = DEFAULT_COLLECTIONS[modality]
     refs = list(table.refs)
@@ -154,13 +162,6 @@ def simulated_dataset(
     signal (cycled through the four). A designer's final signal (the exemplars) is the best
     item, by their own utility, among the items they tried for that signal.
     """
-    from kuri_customizer.evaluation.attributes import recipe_attributes
-    from kuri_customizer.evaluation.simulated import (
-        PopulationModel,
-        SimulatedUser,
-        simulate_population,
-        simulate_rankings,
-    )
 
     refs = list(table.refs)
     if not refs or any(r.collection != BUILTIN for r in refs):
@@ -193,8 +194,6 @@ def simulated_dataset(
         for r in rankings
     ]  # fmt: skip
     # The simulation speaks in rows of the table: index its sets directly, keeping each time.
-    from kuri_customizer.learning.data import split_by_user
-    from kuri_customizer.learning.triplets import IndexedSet
 
     indexed, time_of = [], {}
     for s in pop.sets:
@@ -229,7 +228,6 @@ def export_dataset(
     ``rankings.csv`` with a ranking of this modality; favorite = best item of the last trial;
     exemplars = the other users' ``final_signals.csv`` choices for the same signal.
     """
-    from kuri_customizer.learning.study import ExplorationSet
 
     root = Path(export_dir)
     ps_path, rk_path, fs_path = (
@@ -255,7 +253,6 @@ def export_dataset(
                 times.append(float(r["time"] or 0.0))
             except (KeyError, ValueError) as exc:
                 raise ValidationError(f"{ps_path} line {n}: malformed row ({exc})") from None
-    from kuri_customizer.learning.data import index_sets
 
     row = {r: i for i, r in enumerate(table.refs)}
     indexed = index_sets(sets, table)

@@ -12,13 +12,26 @@
 
 from __future__ import annotations
 
+import hashlib
+import io
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from kuri_customizer import paths
 from kuri_customizer.errors import KuriError
+from kuri_customizer.learning.inputs import (
+    InputTable,
+    _fast_loader,
+    cache_path,
+    encoder_input,
+    library_inputs,
+)
+from kuri_customizer.learning.tagfeatures import tag_features
 from kuri_customizer.names import Modality
 
 if TYPE_CHECKING:
@@ -95,29 +108,16 @@ def subset_inputs(
     Raises:
         KuriError: no refs, or an item cannot be loaded (named).
     """
-    import hashlib
-    import io
-    import json
-    from pathlib import Path
 
     from tqdm import tqdm
 
-    from kuri_customizer import paths
     from kuri_customizer.learning.encoders import INPUT_SHAPES
-    from kuri_customizer.learning.inputs import (
-        InputTable,
-        _fast_loader,
-        cache_path,
-        encoder_input,
-    )
 
     refs = list(refs)
     if not refs:
         raise KuriError(f"{modality.value}: no items to compute encoder inputs for")
     full = cache_path(Path(data_dir), modality, lib.version)
     if full.is_file():
-        from kuri_customizer.learning.inputs import library_inputs
-
         table = library_inputs(Path(data_dir), lib, modality)
         row = table.index()
         if all(r in row for r in refs):
@@ -157,7 +157,6 @@ def random_projection(x: np.ndarray, dim: int, *, seed: int) -> np.ndarray:
 
 def tag_method_features(tag_lists: Sequence[Sequence[str]], dim: int, *, seed: int) -> np.ndarray:
     """Bag of tags projected to ``dim``: shape (N, dim)."""
-    from kuri_customizer.learning.tagfeatures import tag_features
 
     bag, vocab = tag_features(tag_lists, min_count=1)
     if not vocab:

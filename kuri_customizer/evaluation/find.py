@@ -31,6 +31,7 @@ suggester: what a list without a model shows.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import tempfile
 import time
@@ -42,7 +43,25 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kuri_customizer.errors import KuriError
-from kuri_customizer.names import BehaviorRef, Modality, Signal
+from kuri_customizer.evaluation.attributes import recipe_attributes
+from kuri_customizer.evaluation.features import TrainSettings, learned_features, random_projection
+from kuri_customizer.evaluation.simulated import PopulationModel, simulate_population
+from kuri_customizer.learning.data import index_sets, split_by_user
+from kuri_customizer.learning.inputs import InputTable
+from kuri_customizer.learning.listwise import ListwiseConfig, train_listwise
+from kuri_customizer.learning.priors import SignalPrior
+from kuri_customizer.learning.study import (
+    DEFAULT_COLLECTIONS,
+    ExplorationSet,
+    load_explorations,
+    load_final_signals,
+    load_queries,
+)
+from kuri_customizer.learning.tagfeatures import balanced, tag_embeddings
+from kuri_customizer.learning.textmodel import text_embeddings
+from kuri_customizer.names import BUILTIN, BehaviorRef, Modality, Signal
+from kuri_customizer.paths import atomic_write_bytes
+from kuri_customizer.store import Store
 
 if TYPE_CHECKING:
     from kuri_customizer.learning.suggest import Suggester
@@ -256,12 +275,6 @@ def study_find_data(
     Raises:
         KuriError: when the study's items of ``modality`` are not in the library.
     """
-    from kuri_customizer.learning.study import (
-        DEFAULT_COLLECTIONS,
-        load_explorations,
-        load_final_signals,
-        load_queries,
-    )
 
     collection = DEFAULT_COLLECTIONS[modality]
     refs = list(table.refs)
@@ -343,9 +356,6 @@ def simulated_find_data(
     """A simulated study 1 on the builtin library (:mod:`kuri_customizer.evaluation.simulated`):
     each designer's final for a signal is the best item, by their own utility, among those
     they tried (as in :func:`kuri_customizer.evaluation.datasets.simulated_dataset`)."""
-    from kuri_customizer.evaluation.attributes import recipe_attributes
-    from kuri_customizer.evaluation.simulated import PopulationModel, simulate_population
-    from kuri_customizer.names import BUILTIN
 
     refs = list(table.refs)
     if not refs or any(r.collection != BUILTIN for r in refs):
@@ -365,7 +375,6 @@ def simulated_find_data(
             val = float(u.utility(i))
             if (s.pid, s.signal) not in best or val > best[(s.pid, s.signal)][0]:
                 best[(s.pid, s.signal)] = (val, i)
-    from kuri_customizer.learning.study import ExplorationSet
 
     sets = [
         ExplorationSet(f"sim:{s.pid}", s.signal, modality, tuple(refs[i] for i in s.explored),
@@ -442,9 +451,6 @@ class FeatureCache:
     def put(self, key: str, feats: Features, info: dict[str, Any]) -> None:
         if self.root is None:
             return
-        import io
-
-        from kuri_customizer.paths import atomic_write_bytes
 
         self.root.mkdir(parents=True, exist_ok=True)
         buf = io.BytesIO()
@@ -454,8 +460,6 @@ class FeatureCache:
 
 
 def _train_settings(s: FindSettings) -> Any:
-    from kuri_customizer.evaluation.features import TrainSettings
-
     return TrainSettings(
         epochs=s.epochs, recon_epochs=s.recon_epochs, patience=s.patience, max_seconds=None,
         seed=s.seed,
@@ -463,11 +467,8 @@ def _train_settings(s: FindSettings) -> Any:
 
 
 def _indexed(data: FindData, sets: Sequence[Any], seed: int) -> tuple[list, list]:
-    from kuri_customizer.learning.data import split_by_user
-    from kuri_customizer.learning.inputs import InputTable
 
     table = InputTable(data.modality, tuple(data.refs), data.x)
-    from kuri_customizer.learning.data import index_sets
 
     return tuple(split_by_user(index_sets(sets, table).sets, val_fraction=0.25, seed=seed)[:2])  # type: ignore[return-value]
 
@@ -483,9 +484,6 @@ def method_features(
     memo: dict[str, Any],
 ) -> tuple[Features, dict[str, Any]]:
     """One method's features for one fold's people (``fold`` ignored by the FIXED methods)."""
-    from kuri_customizer.evaluation.features import learned_features, random_projection
-    from kuri_customizer.learning.tagfeatures import balanced, tag_embeddings
-    from kuri_customizer.learning.textmodel import text_embeddings
 
     if method == "tags":
         tag_refs, tag = tag_embeddings(lib, data.modality)
@@ -549,8 +547,6 @@ def method_features(
                                    settings=_train_settings(s))  # fmt: skip
         feats = {None: F}
     elif method == "nce":
-        from kuri_customizer.learning.listwise import ListwiseConfig, train_listwise
-
         cfg = ListwiseConfig(
             modality=data.modality, dim=s.dim, epochs=s.epochs, patience=s.patience,
             seed=s.seed, signal_feature=True,
@@ -596,7 +592,6 @@ def find_prior(data_dir: Path | None, lib: LibraryReader, s: FindSettings) -> An
     among them; the other designers' finals reach the suggester as other users' finals."""
     if not s.prior or data_dir is None:
         return None
-    from kuri_customizer.learning.priors import SignalPrior
 
     return SignalPrior(data_dir, lib, designers=False)
 
@@ -673,7 +668,6 @@ def run_find(
 ) -> FindResult:
     """Replay every case through the app's suggester for every method (with the app's signal
     prior when ``data_dir`` is given and ``s.prior``)."""
-    from kuri_customizer.store import Store
 
     say = progress or (lambda _m: None)
     c0, w0 = time.process_time(), time.perf_counter()

@@ -32,7 +32,18 @@ from typing import Any
 
 import numpy as np
 
+from kuri_customizer.evaluation.find import (
+    FindResult,
+    _key,
+    _OwnOnly,
+    _provider,
+    make_suggester,
+    mid_rank,
+)
+from kuri_customizer.evaluation.ranking import load_rankings, participant_pairs
+from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, SUPER_TRIALS
 from kuri_customizer.names import BehaviorRef, Modality, Signal
+from kuri_customizer.store import Store
 
 PAIR_COUNTS: tuple[int, ...] = (0, 10, 30, 70)
 """Training pairs after which the favorite's rank is measured."""
@@ -60,8 +71,6 @@ def ranking_cases(
     study_dir: Path, modality: Modality, *, known: set[BehaviorRef], seed: int = 0
 ) -> tuple[list[RankingCase], list[str]]:
     """Study 2's participants of ``modality`` whose items are all in ``known``; and notes."""
-    from kuri_customizer.evaluation.ranking import load_rankings, participant_pairs
-    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, SUPER_TRIALS
 
     collection = DEFAULT_COLLECTIONS[modality]
     cases: list[RankingCase] = []
@@ -107,15 +116,6 @@ def run_ranking_find(
             not used here (study 2's people are in no study-1 fold).
         prior: the app's signal prior (or None).
     """
-    from kuri_customizer.evaluation.find import (
-        FindResult,
-        _key,
-        _OwnOnly,
-        _provider,
-        make_suggester,
-        mid_rank,
-    )
-    from kuri_customizer.store import Store
 
     say = progress or (lambda _m: None)
     c0, w0 = time.process_time(), time.perf_counter()

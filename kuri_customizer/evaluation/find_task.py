@@ -32,7 +32,12 @@ from kuri_customizer.evaluation.find import (
     simulated_find_data,
     study_find_data,
 )
-from kuri_customizer.names import Modality
+from kuri_customizer.evaluation.find_ranking import ranking_cases, run_ranking_find
+from kuri_customizer.learning.inputs import library_inputs, table_from_data
+from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
+from kuri_customizer.library import open_library
+from kuri_customizer.library.build import write_records
+from kuri_customizer.names import BUILTIN, Modality
 
 if TYPE_CHECKING:
     from kuri_customizer.library.protocols import LibraryReader
@@ -41,8 +46,6 @@ if TYPE_CHECKING:
 def _study_table(data_dir: Path, lib: LibraryReader, modality: Modality) -> Any:
     """Inputs of the items the study's ids resolve to (builtin kinetic, or the ``study``
     collection for visual / auditory)."""
-    from kuri_customizer.learning.inputs import library_inputs
-    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
 
     collection = DEFAULT_COLLECTIONS[modality]
     if not lib.refs(modality, collection=collection):
@@ -62,8 +65,6 @@ def _builtin_table(
 ) -> Any:
     """Inputs of the builtin items: all (cached on disk), or a seeded subset of ``n_items``
     computed now (only those items are loaded)."""
-    from kuri_customizer.learning.inputs import library_inputs, table_from_data
-    from kuri_customizer.names import BUILTIN
 
     refs = list(lib.refs(modality, collection=BUILTIN))
     if not refs:
@@ -97,9 +98,6 @@ def run_find_task(
     Returns:
         (results, skipped parts with the reason).
     """
-    from kuri_customizer.library import open_library
-    from kuri_customizer.library.build import write_records
-    from kuri_customizer.names import BUILTIN
 
     say = log or (lambda _m: None)
     lib = open_library(data_dir, build=False, progress=False)
@@ -167,7 +165,6 @@ def ranking_find(
         KuriError: no ranking results in ``study_dir``, or no participant of the modality
             whose items are all in ``data`` (the reason says which).
     """
-    from kuri_customizer.evaluation.find_ranking import ranking_cases, run_ranking_find
 
     cases, notes = ranking_cases(study_dir, data.modality, known=set(data.refs), seed=s.seed)
     if not cases:

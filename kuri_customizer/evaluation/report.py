@@ -19,6 +19,7 @@ Files in the output folder::
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 from collections import defaultdict
@@ -28,8 +29,11 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer import paths
+from kuri_customizer.errors import KuriError
+from kuri_customizer.evaluation.features import TrainSettings
 from kuri_customizer.evaluation.metrics import paired_tests, posthoc_tests, rm_anova
-from kuri_customizer.evaluation.runner import EvalResults, ModalityResult
+from kuri_customizer.evaluation.runner import EvalResults, EvalSettings, ModalityResult
+from kuri_customizer.names import parse_modality
 
 METRIC_LABELS = {
     "auc": "AUC of alignment (paper: mean over posterior of cos)",
@@ -471,12 +475,6 @@ def merge_results(folders: list[Path]) -> EvalResults:
     Raises:
         KuriError: a folder without ``results.json``.
     """
-    import dataclasses
-
-    from kuri_customizer.errors import KuriError
-    from kuri_customizer.evaluation.features import TrainSettings
-    from kuri_customizer.evaluation.runner import EvalSettings
-    from kuri_customizer.names import parse_modality
 
     loaded = []
     for f in folders:

@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from kuri_customizer.errors import KuriError
-from kuri_customizer.evaluation import protocol
+from kuri_customizer.errors import KuriError, NotFoundError
+from kuri_customizer.evaluation import datasets, protocol
 from kuri_customizer.evaluation.datasets import Dataset
 from kuri_customizer.evaluation.features import (
     LEARNED,
@@ -40,8 +40,12 @@ from kuri_customizer.evaluation.features import (
     subset_inputs,
     tag_method_features,
 )
+from kuri_customizer.evaluation.metrics import time_weights
+from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
 from kuri_customizer.learning.textmodel import text_embeddings
-from kuri_customizer.names import Modality
+from kuri_customizer.library import open_library
+from kuri_customizer.library.build import write_records
+from kuri_customizer.names import BUILTIN, Modality
 
 if TYPE_CHECKING:
     from kuri_customizer.library.catalog import Library
@@ -356,7 +360,6 @@ def evaluate_dataset(
 def _time_weighting(ds: Dataset, parts: Sequence[protocol.EvalParticipant], s: EvalSettings,
                     res: ModalityResult, bar: _Bar | None) -> None:  # fmt: skip
     """clea at the smallest d trained with w(i) = i/N per designer vs unweighted: AUC per person."""
-    from kuri_customizer.evaluation.metrics import time_weights
 
     assert ds.train_times is not None
     dim = min(s.dims)
@@ -413,9 +416,6 @@ def run_evaluation(
         log: receives one line per skipped or finished part.
     """
     import torch
-
-    from kuri_customizer.evaluation import datasets
-    from kuri_customizer.library import open_library
 
     t0, c0 = time.perf_counter(), time.process_time()
     torch.manual_seed(settings.train.seed)
@@ -478,7 +478,6 @@ def run_evaluation(
 def _study_table(data_dir: Path, lib: LibraryReader, modality: Modality, progress: bool) -> Any:
     """Inputs of the items the study's ids resolve to (builtin kinetic, or the ``study``
     collection) — only those are computed."""
-    from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
 
     collection = DEFAULT_COLLECTIONS[modality]
     refs = list(lib.refs(modality, collection=collection))
@@ -495,7 +494,6 @@ def _simulated_table(
     data_dir: Path, lib: LibraryReader, modality: Modality, n_items: int | None, progress: bool
 ) -> Any:
     """Inputs of the builtin items (all, or a seeded subset of ``n_items``) — only those."""
-    from kuri_customizer.names import BUILTIN
 
     refs = lib.refs(modality, collection=BUILTIN)
     if not refs:
@@ -513,9 +511,6 @@ def _ensure_records(
 ) -> None:
     """Write the builtin catalog records of ``modalities`` when missing or stale (no thumbnails:
     the evaluation needs none)."""
-    from kuri_customizer.errors import NotFoundError
-    from kuri_customizer.library.build import write_records
-    from kuri_customizer.names import BUILTIN
 
     for m in modalities:
         try:

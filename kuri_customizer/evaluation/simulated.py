@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kuri_customizer.errors import KuriError
+from kuri_customizer.learning.study import ExplorationSet
 from kuri_customizer.names import BUILTIN, SIGNALS, BehaviorRef, Modality, Signal, parse_signal
 
 if TYPE_CHECKING:
@@ -244,7 +245,6 @@ class SimPopulation:
 
         Their timestamps are :meth:`times` (same order); ``line`` is the set's index.
         """
-        from kuri_customizer.learning.study import ExplorationSet
 
         return [
             ExplorationSet(

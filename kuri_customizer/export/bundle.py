@@ -22,6 +22,7 @@ from __future__ import annotations
 import datetime as _dt
 import errno
 import hashlib
+import io
 import json
 import os
 import shutil
@@ -31,10 +32,13 @@ import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from kuri_customizer import paths
 from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
 from kuri_customizer.export import media, schema
 from kuri_customizer.export.schema import BUNDLE_FORMAT, SCHEMA_VERSION, read_signals_json
+from kuri_customizer.library import open_library
 from kuri_customizer.library.records import (
     JOINT_MAX,
     JOINT_MIN,
@@ -45,6 +49,7 @@ from kuri_customizer.library.records import (
     VisualData,
 )
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, parse_signal
+from kuri_customizer.store import Store
 
 if TYPE_CHECKING:
     from kuri_customizer.library.protocols import BehaviorReader
@@ -214,8 +219,6 @@ def write_bundle_files(files: dict[str, bytes], out_path: Path, *, zip: bool = F
     except OSError as exc:
         raise KuriError(f"{out_path}: cannot create its folder ({exc.strerror})") from exc
     if zip:
-        import io
-
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             for name in sorted(files):
@@ -299,7 +302,6 @@ def export_bundle(
         NotFoundError: unknown user, or a chosen behavior missing from the library.
         KuriError: when the target cannot be written.
     """
-    from kuri_customizer.store import Store
 
     with Store.open(data_dir) as store:
         name = store.user(user, create=False).name
@@ -309,8 +311,6 @@ def export_bundle(
             name, choices, library, model_fp=model_fingerprint(Path(data_dir)), webm=webm
         )
     else:
-        from kuri_customizer.library import open_library
-
         own = open_library(data_dir, build=True, progress=False)
         try:
             files = build_bundle_files(
@@ -325,7 +325,6 @@ def export_bundle(
 
 def _record_owner(data_dir: Path, user: str, path: Path) -> None:
     """Record a bundle written inside the data directory as ``user``'s (for ``user delete``)."""
-    from kuri_customizer.store import Store
 
     try:
         rel = Path(path).resolve().relative_to(Path(data_dir).resolve())
@@ -523,7 +522,6 @@ def load_bundle_signal(
         visual = auditory = kinetic = None
         if entry["visual"] is not None:
             v = entry["visual"]
-            import numpy as np
 
             names = v["files"]["frames"]
             stack: np.ndarray | None = None

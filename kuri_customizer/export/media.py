@@ -15,6 +15,7 @@ import tempfile
 from collections.abc import Iterator
 
 import numpy as np
+from PIL import Image, ImageSequence
 
 from kuri_customizer.errors import ValidationError
 from kuri_customizer.export import schema as limits
@@ -26,7 +27,6 @@ KINETIC_HEADER = ("time", "pan", "tilt", "eyelids")
 
 def png_bytes(frame: np.ndarray) -> bytes:
     """One frame, shape (H, W, 3) uint8, as PNG."""
-    from PIL import Image
 
     buf = io.BytesIO()
     Image.fromarray(np.ascontiguousarray(frame, dtype=np.uint8), "RGB").save(buf, format="PNG")
@@ -35,7 +35,6 @@ def png_bytes(frame: np.ndarray) -> bytes:
 
 def gif_bytes(visual: VisualData) -> bytes:
     """The animation as a looping GIF (Pillow; per-frame palette)."""
-    from PIL import Image
 
     frames = [
         Image.fromarray(np.ascontiguousarray(f, dtype=np.uint8), "RGB") for f in visual.frames
@@ -255,7 +254,6 @@ def read_png(data: bytes, *, where: str) -> np.ndarray:
     Raises:
         ValidationError: when it is not a readable image.
     """
-    from PIL import Image
 
     try:
         with Image.open(io.BytesIO(data)) as img:  # reads the header only
@@ -276,7 +274,6 @@ def read_gif(data: bytes, *, where: str, keep: bool = True) -> np.ndarray:
             over the limits (``MAX_FRAMES`` frames, ``MAX_SIDE`` pixels a side; both checked
             before the frame is decoded).
     """
-    from PIL import Image, ImageSequence
 
     frames: list[np.ndarray] = []
     count = 0

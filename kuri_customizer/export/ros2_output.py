@@ -57,6 +57,7 @@ from kuri_customizer.robot.ros2_middleware import (
     stamp,
     stamp_seconds,
 )
+from kuri_customizer.robot.trajectory import feasibility, resample, velocity_limited
 
 __all__ = [
     "DEFAULT_TOPICS",
@@ -90,7 +91,6 @@ def within_limits(kinetic: KineticData) -> KineticData:
     its velocity-limited reference at the control ticks (30 Hz, what the simulated head
     executes), whose every segment is within the limits.
     """
-    from kuri_customizer.robot.trajectory import feasibility, resample, velocity_limited
 
     if not feasibility(kinetic).speed_violation.any():
         return kinetic

@@ -19,11 +19,14 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
 
 from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.export.bundle import bundle_gif, load_bundle_signal
+from kuri_customizer.export.media import gif_bytes
 from kuri_customizer.export.screen import ScreenServer
 from kuri_customizer.library.records import (
     JOINT_MAX,
@@ -204,8 +207,6 @@ class RosOutput:
         """
         self._kinetic = kinetic
         if gif is None and visual is not None and self.screen is not None:
-            from kuri_customizer.export.media import gif_bytes
-
             gif = gif_bytes(visual)
         self._gif = gif
         self._colors = chest_light_colors(visual.frames) if visual is not None else None
@@ -309,9 +310,6 @@ def ros_output_for_bundle(
     With ``serve_screen`` a :class:`ScreenServer` serving the bundle's GIF is started (its URL
     is ``output.screen.url``); stop it with ``output.screen.stop()``.
     """
-    from pathlib import Path
-
-    from kuri_customizer.export.bundle import bundle_gif, load_bundle_signal
 
     visual, auditory, kinetic = load_bundle_signal(Path(path), signal)
     screen = ScreenServer(host=host, port=port).start() if serve_screen else None

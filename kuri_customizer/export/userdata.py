@@ -22,6 +22,7 @@ from kuri_customizer.export.bundle import BundleReader
 from kuri_customizer.export.schema import read_signals_json
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
 from kuri_customizer.store import Store
+from kuri_customizer.store.merge import copy_user, open_source
 
 
 def safe_file_part(name: str) -> str:
@@ -244,7 +245,6 @@ def study_merge(sources: list[Path], out_dir: Path) -> list[dict[str, Any]]:
     Raises:
         NotFoundError / KuriError: a source that is not a data directory, or unreadable.
     """
-    from kuri_customizer.store.merge import copy_user, open_source
 
     if not sources:
         raise KuriError("study merge: give at least one data directory to merge")

@@ -35,6 +35,7 @@ from kuri_customizer.learning.models import (
     load_model,
     user_scope,
 )
+from kuri_customizer.learning.shipped import shipped_features
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 
 if TYPE_CHECKING:
@@ -136,8 +137,6 @@ def library_embeddings(
         except (OSError, ValueError, KeyError):
             path.unlink(missing_ok=True)
     if result is None and fm.meta.get("source") == "shipped":
-        from kuri_customizer.learning.shipped import shipped_features
-
         refs = list(lib.refs(m))
         shipped = shipped_features(m, fm.digest, refs)
         if shipped is not None:  # the built-in library under the shipped model: no inputs

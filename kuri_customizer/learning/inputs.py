@@ -25,6 +25,7 @@ import numpy as np
 
 from kuri_customizer import paths
 from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.library.catalog import Library
 from kuri_customizer.library.records import (
     JOINT_MAX,
     JOINT_MIN,
@@ -168,7 +169,6 @@ def table_from_data(
 
 def _fast_loader(lib: LibraryReader, modality: Modality) -> Callable[[BehaviorRef], BehaviorData]:
     """``lib.load``, or for builtin visual items the source's small fast render (64 px, 4 frames)."""
-    from kuri_customizer.library.catalog import Library
 
     if modality is not Modality.VISUAL or not isinstance(lib, Library):
         return lib.load

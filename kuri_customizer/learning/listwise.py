@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from kuri_customizer.errors import KuriError
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 SIGNALS = list(Signal)
@@ -121,7 +122,6 @@ def train_listwise(
     """
     import torch
 
-    from kuri_customizer.errors import KuriError
     from kuri_customizer.learning.encoders import make_net
     from kuri_customizer.learning.losses import listwise_nce_loss
 

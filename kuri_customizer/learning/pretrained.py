@@ -26,8 +26,9 @@ from kuri_customizer.learning.models import (
     model_name,
     save_model,
 )
+from kuri_customizer.learning.shipped import install_model, shipped_model_bytes
 from kuri_customizer.learning.train import TrainConfig, train
-from kuri_customizer.names import Modality
+from kuri_customizer.names import BUILTIN, Modality
 
 if TYPE_CHECKING:
     from kuri_customizer.library.protocols import LibraryReader
@@ -127,9 +128,6 @@ def _ensure(
         if m.meta.get("inputs_version") == INPUTS_VERSION:
             return m
     if dim == DEFAULT_DIM and epochs is None:
-        from kuri_customizer.learning.shipped import install_model, shipped_model_bytes
-        from kuri_customizer.names import BUILTIN
-
         data = shipped_model_bytes(modality, lib.source_version(BUILTIN, modality))
         if data is not None:
             return load_file(install_model(Path(data_dir), name, data))

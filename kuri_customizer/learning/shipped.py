@@ -27,6 +27,7 @@ import argparse
 import hashlib
 import io
 import json
+import re
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -36,6 +37,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kuri_customizer import paths
+from kuri_customizer.learning.inputs import INPUTS_VERSION, library_inputs
+from kuri_customizer.learning.signal_words import (
+    VOCAB_VERSION,
+    behavior_words,
+    word_affinities,
+)
+from kuri_customizer.library import open_library
 from kuri_customizer.names import BUILTIN, MODALITIES, Modality
 
 if TYPE_CHECKING:
@@ -68,7 +76,6 @@ def shipped_model_bytes(modality: Modality, source_version: str | None) -> bytes
     if source_version is None or not path.is_file() or not feats.is_file():
         return None
     meta = _features_meta(feats)
-    from kuri_customizer.learning.inputs import INPUTS_VERSION
 
     if meta.get("source_version") != source_version or meta.get("inputs_version") != INPUTS_VERSION:
         return None
@@ -107,7 +114,6 @@ def shipped_features(modality: Modality, model_digest: str, refs: list[Any]) -> 
 def shipped_words() -> dict[str, tuple[np.ndarray, tuple[str, ...]]]:
     """word → (affinity to each signal (4,), the closest vocabulary word per signal); empty
     when the file is absent or made for another vocabulary version."""
-    from kuri_customizer.learning.priors import VOCAB_VERSION
 
     if not WORDS_FILE.is_file():
         return {}
@@ -139,7 +145,6 @@ def default_features(
     None otherwise (the caller goes through
     :func:`kuri_customizer.learning.embeddings.library_embeddings`). The same array is
     returned for the same library version."""
-    import re
 
     root = Path(data_dir)
     fdir = paths.models_dir(root) / "features"
@@ -205,7 +210,6 @@ def write_model_files(
     the features of ``table`` under the rounded weights; returns (model bytes, features)."""
     import torch
 
-    from kuri_customizer.learning.inputs import INPUTS_VERSION
     from kuri_customizer.learning.models import FORMAT, FeatureModel, _plain
 
     with torch.no_grad():
@@ -250,14 +254,7 @@ def make_files(
     """
     import torch
 
-    from kuri_customizer.learning.inputs import library_inputs
     from kuri_customizer.learning.pretrained import train_default
-    from kuri_customizer.learning.priors import (
-        VOCAB_VERSION,
-        behavior_words,
-        word_affinities,
-    )
-    from kuri_customizer.library import open_library
 
     torch.set_num_threads(1)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -30,6 +30,7 @@ import numpy as np
 from kuri_customizer.errors import NotFoundError, ValidationError
 from kuri_customizer.learning.diversity import attribute_groups, diverse_top
 from kuri_customizer.learning.explain import Explanation, shared_aspects
+from kuri_customizer.learning.priors import default_prior
 from kuri_customizer.learning.queries import select_query
 from kuri_customizer.learning.rewards._threads import single_blas_thread
 from kuri_customizer.learning.rewards.evidence import (
@@ -41,6 +42,8 @@ from kuri_customizer.learning.rewards.evidence import (
     RankingMode,
 )
 from kuri_customizer.learning.rewards.linear import LinearBayesReward
+from kuri_customizer.learning.shipped import default_features
+from kuri_customizer.learning.tagfeatures import hybrid_features, modality_records
 from kuri_customizer.learning.whole_signal import whole_signal_triples
 from kuri_customizer.names import (
     MODALITIES,
@@ -74,7 +77,6 @@ def library_features_provider(
     memo: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # modality → (content, hybrid)
 
     def provide(modality: Modality, signal: Signal) -> tuple[Sequence[BehaviorRef], np.ndarray]:
-        from kuri_customizer.learning.shipped import default_features
 
         fast = default_features(data_dir, lib, modality, user=user)  # no torch on a fresh install
         if fast is not None:
@@ -85,7 +87,6 @@ def library_features_provider(
             refs, content = library_embeddings(data_dir, lib, modality, user=user, signal=signal)
         if not tags:
             return refs, content
-        from kuri_customizer.learning.tagfeatures import hybrid_features
 
         key = f"{modality.value}:{lib.version}"
         hit = memo.get(key)
@@ -111,7 +112,6 @@ def default_suggester(
     (:func:`library_features_provider`), the signal-semantics and population prior
     (:func:`kuri_customizer.learning.priors.default_prior`) and the library for explanations
     and diversity; ``options`` go to :class:`Suggester`."""
-    from kuri_customizer.learning.priors import default_prior
 
     return Suggester(
         store,
@@ -567,8 +567,6 @@ class Suggester:
         if self.library is None:
             return None
         if st.groups is None or st.groups.shape[0] != len(st.refs):
-            from kuri_customizer.learning.tagfeatures import modality_records
-
             refs, recs = modality_records(self.library, st.refs[0].modality)
             if refs != st.refs:
                 recs = self.library.get_many(st.refs)

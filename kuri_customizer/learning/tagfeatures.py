@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
+from kuri_customizer.library.catalog import _COLUMNS, Library, _behavior
 from kuri_customizer.names import BehaviorRef, Modality, parse_modality
 
 if TYPE_CHECKING:
@@ -50,7 +51,6 @@ def modality_records(
         hit = _RECORDS.get(key)
     if hit is not None:
         return hit
-    from kuri_customizer.library.catalog import _COLUMNS, Library, _behavior
 
     refs = lib.refs(m)
     recs: list[Any] | None = None

@@ -35,6 +35,7 @@ from kuri_customizer.learning.inputs import library_inputs
 from kuri_customizer.learning.models import FeatureModel, model_name, save_model, user_scope
 from kuri_customizer.learning.train import TrainConfig, train
 from kuri_customizer.learning.triplets import triplet_accuracy, validation_triplets
+from kuri_customizer.library import open_library
 from kuri_customizer.names import Modality, parse_modality
 from kuri_customizer.store import Store
 
@@ -132,8 +133,6 @@ class BackgroundTrainer:
         """The library the jobs read (opened at first use when none was given)."""
         with self._lock:
             if self._lib is None:
-                from kuri_customizer.library import open_library
-
                 self._lib = open_library(self.data_dir, build=False, progress=False)
             return self._lib
 

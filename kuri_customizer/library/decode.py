@@ -19,9 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from PIL import Image, ImageSequence
 
 from kuri_customizer.library.records import JOINT_LABELS, JOINT_MAX, JOINT_MIN
 from kuri_customizer.names import Modality
+from kuri_customizer.paths import atomic_write_bytes
 
 VIDEO_EXT = (".gif", ".mp4", ".webm", ".avi", ".mov", ".mkv", ".m4v")
 STILL_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
@@ -91,7 +93,6 @@ def decode_visual(path: Path) -> dict[str, Any]:
 
 
 def _decode_gif(path: Path) -> dict[str, Any]:
-    from PIL import Image, ImageSequence
 
     try:
         with Image.open(path) as im:
@@ -251,7 +252,6 @@ def validate_trajectory(traj: np.ndarray, times: np.ndarray | None) -> dict[str,
 
 def decode_to(path: Path, modality: Modality, dest: Path) -> Decoded:
     """Decode ``path`` and write its arrays to ``dest`` (``.npz``, atomic)."""
-    from kuri_customizer.paths import atomic_write_bytes
 
     fn = {
         Modality.VISUAL: decode_visual,

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from kuri_customizer.library.builtin.kinetic_keyframes import readable_study_name
 from kuri_customizer.names import BehaviorRef, Modality
 
 
@@ -38,8 +39,6 @@ class Behavior:
         """The name a person reads: for a study head movement (``None_nod_Blink_lin``) the words
         of its keyframes and easing (``Nods · blinks · steady``), else :attr:`name`."""
         if self.ref.modality is Modality.KINETIC:
-            from kuri_customizer.library.builtin.kinetic import readable_study_name
-
             return readable_study_name(self.name) or self.name
         return self.name
 

@@ -7,12 +7,14 @@
 
 from __future__ import annotations
 
+import inspect
 import io
 import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from PIL import Image, ImageDraw
 
 from kuri_customizer import paths
 from kuri_customizer.library.records import (
@@ -67,8 +69,6 @@ def data_for_thumbnail(source: Any, recipe: dict) -> Any:
     if callable(frame_fn):
         return np.asarray(frame_fn(recipe))
     if source.modality is Modality.VISUAL:
-        import inspect
-
         params = inspect.signature(source.load).parameters
         if "n_frames" in params and "size" in params:
             return source.load(recipe, size=HEIGHT, n_frames=3)
@@ -92,7 +92,6 @@ def render_png(modality: Modality, data: BehaviorData | np.ndarray) -> bytes:
     else:
         assert isinstance(data, KineticData)
         img = kinetic_thumbnail(data.trajectory, data.t)
-    from PIL import Image
 
     buf = io.BytesIO()
     Image.fromarray(img).save(buf, format="PNG", optimize=False, compress_level=3)
@@ -114,7 +113,6 @@ def visual_thumbnail(frames: np.ndarray) -> np.ndarray:
     Args:
         frames: (T, H, W, 3) uint8 animation, or one (H, W, 3) frame.
     """
-    from PIL import Image
 
     frames = np.asarray(frames)
     frame = frames if frames.ndim == 3 else frames[representative_index(frames)]
@@ -178,7 +176,6 @@ def kinetic_thumbnail(trajectory: np.ndarray, times: np.ndarray | None = None) -
         trajectory: (T, 3) radians [pan, tilt, eyelids].
         times: (T,) seconds (default: sample index).
     """
-    from PIL import Image, ImageDraw
 
     ss = 2  # draw at twice the size, then downsample: smooth lines
     w, h = WIDTH * ss, HEIGHT * ss

@@ -13,7 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from kuri_customizer.errors import NotFoundError, ValidationError
+from kuri_customizer.library import open_library
 from kuri_customizer.library.builtin.sources import make_source
+from kuri_customizer.library.decode import DecodeError, decode_kinetic
 from kuri_customizer.library.records import BehaviorData, KineticData
 from kuri_customizer.names import BehaviorRef, Modality
 
@@ -32,7 +34,6 @@ def load_trajectory_file(path: Path | str) -> KineticData:
         NotFoundError: the file does not exist.
         ValidationError: naming the file and what is wrong in it.
     """
-    from kuri_customizer.library.decode import DecodeError, decode_kinetic
 
     path = Path(path)
     if not path.is_file():
@@ -79,7 +80,6 @@ def load_ref(ref: BehaviorRef | str, *, data_dir: Path | None = None) -> Behavio
                 f"{r}: no such behavior (builtin {r.modality.value} ids are 0..{len(entries) - 1})"
             )
         return builtin_source(r.modality).load(entries[r.id].recipe)
-    from kuri_customizer.library import open_library
 
     lib = open_library(data_dir, build=False, progress=False)
     try:
@@ -110,7 +110,6 @@ def kinetic_items(
         for e in entries:
             yield str(BehaviorRef.builtin(Modality.KINETIC, e.id)), src.load(e.recipe)
         return
-    from kuri_customizer.library import open_library
 
     lib = open_library(data_dir, build=False, progress=False)
     try:
@@ -131,7 +130,6 @@ def kinetic_count(*, collection: str | None = None, data_dir: Path | None = None
     """How many kinetic behaviors :func:`kinetic_items` would yield without a limit."""
     if collection in (None, "", "builtin"):
         return len(_entries(Modality.KINETIC))
-    from kuri_customizer.library import open_library
 
     lib = open_library(data_dir, build=False, progress=False)
     try:

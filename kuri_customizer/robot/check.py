@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kuri_customizer.library.records import KineticData
+from kuri_customizer.robot.backends import make_backend
 from kuri_customizer.robot.backends.base import SimBackend
 from kuri_customizer.robot.trajectory import (
     CONTROL_HZ,
@@ -181,7 +182,6 @@ def summarize(checks: list[BehaviorCheck]) -> CheckSummary:
 
 def executed_pose_at(data: KineticData, t: float, *, backend: str = "mujoco") -> np.ndarray:
     """Joint positions (3,) the simulated head reaches ``t`` seconds into ``data``."""
-    from kuri_customizer.robot.backends import make_backend
 
     sim = make_backend(backend)
     try:

@@ -11,6 +11,7 @@ limits of ``kuri_customizer.library.records``; docs/robot.md ("The model") lists
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -275,7 +276,6 @@ def stale_files(out_dir: Path | None = None, *, atol: float = 0.0) -> list[str]:
 
 
 def _same_within(a: str, b: str, atol: float) -> bool:
-    import re
 
     split = re.compile(r"(-?\d+(?:\.\d+)?(?:e[-+]?\d+)?)")
     ta, tb = split.split(a), split.split(b)

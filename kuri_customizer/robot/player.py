@@ -36,7 +36,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.library.records import AuditoryData, KineticData, VisualData
+from kuri_customizer.library.records import JOINT_NEUTRAL, AuditoryData, KineticData, VisualData
 from kuri_customizer.robot.backends import make_backend
 from kuri_customizer.robot.backends.base import SimBackend
 from kuri_customizer.robot.outputs import PlayerOutput
@@ -379,7 +379,6 @@ class _Plan:
 
     def commanded(self) -> np.ndarray:
         """(K, 3) targets at ``joint_t``: the movement (held at its end), or neutral."""
-        from kuri_customizer.library.records import JOINT_NEUTRAL
 
         if self.kinetic is None:
             return np.tile(JOINT_NEUTRAL, (len(self.joint_t), 1)).astype(np.float64)

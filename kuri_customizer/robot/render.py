@@ -6,14 +6,18 @@ kuri-customizer render kinetic:83 --time 2.5 -o mid.png
 
 from __future__ import annotations
 
+import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import JOINT_MAX, JOINT_MIN, JOINT_NEUTRAL
+from kuri_customizer.paths import atomic_write_bytes
+from kuri_customizer.robot.model import mjcf_path
 
 
 @dataclass(frozen=True)
@@ -52,8 +56,6 @@ def render_pose(
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
     import mujoco
-
-    from kuri_customizer.robot.model import mjcf_path
 
     if not (16 <= width <= 1280 and 16 <= height <= 1280):
         raise KuriError(f"render size {width}x{height}: expected 16..1280 pixels per side")
@@ -106,11 +108,6 @@ def _texture_screen(spec: object, image: np.ndarray) -> None:
 
 def save_png(image: np.ndarray, path: Path) -> None:
     """Write an (H, W, 3) uint8 image as PNG atomically."""
-    import io
-
-    from PIL import Image
-
-    from kuri_customizer.paths import atomic_write_bytes
 
     buf = io.BytesIO()
     Image.fromarray(image).save(buf, format="PNG")

@@ -8,6 +8,8 @@ crashes and never hangs (opening the device runs in a helper thread with a time 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
 import logging
 import threading
 import time
@@ -45,8 +47,6 @@ def _silence_alsa_errors() -> None:
     global _alsa_quiet
     if _alsa_quiet is not None:
         return
-    import ctypes
-    import ctypes.util
 
     name = ctypes.util.find_library("asound")
     if not name:

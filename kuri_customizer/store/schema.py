@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from kuri_customizer.dbhealth import begin_immediate
 from kuri_customizer.errors import KuriError
 
 _V1 = """
@@ -184,7 +185,6 @@ def migrate(conn: sqlite3.Connection, *, path: Path) -> int:
         )
     if before == SCHEMA_VERSION:
         return before
-    from kuri_customizer.dbhealth import begin_immediate
 
     begin_immediate(conn, path=path)
     try:

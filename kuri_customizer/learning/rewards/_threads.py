@@ -13,6 +13,8 @@ import contextlib
 from collections.abc import Iterator
 from typing import Any
 
+from threadpoolctl import ThreadpoolController
+
 _CONTROLLER: Any = None
 _TRIED = False
 
@@ -24,8 +26,6 @@ def single_blas_thread() -> Iterator[None]:
     if not _TRIED:
         _TRIED = True
         try:
-            from threadpoolctl import ThreadpoolController
-
             _CONTROLLER = ThreadpoolController()
         except Exception:  # noqa: BLE001 - optional helper; any failure means "no limit"
             _CONTROLLER = None

@@ -18,6 +18,9 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+import yaml
+from fontTools.ttLib import TTFont
+
 from kuri_customizer.errors import KuriError
 from kuri_customizer.paths import atomic_write_text
 from kuri_customizer.resources import behaviors_dir
@@ -96,7 +99,6 @@ def font_path(style: str) -> Path:
 
 @lru_cache(maxsize=4)
 def _cmap(style: str) -> frozenset[int]:
-    from fontTools.ttLib import TTFont
 
     with TTFont(str(font_path(style)), lazy=True) as font:
         return frozenset(font.getBestCmap())
@@ -146,7 +148,6 @@ def build_table(fa_root: Path | None = None, vocabulary: dict | None = None) -> 
     Returns:
         Rows sorted by (name, style): name, style, unicode (hex), label, terms, groups.
     """
-    import yaml
 
     root = fa_root or fontawesome_dir()
     vocab = vocabulary or read_vocabulary()

@@ -8,11 +8,24 @@ corresponding frame. The rate is the fraction of behaviors that are near-duplica
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from PIL import Image
 
-from kuri_customizer.library.builtin.visual import frame_count, render_frames
+from kuri_customizer.library.builtin.visual import (
+    _FRAMED,
+    OVERRIDES_FILE,
+    SEED,
+    VisualSource,
+    frame_count,
+    render_frames,
+)
+from kuri_customizer.library.builtin.visual_motion import MOTION_NAMES, MOTIONS
+from kuri_customizer.library.builtin.visual_render import BACKGROUNDS
+from kuri_customizer.paths import atomic_write_text
+from kuri_customizer.resources import behaviors_dir
 
 NEAR_DUP_BITS = 4
 """Hamming distance (of 64) at or below which two frame hashes count as the same picture."""
@@ -23,7 +36,6 @@ HASH_SIZE = 128
 def phash64(frame: np.ndarray) -> int:
     """64-bit perceptual hash of one frame, shape (H, W, 3) uint8."""
     import imagehash
-    from PIL import Image
 
     bits = imagehash.phash(Image.fromarray(frame)).hash.flatten()
     return int(np.packbits(bits.astype(np.uint8)).view(">u8")[0])
@@ -85,9 +97,6 @@ def redraw(
 ) -> dict:
     """A fresh motion (not in ``avoid``), background and phase for a recipe; the pictogram,
     palette and tempo stay."""
-    from kuri_customizer.library.builtin.visual import _FRAMED
-    from kuri_customizer.library.builtin.visual_motion import MOTION_NAMES, MOTIONS
-    from kuri_customizer.library.builtin.visual_render import BACKGROUNDS
 
     names = [m for m in MOTION_NAMES if m not in avoid] or list(MOTION_NAMES)
     motion = str(names[int(rng.integers(len(names)))])
@@ -143,11 +152,6 @@ def dedupe(
 
 def write_overrides() -> None:
     """Recompute the frozen overrides file ``behaviors/visual_overrides.json``."""
-    import json
-
-    from kuri_customizer.library.builtin.visual import OVERRIDES_FILE, SEED, VisualSource
-    from kuri_customizer.paths import atomic_write_text
-    from kuri_customizer.resources import behaviors_dir
 
     src = VisualSource()
     recipes = src.generated_recipes()

@@ -12,6 +12,7 @@ from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
 from kuri_customizer.errors import KuriError
 
@@ -126,7 +127,6 @@ def scheme(pal: Palette, background: str) -> tuple[RGB, RGB, RGB]:
 
 @lru_cache(maxsize=64)
 def _font(path: str, px: int) -> FreeTypeFont:
-    from PIL import ImageFont
 
     return ImageFont.truetype(path, px)
 
@@ -146,7 +146,6 @@ def glyph_mask(font_file: str, codepoint: int, side: int) -> np.ndarray:
 
 
 def _rasterise(font_file: str, codepoint: int, side: int) -> np.ndarray:
-    from PIL import Image, ImageDraw
 
     font = _font(font_file, side)
     ch = chr(codepoint)

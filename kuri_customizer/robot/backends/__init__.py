@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from kuri_customizer.errors import ValidationError
 from kuri_customizer.robot.backends.base import RateLimitedBackend, SimBackend
+from kuri_customizer.robot.backends.mujoco_backend import MujocoBackend
+from kuri_customizer.robot.backends.pybullet_backend import PybulletBackend
 
 BACKENDS: tuple[str, ...] = ("mujoco", "pybullet")
 
@@ -22,12 +24,8 @@ def make_backend(name: str = "mujoco", **options: object) -> RateLimitedBackend:
     """
     key = str(name).strip().lower()
     if key == "mujoco":
-        from kuri_customizer.robot.backends.mujoco_backend import MujocoBackend
-
         return MujocoBackend(**options)  # type: ignore[arg-type]
     if key == "pybullet":
-        from kuri_customizer.robot.backends.pybullet_backend import PybulletBackend
-
         return PybulletBackend(**options)  # type: ignore[arg-type]
     raise ValidationError(f"backend: unknown {name!r}; expected one of {', '.join(BACKENDS)}")
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from kuri_customizer.library.records import JOINT_NAMES
 from kuri_customizer.robot.backends.base import RateLimitedBackend
+from kuri_customizer.robot.model import mjcf_path
 
 
 class MujocoBackend(RateLimitedBackend):
@@ -26,8 +27,6 @@ class MujocoBackend(RateLimitedBackend):
         """
         os.environ.setdefault("MUJOCO_GL", "egl")  # before the first import, for rendering
         import mujoco
-
-        from kuri_customizer.robot.model import mjcf_path
 
         super().__init__()
         self._mj = mujoco

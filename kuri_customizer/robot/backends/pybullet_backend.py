@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import sys
 from collections.abc import Iterator
@@ -12,6 +13,7 @@ import numpy as np
 
 from kuri_customizer.library.records import JOINT_NAMES
 from kuri_customizer.robot.backends.base import RateLimitedBackend
+from kuri_customizer.robot.model import urdf_path
 
 POSITION_GAIN = 0.6
 """pybullet's ``positionGain`` (its motor is a velocity constraint: unitless, ≤ 1)."""
@@ -34,8 +36,6 @@ class PybulletBackend(RateLimitedBackend):
         with _quiet_c_stdout():
             import pybullet
             from pybullet_utils import bullet_client
-
-        from kuri_customizer.robot.model import urdf_path
 
         super().__init__()
         self._pb = pybullet
@@ -125,7 +125,6 @@ def _quiet_c_stdout() -> Iterator[None]:
 
 def _flush_c_stdio() -> None:
     """Flush the C library's stdout buffer (pybullet prints with printf)."""
-    import ctypes
 
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None).fflush(None)
