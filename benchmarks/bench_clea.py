@@ -35,11 +35,11 @@ import torch
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from kuri_customizer.learning.data import gather_sets, index_sets, split_by_user  # noqa: E402
-from kuri_customizer.learning.encoders import METHODS  # noqa: E402
-from kuri_customizer.learning.inputs import InputTable, library_inputs, table_from_data  # noqa: E402
-from kuri_customizer.learning.train import TrainConfig, train  # noqa: E402
-from kuri_customizer.learning.triplets import triplet_accuracy, validation_triplets  # noqa: E402
+from kuri_customizer.learning.features.data import gather_sets, index_sets, split_by_user  # noqa: E402
+from kuri_customizer.learning.features.encoders import METHODS  # noqa: E402
+from kuri_customizer.learning.features.inputs import InputTable, library_inputs, table_from_data  # noqa: E402
+from kuri_customizer.learning.features.train import TrainConfig, train  # noqa: E402
+from kuri_customizer.learning.features.triplets import triplet_accuracy, validation_triplets  # noqa: E402
 from kuri_customizer.names import BehaviorRef, Modality, Signal  # noqa: E402
 
 
@@ -124,8 +124,8 @@ def simulated_sets(
 
 
 def section_worker(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
-    from kuri_customizer.learning.pretrained import ensure_pretrained
-    from kuri_customizer.learning.worker import BackgroundTrainer
+    from kuri_customizer.learning.features.pretrained import ensure_pretrained
+    from kuri_customizer.learning.features.worker import BackgroundTrainer
     from kuri_customizer.store import Store
 
     modality = Modality.KINETIC
@@ -199,9 +199,9 @@ def section_modalities(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
 
 
 def section_embed(lib, root: Path, *, quick: bool) -> None:  # noqa: ANN001
-    from kuri_customizer.learning import embeddings as emb
-    from kuri_customizer.learning.encoders import make_net
-    from kuri_customizer.learning.models import save_model
+    from kuri_customizer.learning.features import embeddings as emb
+    from kuri_customizer.learning.features.encoders import make_net
+    from kuri_customizer.learning.features.models import save_model
 
     print("\n## Re-embedding the full library (inputs cached; d = 16)\n")
     print("| modality | items | median wall s | median CPU s | runs | target |")

@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_find_blend.py [--data-dir D] [--study ../shared/clea-study]
         [--blend .1,.3,.5,1] [--with-tries 0,1] [--half 3,10,30]
 
-The grid PRIOR_BLEND × POPULATION_WITH_TRIES × EVIDENCE_HALF (``learning/suggest.py``); for
+The grid PRIOR_BLEND × POPULATION_WITH_TRIES × EVIDENCE_HALF (``learning/preference/suggest.py``); for
 every setting the find task's replay (:func:`kuri_customizer.evaluation.find.run_find`: real
 kinetic designers, the app's suggester with the signal prior, every k, 3 seeded draws) of
 ``default`` and ``fresh``. Then, for each of the 6 grouped folds, the setting with the lowest
@@ -53,7 +53,7 @@ def main() -> None:
     from kuri_customizer.evaluation.find import FindResult, FindSettings, run_find, study_find_data
     from kuri_customizer.evaluation.find_report import case_ranks, summarize
     from kuri_customizer.evaluation.find_task import _study_table
-    from kuri_customizer.learning import suggest
+    from kuri_customizer.learning.preference import suggest
     from kuri_customizer.library import open_library
     from kuri_customizer.library.build import write_records
     from kuri_customizer.names import BUILTIN, Modality

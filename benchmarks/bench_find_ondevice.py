@@ -49,8 +49,8 @@ def main() -> None:
         simulated_find_data,
         study_find_data,
     )
-    from kuri_customizer.learning.inputs import library_inputs
-    from kuri_customizer.learning.listwise import ListwiseConfig, train_listwise
+    from kuri_customizer.learning.features.inputs import library_inputs
+    from kuri_customizer.learning.features.listwise import ListwiseConfig, train_listwise
     from kuri_customizer.library import open_library
     from kuri_customizer.library.build import write_records
     from kuri_customizer.names import Modality

@@ -59,8 +59,8 @@ def main() -> None:
     from kuri_customizer import paths
     from kuri_customizer.evaluation.attributes import recipe_attributes
     from kuri_customizer.evaluation.features import tag_method_features
-    from kuri_customizer.learning.encoders import make_net
-    from kuri_customizer.learning.inputs import library_inputs
+    from kuri_customizer.learning.features.encoders import make_net
+    from kuri_customizer.learning.features.inputs import library_inputs
     from kuri_customizer.learning.study import load_explorations, load_final_signals
     from kuri_customizer.library import open_library
     from kuri_customizer.library.build import write_records

@@ -35,17 +35,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from kuri_customizer.learning.queries import information_gain, select_query  # noqa: E402
-from kuri_customizer.learning.rewards._threads import single_blas_thread  # noqa: E402
-from kuri_customizer.learning.rewards.evidence import (  # noqa: E402
+from kuri_customizer.learning.preference.queries import information_gain, select_query  # noqa: E402
+from kuri_customizer.learning.preference.rewards._threads import single_blas_thread  # noqa: E402
+from kuri_customizer.learning.preference.rewards.evidence import (  # noqa: E402
     ChoiceEvidence,
     ExplorationEvidence,
     FactorTable,
     factors_of,
     logsumexp_rows,
 )
-from kuri_customizer.learning.rewards.linear import LinearBayesReward  # noqa: E402
-from kuri_customizer.learning.rewards.mcmc import (  # noqa: E402
+from kuri_customizer.learning.preference.rewards.linear import LinearBayesReward  # noqa: E402
+from kuri_customizer.learning.preference.rewards.mcmc import (  # noqa: E402
     gold_standard_alignment,
     sample_unit_ball,
 )
@@ -234,7 +234,7 @@ def section_queries(n_items: int, repeats: int) -> None:
 
 
 def section_suggest(n_items: int, n_events: int) -> None:
-    from kuri_customizer.learning.suggest import Suggester
+    from kuri_customizer.learning.preference.suggest import Suggester
     from kuri_customizer.names import BehaviorRef, Modality, Signal
     from kuri_customizer.store import Store
 
@@ -337,7 +337,7 @@ def section_first_suggestion(library_home: Path | None, repeats: int) -> None:
 
 
 def section_real_refresh(library_home: Path | None, n_events: int) -> None:
-    from kuri_customizer.learning.suggest import default_suggester
+    from kuri_customizer.learning.preference.suggest import default_suggester
     from kuri_customizer.library import clone_data_dir, open_library
     from kuri_customizer.store import Store
 

@@ -5,7 +5,7 @@
 For every designer × signal with a final kinetic movement (``final_signals.csv``, −2 = none;
 the built-in kinetic library uses the study's ids), the final's rank among the 2,125
 movements under (a) the signal-semantics prior a fresh install has
-(:func:`kuri_customizer.learning.priors.default_prior`, no study data: the population part is
+(:func:`kuri_customizer.learning.preference.priors.default_prior`, no study data: the population part is
 off), (b) id order, (c) a seeded random order (mean rank over 20 seeds). Ranks are mid-ranks
 over ties (1 = first). Paired Wilcoxon signed-rank tests (two-sided) of (a) against (b) and
 (c), over cases and over designers (per-designer mean rank). Prints medians, quartiles,
@@ -41,7 +41,7 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)
-    from kuri_customizer.learning.priors import SignalPrior
+    from kuri_customizer.learning.preference.priors import SignalPrior
     from kuri_customizer.learning.study import load_final_signals
     from kuri_customizer.library import open_library
     from kuri_customizer.library.build import write_records

@@ -37,11 +37,11 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from kuri_customizer.evaluation.features import TrainSettings, learned_features  # noqa: E402
-from kuri_customizer.learning.data import gather_sets, index_sets, split_by_user  # noqa: E402
-from kuri_customizer.learning.encoders import make_net  # noqa: E402
-from kuri_customizer.learning.inputs import InputTable, table_from_data  # noqa: E402
-from kuri_customizer.learning.train import TrainConfig, train  # noqa: E402
-from kuri_customizer.learning.triplets import IndexedSet  # noqa: E402
+from kuri_customizer.learning.features.data import gather_sets, index_sets, split_by_user  # noqa: E402
+from kuri_customizer.learning.features.encoders import make_net  # noqa: E402
+from kuri_customizer.learning.features.inputs import InputTable, table_from_data  # noqa: E402
+from kuri_customizer.learning.features.train import TrainConfig, train  # noqa: E402
+from kuri_customizer.learning.features.triplets import IndexedSet  # noqa: E402
 from kuri_customizer.names import BehaviorRef, Modality  # noqa: E402
 
 
@@ -133,7 +133,7 @@ def _orientation_acc(f: np.ndarray, sets: list[IndexedSet], seed: int = 7) -> tu
 
 
 def section_why(table: InputTable, tags: list[tuple[str, ...]], tr: list, va: list) -> None:
-    from kuri_customizer.learning.tagfeatures import tag_features
+    from kuri_customizer.learning.features.tagfeatures import tag_features
 
     x = np.asarray(table.x, dtype=np.float32)
     spaces = {}

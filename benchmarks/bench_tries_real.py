@@ -23,7 +23,7 @@ Conditions (rows):
 Features: the content features the app uses for a new user (the self-supervised autoencoder
 unless population models were trained in the data directory), a bag of tags (16-d random
 projection, the evaluation's baseline), and the app's suggestion features: content joined by
-the 32-d latent-semantic tag embedding (:mod:`kuri_customizer.learning.tagfeatures`).
+the 32-d latent-semantic tag embedding (:mod:`kuri_customizer.learning.features.tagfeatures`).
 """
 
 from __future__ import annotations
@@ -38,13 +38,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from kuri_customizer.learning.rewards._threads import single_blas_thread  # noqa: E402
-from kuri_customizer.learning.rewards.evidence import (  # noqa: E402
+from kuri_customizer.learning.preference.rewards._threads import single_blas_thread  # noqa: E402
+from kuri_customizer.learning.preference.rewards.evidence import (  # noqa: E402
     ChoiceEvidence,
     Evidence,
     ExplorationEvidence,
 )
-from kuri_customizer.learning.rewards.linear import LinearBayesReward  # noqa: E402
+from kuri_customizer.learning.preference.rewards.linear import LinearBayesReward  # noqa: E402
 from kuri_customizer.names import Modality  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
@@ -86,14 +86,14 @@ def main() -> None:
     from kuri_customizer import paths
     from kuri_customizer.evaluation.attributes import library_tags
     from kuri_customizer.evaluation.features import tag_method_features
-    from kuri_customizer.learning.embeddings import default_model, library_embeddings
+    from kuri_customizer.learning.features.embeddings import default_model, library_embeddings
+    from kuri_customizer.learning.features.tagfeatures import hybrid_features
     from kuri_customizer.learning.study import (
         filter_sets,
         load_explorations,
         load_final_signals,
         load_queries,
     )
-    from kuri_customizer.learning.tagfeatures import hybrid_features
     from kuri_customizer.library import open_library
 
     home = paths.data_dir(args.data_dir)
@@ -118,7 +118,7 @@ def main() -> None:
     blends = (0.01, 0.1, 0.5)  # weight of the standardized prior beside z(nearest tried)
     conditions += ["tries .3 only", "nearest tried", "signal prior"]
     conditions += [f"nearest tried + {b:g} prior" for b in blends]
-    from kuri_customizer.learning.priors import SignalPrior
+    from kuri_customizer.learning.preference.priors import SignalPrior
 
     prior = SignalPrior(home, lib)
     results: dict[str, dict[str, list[float]]] = {

@@ -6,7 +6,7 @@
 - ``fresh_home``: a new writable data directory per test that already holds the built library
   (a copy of the database; the builtin thumbnail cache is shared through a symlink).
 - ``pretrained_copier``: ``copy(root) -> Path``, a writable copy of ``library_home`` that also
-  holds the default (self-supervised, :mod:`kuri_customizer.learning.pretrained`) auditory
+  holds the default (self-supervised, :mod:`kuri_customizer.learning.features.pretrained`) auditory
   features, produced once per session: the model, the encoder inputs and the embeddings.
 
 The whole session runs with ``KURI_CUSTOMIZER_HOME`` pointing at a temporary directory, so no
@@ -87,7 +87,7 @@ def fresh_home(library_home: Path, tmp_path: Path) -> Path:
 @pytest.fixture(scope="session")
 def pretrained_home(library_home: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """``library_home`` plus the default auditory features, produced once; read-only."""
-    from kuri_customizer.learning.embeddings import library_embeddings
+    from kuri_customizer.learning.features.embeddings import library_embeddings
     from kuri_customizer.library import open_library
     from kuri_customizer.names import Modality
 

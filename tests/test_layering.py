@@ -328,7 +328,9 @@ def test_a_module_that_pulls_a_lazy_package_counts_as_lazy():
 def test_imports_inside_functions_count_too():
     # the CLI imports each layer inside its command (kuri-customizer --help stays fast)
     path = PACKAGE / "cli" / "learning_cmd.py"
-    top = {m for m, _ in imported_modules(path) if m == "kuri_customizer.learning.pipeline"}
+    top = {
+        m for m, _ in imported_modules(path) if m == "kuri_customizer.learning.features.pipeline"
+    }
     assert top and "learning" in import_graph()["cli"]
 
 

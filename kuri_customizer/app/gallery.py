@@ -1,10 +1,10 @@
 """The Explore gallery's default list and the five to rank, diverse and signal-aware.
 
-The ordering is the learning layer's (:class:`~kuri_customizer.learning.suggest.Suggester`:
+The ordering is the learning layer's (:class:`~kuri_customizer.learning.preference.suggest.Suggester`:
 the signal's prior before any evidence, refined by the user's answers); its
-:meth:`~kuri_customizer.learning.suggest.Suggester.suggest` already spreads the first picks
+:meth:`~kuri_customizer.learning.preference.suggest.Suggester.suggest` already spreads the first picks
 with maximal marginal relevance and a near-duplicate cut
-(:func:`kuri_customizer.learning.diversity.diverse_top`: no two built-in variants that differ
+(:func:`kuri_customizer.learning.preference.diversity.diverse_top`: no two built-in variants that differ
 only in easing, palette, timbre or tempo). Here that diverse head is put first and the rest of
 the ordering follows, so the first screen of the gallery is not five easings of one movement.
 """
@@ -22,7 +22,7 @@ from kuri_customizer.library.search import synonyms, words
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 if TYPE_CHECKING:
-    from kuri_customizer.learning.protocols import Ordering, SuggesterSurface
+    from kuri_customizer.learning.preference.protocols import Ordering, SuggesterSurface
 
 _TOKEN = re.compile(r"[a-z0-9][a-z0-9_\-]*")
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from kuri_customizer.app import exporting, gallery
 from kuri_customizer.errors import KuriError
-from kuri_customizer.learning import explain
+from kuri_customizer.learning.preference import explain
 from kuri_customizer.library import open_library
 from kuri_customizer.library.records import Behavior, BehaviorData
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
@@ -33,7 +33,7 @@ from kuri_customizer.store import Store
 
 if TYPE_CHECKING:
     from kuri_customizer.app.scene import ScreenFrame
-    from kuri_customizer.learning.protocols import SuggesterSurface
+    from kuri_customizer.learning.preference.protocols import SuggesterSurface
     from kuri_customizer.library.protocols import LibraryCatalog
     from kuri_customizer.robot.outputs import PlayerOutput
     from kuri_customizer.robot.player import Player
@@ -61,7 +61,7 @@ class SuggestionRow:
     """Predicted preference (higher is better; the scale is the reward model's)."""
     why: str
     """Short human-readable reason ("resembles X that you chose"), worded by
-    :func:`kuri_customizer.learning.explain.why`."""
+    :func:`kuri_customizer.learning.preference.explain.why`."""
 
 
 @dataclass
@@ -368,7 +368,9 @@ class Services:
             if self._suggester_factory is not None:
                 self._suggesters[user] = self._suggester_factory(user)
                 return self._suggesters[user]
-            from kuri_customizer.learning.suggest import default_suggester  # scipy, torch
+            from kuri_customizer.learning.preference.suggest import (
+                default_suggester,  # scipy, torch
+            )
 
             suggester = default_suggester(self.events, self.data_dir, self.catalog, user=user)
             self._suggesters[user] = suggester
@@ -613,7 +615,7 @@ class Services:
             return
         with self._lock:
             if self._trainer is None:
-                from kuri_customizer.learning.worker import BackgroundTrainer  # torch
+                from kuri_customizer.learning.features.worker import BackgroundTrainer  # torch
 
                 self._trainer = BackgroundTrainer(self.data_dir, self.library)
             trainer = self._trainer

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kuri_customizer.errors import KuriError, ValidationError
+from kuri_customizer.learning.features.tagfeatures import tag_features
 from kuri_customizer.learning.study import (
     DEFAULT_COLLECTIONS,
     N_TRIALS,
@@ -28,7 +29,6 @@ from kuri_customizer.learning.study import (
     SUPER_TRIALS,
     load_final_signals,
 )
-from kuri_customizer.learning.tagfeatures import tag_features
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 
 if TYPE_CHECKING:
@@ -295,8 +295,8 @@ def _learned(
     data_dir: Path, lib: LibraryReader, m: Modality, refs: list[BehaviorRef]
 ) -> np.ndarray | None:
     try:
-        from kuri_customizer.learning.embeddings import library_embeddings
-        from kuri_customizer.learning.models import find_current
+        from kuri_customizer.learning.features.embeddings import library_embeddings
+        from kuri_customizer.learning.features.models import find_current
 
         if find_current(data_dir, scope="population", modality=m, signal=None) is None:
             return None

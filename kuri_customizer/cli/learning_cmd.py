@@ -104,8 +104,8 @@ def train_cmd(
     import torch
     from tqdm import tqdm
 
-    from kuri_customizer.learning.encoders import METHODS
-    from kuri_customizer.learning.pipeline import train_model
+    from kuri_customizer.learning.features.encoders import METHODS
+    from kuri_customizer.learning.features.pipeline import train_model
     from kuri_customizer.library import open_library
 
     if method not in METHODS:  # checked before --study, which it would otherwise be blamed on
@@ -228,8 +228,8 @@ def embed_cmd(
     """Embed the whole library with a feature model (cached; refreshed when the model changes)."""
 
     from kuri_customizer import paths
-    from kuri_customizer.learning.embeddings import default_model, library_embeddings
-    from kuri_customizer.learning.models import load_model
+    from kuri_customizer.learning.features.embeddings import default_model, library_embeddings
+    from kuri_customizer.learning.features.models import load_model
     from kuri_customizer.library import open_library
 
     root = resolve_data_dir(data_dir)
@@ -266,7 +266,7 @@ def embed_cmd(
 
 def models_cmd(data_dir: DataDirOpt = None, json_out: JsonOpt = False) -> None:
     """List the feature models and their versions."""
-    from kuri_customizer.learning.models import list_models
+    from kuri_customizer.learning.features.models import list_models
 
     rows = list_models(resolve_data_dir(data_dir))
     if json_out:

@@ -66,7 +66,7 @@ def suggest_cmd(
 ) -> None:
     """Print the suggestions."""
     from kuri_customizer.errors import KuriError
-    from kuri_customizer.learning.suggest import default_suggester
+    from kuri_customizer.learning.preference.suggest import default_suggester
     from kuri_customizer.library import open_library
     from kuri_customizer.store import Store
 

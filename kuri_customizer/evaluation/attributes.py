@@ -4,7 +4,7 @@
 
 A simulated user's hidden preference acts on these attributes (see ``simulated.py``), so the
 truth is known. Because the tags describe the same recipes, the bag of tags
-(:func:`kuri_customizer.learning.tagfeatures.tag_features`) gives the tag-only baseline the
+(:func:`kuri_customizer.learning.features.tagfeatures.tag_features`) gives the tag-only baseline the
 evaluation reports beside the learned features.
 """
 
@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kuri_customizer.errors import KuriError
-from kuri_customizer.learning.tagfeatures import tag_features
+from kuri_customizer.learning.features.tagfeatures import tag_features
 from kuri_customizer.names import BehaviorRef, Modality, parse_modality
 
 if TYPE_CHECKING:
@@ -132,5 +132,5 @@ def recipe_attributes(
 
 def library_tags(lib: LibraryReader, refs: Sequence[BehaviorRef]) -> list[tuple[str, ...]]:
     """The tags of each of ``refs`` (for
-    :func:`~kuri_customizer.learning.tagfeatures.tag_features`)."""
+    :func:`~kuri_customizer.learning.features.tagfeatures.tag_features`)."""
     return [tuple(lib.get(r).tags) for r in refs]

@@ -38,11 +38,11 @@ from torch import nn
 from kuri_customizer.evaluation import metrics
 from kuri_customizer.evaluation.protocol import EvalParticipant, RewardFitter
 from kuri_customizer.evaluation.ranking import split_pairs
-from kuri_customizer.learning.inputs import JOINT_MAX, JOINT_MIN
+from kuri_customizer.learning.features.inputs import JOINT_MAX, JOINT_MIN
 from kuri_customizer.names import Modality
 
 if TYPE_CHECKING:
-    from kuri_customizer.learning.encoders import FeatureNet
+    from kuri_customizer.learning.features.encoders import FeatureNet
 
 N_SAMPLES = 10_000
 """Fixed unit-ball samples of the linear learner."""
@@ -108,7 +108,7 @@ def authors_net(modality: Modality, dim: int, method: str, *, seed: int) -> Feat
     """
     if modality is not Modality.KINETIC:
         return None
-    from kuri_customizer.learning.encoders import make_net
+    from kuri_customizer.learning.features.encoders import make_net
 
     net = make_net(modality, dim, method, seed=seed)
     with torch.random.fork_rng(devices=[]):

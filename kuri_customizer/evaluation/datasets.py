@@ -29,14 +29,14 @@ from kuri_customizer.evaluation.simulated import (
     simulate_population,
     simulate_rankings,
 )
-from kuri_customizer.learning.data import index_sets, split_by_user
+from kuri_customizer.learning.features.data import index_sets, split_by_user
+from kuri_customizer.learning.features.triplets import IndexedSet
 from kuri_customizer.learning.study import (
     DEFAULT_COLLECTIONS,
     ExplorationSet,
     load_explorations,
     load_final_signals,
 )
-from kuri_customizer.learning.triplets import IndexedSet
 from kuri_customizer.names import (
     BUILTIN,
     BehaviorRef,

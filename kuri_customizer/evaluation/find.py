@@ -19,8 +19,8 @@ For each person × signal with a finalized behavior f of the modality:
 - The evidence goes through the app's path: a temporary real :class:`~kuri_customizer.store.Store`
   holds the person's evidence as one user's events and every *other* person's finals as other
   users' final signals; :func:`make_suggester` builds the app's
-  :class:`~kuri_customizer.learning.suggest.Suggester` over the method's features, and
-  :meth:`~kuri_customizer.learning.suggest.Suggester.ranking` gives the whole ordering.
+  :class:`~kuri_customizer.learning.preference.suggest.Suggester` over the method's features, and
+  :meth:`~kuri_customizer.learning.preference.suggest.Suggester.ranking` gives the whole ordering.
 - **Find-rank** = the mid-rank of f over ties among the allowed items (1 = first); items the
   suggester does not allow (tried, rejected) come after every allowed one.
 
@@ -46,10 +46,12 @@ from kuri_customizer.errors import KuriError
 from kuri_customizer.evaluation.attributes import recipe_attributes
 from kuri_customizer.evaluation.features import TrainSettings, learned_features, random_projection
 from kuri_customizer.evaluation.simulated import PopulationModel, simulate_population
-from kuri_customizer.learning.data import index_sets, split_by_user
-from kuri_customizer.learning.inputs import InputTable
-from kuri_customizer.learning.listwise import ListwiseConfig, train_listwise
-from kuri_customizer.learning.priors import SignalPrior
+from kuri_customizer.learning.features.data import index_sets, split_by_user
+from kuri_customizer.learning.features.inputs import InputTable
+from kuri_customizer.learning.features.listwise import ListwiseConfig, train_listwise
+from kuri_customizer.learning.features.tagfeatures import balanced, tag_embeddings
+from kuri_customizer.learning.features.textmodel import text_embeddings
+from kuri_customizer.learning.preference.priors import SignalPrior
 from kuri_customizer.learning.study import (
     DEFAULT_COLLECTIONS,
     ExplorationSet,
@@ -57,14 +59,12 @@ from kuri_customizer.learning.study import (
     load_final_signals,
     load_queries,
 )
-from kuri_customizer.learning.tagfeatures import balanced, tag_embeddings
-from kuri_customizer.learning.textmodel import text_embeddings
 from kuri_customizer.names import BUILTIN, BehaviorRef, Modality, Signal
 from kuri_customizer.paths import atomic_write_bytes
 from kuri_customizer.store import Store
 
 if TYPE_CHECKING:
-    from kuri_customizer.learning.suggest import Suggester
+    from kuri_customizer.learning.preference.suggest import Suggester
     from kuri_customizer.library.protocols import LibraryReader
     from kuri_customizer.store.protocols import EventLog, EventReads
 
@@ -75,7 +75,7 @@ FIXED = ("tags", "text", "ae", "vae", "default", "fresh")
 ``fresh`` = the same features as a fresh install sees them: no other users' finals)."""
 FOLDED = ("clea", "clea+ae", "clea+vae", "nce", "nce+tags", "nce-sig", "nce-sig+tags")
 """Feature methods trained on the population per fold (the paper's CLEA variants and the
-listwise variants of :mod:`kuri_customizer.learning.listwise`)."""
+listwise variants of :mod:`kuri_customizer.learning.features.listwise`)."""
 ORACLE = ("oracle",)
 """Simulated populations only: the true attributes."""
 FIND_METHODS = ORDERINGS + FIXED + FOLDED + ORACLE
@@ -581,13 +581,13 @@ def make_suggester(
     """The app's suggester for one replayed person (the one place find-rank builds it, so an
     option of the app's suggester is passed here for every method): the app's signal prior
     when ``prior`` is given (see :func:`find_prior`)."""
-    from kuri_customizer.learning.suggest import Suggester
+    from kuri_customizer.learning.preference.suggest import Suggester
 
     return Suggester(store, features, user=user, seed=seed, n_particles=n_particles, prior=prior)
 
 
 def find_prior(data_dir: Path | None, lib: LibraryReader, s: FindSettings) -> Any:
-    """The app's signal-semantics prior (:class:`~kuri_customizer.learning.priors.SignalPrior`)
+    """The app's signal-semantics prior (:class:`~kuri_customizer.learning.preference.priors.SignalPrior`)
     with the study designers' finals left out — the held-out designer's own final would be
     among them; the other designers' finals reach the suggester as other users' finals."""
     if not s.prior or data_dir is None:

@@ -8,9 +8,9 @@ Each study-2 participant ranked 10 trials of 5 behaviors of one modality for one
 100 ordered pairs (10 per trial), **with every pair that holds the favorite removed** (the
 default of the paper-protocol runs: a learner told "the favorite beats x" is told the answer),
 are shuffled (seeded per participant) and the first n = 0, 10, 30, 70 (fewer when fewer are
-left) go into the app's :class:`~kuri_customizer.learning.suggest.Suggester` as two-item
+left) go into the app's :class:`~kuri_customizer.learning.preference.suggest.Suggester` as two-item
 rankings (``Store.log_ranking``, worse first). Find-rank = the mid-rank of the favorite in
-:meth:`~kuri_customizer.learning.suggest.Suggester.ranking` over the whole modality.
+:meth:`~kuri_customizer.learning.preference.suggest.Suggester.ranking` over the whole modality.
 
 The population are study 1's 25 designers (other people than study 2's): their finals are the
 other users' finals. The study chose each trial's items as nearest neighbours of designers'

@@ -33,7 +33,7 @@ from kuri_customizer.evaluation.find import (
     study_find_data,
 )
 from kuri_customizer.evaluation.find_ranking import ranking_cases, run_ranking_find
-from kuri_customizer.learning.inputs import library_inputs, table_from_data
+from kuri_customizer.learning.features.inputs import library_inputs, table_from_data
 from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
 from kuri_customizer.library import open_library
 from kuri_customizer.library.build import write_records

@@ -7,9 +7,9 @@ Every participant's 100 pairs are split 70/30 per seed (:func:`ranking.split_pai
 contain the favorite are then removed from the *training evidence* (:func:`split_evidence`):
 w_true is built from the favorite, so a learner told "the favorite beats x" is told about w_true
 itself. Test pairs keep them. The linear
-reward (``learning.rewards.linear.LinearBayesReward``) answers 100 queries cycled from
+reward (``learning.preference.rewards.linear.LinearBayesReward``) answers 100 queries cycled from
 the 70 training pairs (:func:`metrics.query_order`); the neural reward
-(``learning.rewards.neural.NeuralReward``) is fitted on the 70 and scored on the 30 held-out
+(``learning.preference.rewards.neural.NeuralReward``) is fitted on the 70 and scored on the 30 held-out
 pairs and, labelled ``train``, on the 70 (what the paper published).
 
 Features are rescaled by one global factor so their mean row norm is 1 (directions, and so every
@@ -130,8 +130,8 @@ def alignment_curves(
     Returns:
         ``(paper, authors)``: shape (n_queries + 1,) each; index 0 is the prior.
     """
-    from kuri_customizer.learning.rewards.evidence import PreferenceEvidence
-    from kuri_customizer.learning.rewards.linear import LinearBayesReward
+    from kuri_customizer.learning.preference.rewards.evidence import PreferenceEvidence
+    from kuri_customizer.learning.preference.rewards.linear import LinearBayesReward
 
     d = features.shape[1]
     order = metrics.query_order(len(pairs), n_queries=n_queries, rng=rng)

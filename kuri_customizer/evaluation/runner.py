@@ -41,8 +41,8 @@ from kuri_customizer.evaluation.features import (
     tag_method_features,
 )
 from kuri_customizer.evaluation.metrics import time_weights
+from kuri_customizer.learning.features.textmodel import text_embeddings
 from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
-from kuri_customizer.learning.textmodel import text_embeddings
 from kuri_customizer.library import open_library
 from kuri_customizer.library.build import write_records
 from kuri_customizer.names import BUILTIN, Modality
@@ -182,8 +182,8 @@ class _Bar:
 
 def _neural_fitter(epochs: int) -> protocol.RewardFitter:
     def fit(F: np.ndarray, pairs: np.ndarray, seed: int) -> np.ndarray:
-        from kuri_customizer.learning.rewards.evidence import PreferenceEvidence
-        from kuri_customizer.learning.rewards.neural import NeuralReward
+        from kuri_customizer.learning.preference.rewards.evidence import PreferenceEvidence
+        from kuri_customizer.learning.preference.rewards.neural import NeuralReward
 
         model = NeuralReward(F.shape[1], seed=seed, n_members=1, bootstrap=False, epochs=epochs)
         model.fit([PreferenceEvidence(F[w], F[lo]) for lo, w in pairs])

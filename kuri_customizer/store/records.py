@@ -3,7 +3,7 @@
 These are event rows as logged (row ids, times, the order shown). The learning layer's views of
 the same events have their own names: :class:`kuri_customizer.learning.study.ExplorationSet`
 (explored/ignored split), :class:`kuri_customizer.learning.study.StudyQueryAnswer` (study ids)
-and the feature-space evidence of :mod:`kuri_customizer.learning.rewards` (``ChoiceEvidence``,
+and the feature-space evidence of :mod:`kuri_customizer.learning.preference.rewards` (``ChoiceEvidence``,
 ``RankingEvidence``...).
 """
 

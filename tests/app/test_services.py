@@ -6,7 +6,7 @@ import time
 from dataclasses import dataclass
 
 from kuri_customizer.app.session import ClientSession
-from kuri_customizer.learning.explain import Explanation
+from kuri_customizer.learning.preference.explain import Explanation
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 
@@ -113,7 +113,7 @@ def test_first_features_are_computed_outside_the_learning_lock(fake_services):
 
     import numpy as np
 
-    from kuri_customizer.learning.suggest import Suggester
+    from kuri_customizer.learning.preference.suggest import Suggester
 
     started, release = threading.Event(), threading.Event()
     refs = [BehaviorRef.builtin(Modality.AUDITORY, i) for i in range(100)]

@@ -37,7 +37,7 @@ def _features(seed: int = 0) -> dict[Modality, tuple[list[BehaviorRef], np.ndarr
 
 @pytest.fixture
 def learning_app(fake_services):
-    from kuri_customizer.learning.suggest import Suggester
+    from kuri_customizer.learning.preference.suggest import Suggester
 
     feats = _features()
 

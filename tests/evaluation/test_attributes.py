@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from kuri_customizer.evaluation.attributes import attributes_from_recipes
-from kuri_customizer.learning.tagfeatures import tag_features
+from kuri_customizer.learning.features.tagfeatures import tag_features
 
 
 def test_recipe_attributes_one_hot_and_numeric() -> None:
@@ -44,7 +44,7 @@ def test_tag_vocabulary_does_not_depend_on_string_hashing() -> None:
     import sys
 
     code = (
-        "from kuri_customizer.learning.tagfeatures import tag_features\n"
+        "from kuri_customizer.learning.features.tagfeatures import tag_features\n"
         "tags = [tuple('abcdefgh')] * 10 + [('z',)] * 3\n"  # eight tied tags, room for three
         "print(tag_features(tags, max_tags=3)[1])\n"
     )

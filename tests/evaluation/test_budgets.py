@@ -133,7 +133,7 @@ def test_inputs_only_for_the_items_asked(kinetic_home: Path) -> None:
     import numpy as np
 
     from kuri_customizer.evaluation.features import subset_inputs
-    from kuri_customizer.learning.inputs import cache_path, table_from_data
+    from kuri_customizer.learning.features.inputs import cache_path, table_from_data
     from kuri_customizer.library import open_library
 
     lib = open_library(kinetic_home, build=False, progress=False)

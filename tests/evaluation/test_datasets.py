@@ -34,7 +34,7 @@ def _export(folder: Path) -> Path:
 
 
 def test_export_dataset(kinetic_home: Path, tmp_path: Path) -> None:
-    from kuri_customizer.learning.inputs import library_inputs
+    from kuri_customizer.learning.features.inputs import library_inputs
     from kuri_customizer.library import open_library
 
     folder = _export(tmp_path / "export")
@@ -50,7 +50,7 @@ def test_export_dataset(kinetic_home: Path, tmp_path: Path) -> None:
 
 
 def test_export_dataset_missing_file(kinetic_home: Path, tmp_path: Path) -> None:
-    from kuri_customizer.learning.inputs import library_inputs
+    from kuri_customizer.learning.features.inputs import library_inputs
     from kuri_customizer.library import open_library
 
     lib = open_library(kinetic_home, build=False, progress=False)

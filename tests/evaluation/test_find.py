@@ -64,7 +64,7 @@ def test_folds_are_grouped_and_seeded() -> None:
 
 @pytest.fixture(scope="module")
 def kinetic_data(kinetic_home: Path, study_dir: Path):
-    from kuri_customizer.learning.inputs import library_inputs
+    from kuri_customizer.learning.features.inputs import library_inputs
     from kuri_customizer.library import open_library
 
     lib = open_library(kinetic_home, build=False, progress=False)
@@ -196,7 +196,7 @@ def test_imported_study_collection_path(
 def test_listwise_loss_prefers_the_explored_item() -> None:
     import torch
 
-    from kuri_customizer.learning.losses import listwise_nce_loss
+    from kuri_customizer.learning.features.losses import listwise_nce_loss
 
     good = torch.tensor([[5.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     loss = listwise_nce_loss(good)
@@ -209,8 +209,8 @@ def test_listwise_loss_prefers_the_explored_item() -> None:
 def test_listwise_training_learns_a_signal_direction(kinetic_home: Path) -> None:
     """Lists where one person tries the items with the largest first input value for idle:
     the listwise model's held-out list AUC rises well above the untrained encoder's."""
-    from kuri_customizer.learning.inputs import library_inputs
-    from kuri_customizer.learning.listwise import ListwiseConfig, train_listwise
+    from kuri_customizer.learning.features.inputs import library_inputs
+    from kuri_customizer.learning.features.listwise import ListwiseConfig, train_listwise
     from kuri_customizer.learning.study import ExplorationSet
     from kuri_customizer.library import open_library
 

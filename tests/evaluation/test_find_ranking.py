@@ -14,7 +14,7 @@ from kuri_customizer.names import Modality
 
 @pytest.fixture(scope="module")
 def kinetic_data(kinetic_home: Path, study_dir: Path):
-    from kuri_customizer.learning.inputs import library_inputs
+    from kuri_customizer.learning.features.inputs import library_inputs
     from kuri_customizer.library import open_library
 
     lib = open_library(kinetic_home, build=False, progress=False)
@@ -36,7 +36,7 @@ def test_rankers_training_pairs_never_hold_the_favorite(kinetic_data, study_dir:
 
 
 def test_rankers_are_replayed_through_the_suggester(kinetic_data, study_dir: Path) -> None:
-    from kuri_customizer.learning.tagfeatures import tag_embeddings
+    from kuri_customizer.learning.features.tagfeatures import tag_embeddings
 
     lib, data = kinetic_data
     cases, _ = ranking_cases(study_dir, Modality.KINETIC, known=set(data.refs))

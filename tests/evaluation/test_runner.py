@@ -104,7 +104,7 @@ def test_cli_rejects_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 def test_study_dataset_kinetic(kinetic_home: Path, study_dir: Path) -> None:
     from kuri_customizer.evaluation.datasets import study_dataset
-    from kuri_customizer.learning.inputs import library_inputs
+    from kuri_customizer.learning.features.inputs import library_inputs
     from kuri_customizer.library import open_library
 
     lib = open_library(kinetic_home, build=False, progress=False)

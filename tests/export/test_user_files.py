@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from kuri_customizer import paths
 from kuri_customizer.export.bundle import export_bundle
 from kuri_customizer.export.userdata import default_export_path, delete_user
-from kuri_customizer.learning.models import user_scope
+from kuri_customizer.learning.features.models import user_scope
 from kuri_customizer.store import Store
 
 CHOICE = {"idle": {"kinetic": "kinetic:4", "visual": "visual:3"}}
@@ -38,7 +38,7 @@ def _export_each(root: Path, names: list[str]) -> dict[str, Path]:
 
 
 def _fake_model(root: Path, user: str) -> Path:
-    """A personal-model folder as learning.models lays it out (one version + current.json)."""
+    """A personal-model folder as learning.features.models lays it out (one version + current.json)."""
     folder = root / "models" / "features" / f"{user_scope(user)}.kinetic.all.clea.d8"
     folder.mkdir(parents=True)
     (folder / "v0001.pt").write_bytes(b"weights of " + user.encode())

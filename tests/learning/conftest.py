@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from kuri_customizer.errors import NotFoundError
-from kuri_customizer.learning.inputs import InputTable
-from kuri_customizer.learning.triplets import IndexedSet
+from kuri_customizer.learning.features.inputs import InputTable
+from kuri_customizer.learning.features.triplets import IndexedSet
 from kuri_customizer.library.records import Behavior, KineticData
 from kuri_customizer.names import BehaviorRef, Modality
 
@@ -19,7 +19,7 @@ torch.set_num_threads(1)
 
 def tiny_table(modality: Modality, n: int = 48, seed: int = 0) -> InputTable:
     """Random encoder inputs of ``n`` items (right shapes, no rendering)."""
-    from kuri_customizer.learning.encoders import INPUT_SHAPES
+    from kuri_customizer.learning.features.encoders import INPUT_SHAPES
 
     rng = np.random.default_rng(seed)
     x = rng.uniform(-1, 1, (n, *INPUT_SHAPES[modality])).astype(np.float16)

@@ -6,7 +6,7 @@ from typing import Any
 
 import torch
 
-from kuri_customizer.learning.train import TrainConfig, train
+from kuri_customizer.learning.features.train import TrainConfig, train
 from kuri_customizer.names import Modality
 
 from .conftest import preference_sets, tiny_table

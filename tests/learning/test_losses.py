@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from kuri_customizer.learning.losses import (
+from kuri_customizer.learning.features.losses import (
     kl_loss,
     recon_loss,
     sq_dist,

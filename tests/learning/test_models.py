@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import NotFoundError, ValidationError
-from kuri_customizer.learning import embeddings as emb
-from kuri_customizer.learning.encoders import make_net
-from kuri_customizer.learning.inputs import library_inputs, log_mel, visual_input
-from kuri_customizer.learning.models import (
+from kuri_customizer.learning.features import embeddings as emb
+from kuri_customizer.learning.features.encoders import make_net
+from kuri_customizer.learning.features.inputs import library_inputs, log_mel, visual_input
+from kuri_customizer.learning.features.models import (
     current_version,
     list_models,
     load_model,
@@ -105,7 +105,7 @@ def test_default_model_prefers_user_then_population(tmp_path: Path, fake_lib: Fa
 
 
 def test_pretrained_at_first_use(tmp_path: Path, fake_lib: FakeLibrary) -> None:
-    from kuri_customizer.learning.pretrained import ensure_pretrained, pretrained_name
+    from kuri_customizer.learning.features.pretrained import ensure_pretrained, pretrained_name
 
     m = ensure_pretrained(tmp_path, fake_lib, Modality.KINETIC, epochs=1)
     assert m.name == pretrained_name(Modality.KINETIC) and m.meta["method"] == "ae"

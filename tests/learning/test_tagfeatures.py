@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.tagfeatures import (
+from kuri_customizer.learning.features.tagfeatures import (
     balanced,
     hybrid_features,
     randomized_svd_rows,

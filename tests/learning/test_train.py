@@ -10,9 +10,9 @@ import pytest
 import torch
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.encoders import INPUT_SHAPES, METHODS, FeatureNet, make_net
-from kuri_customizer.learning.train import TrainConfig, train
-from kuri_customizer.learning.triplets import IndexedSet
+from kuri_customizer.learning.features.encoders import INPUT_SHAPES, METHODS, FeatureNet, make_net
+from kuri_customizer.learning.features.train import TrainConfig, train
+from kuri_customizer.learning.features.triplets import IndexedSet
 from kuri_customizer.names import Modality
 
 from .conftest import preference_sets, tiny_table

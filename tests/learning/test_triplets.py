@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from kuri_customizer.learning.triplets import (
+from kuri_customizer.learning.features.triplets import (
     IndexedSet,
     sample_triplet,
     sample_triplets,

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import KuriError
-from kuri_customizer.learning import embeddings as emb
-from kuri_customizer.learning.encoders import make_net
-from kuri_customizer.learning.inputs import library_inputs
-from kuri_customizer.learning.models import current_version, save_model
-from kuri_customizer.learning.pipeline import train_model
-from kuri_customizer.learning.worker import BackgroundTrainer, RetrainEvent
+from kuri_customizer.learning.features import embeddings as emb
+from kuri_customizer.learning.features.encoders import make_net
+from kuri_customizer.learning.features.inputs import library_inputs
+from kuri_customizer.learning.features.models import current_version, save_model
+from kuri_customizer.learning.features.pipeline import train_model
+from kuri_customizer.learning.features.worker import BackgroundTrainer, RetrainEvent
 from kuri_customizer.names import Modality, Signal
 from kuri_customizer.store import Store
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import NotFoundError
-from kuri_customizer.learning.rewards.evidence import ChoiceEvidence
+from kuri_customizer.learning.preference.rewards.evidence import ChoiceEvidence
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 from kuri_customizer.store.protocols import EventReads, RefLike
 from kuri_customizer.store.records import PresentedSet, QueryAnswer, Ranking, User, UserLike

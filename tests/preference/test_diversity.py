@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kuri_customizer.learning.diversity import diverse_top
+from kuri_customizer.learning.preference.diversity import diverse_top
 
 
 def _unit(x: np.ndarray) -> np.ndarray:

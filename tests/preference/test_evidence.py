@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.rewards.evidence import (
+from kuri_customizer.learning.preference.rewards.evidence import (
     ChoiceEvidence,
     ChoiceFactor,
     ExplorationEvidence,

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.rewards.evidence import (
+from kuri_customizer.learning.preference.rewards.evidence import (
     ChoiceEvidence,
     PreferenceEvidence,
     RankingEvidence,
 )
-from kuri_customizer.learning.rewards.linear import LinearBayesReward
+from kuri_customizer.learning.preference.rewards.linear import LinearBayesReward
 
 from .conftest import simulate_choices
 
@@ -126,7 +126,7 @@ def test_invalid_arguments_raise() -> None:
 
 def _reference_next_temper(model: LinearBayesReward, ll_new: np.ndarray, current: float) -> float:
     """The tempering bisection as first written (normalized log-weights, 1 / Σ w²)."""
-    from kuri_customizer.learning.rewards.evidence import logsumexp_rows
+    from kuri_customizer.learning.preference.rewards.evidence import logsumexp_rows
 
     target = model.ess_threshold * model.n_particles
 
@@ -166,7 +166,7 @@ def test_update_at_d128_is_reproducible_and_unchanged_by_the_fused_tempering(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """A whole d = 128 run with the fused ESS equals the run with the reference bisection."""
-    from kuri_customizer.learning.rewards.evidence import ChoiceEvidence as C
+    from kuri_customizer.learning.preference.rewards.evidence import ChoiceEvidence as C
 
     def run(reference: bool) -> np.ndarray:
         rng = np.random.default_rng(5)

@@ -7,14 +7,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from kuri_customizer.learning.rewards.evidence import (
+from kuri_customizer.learning.preference.rewards.evidence import (
     ChoiceEvidence,
     FactorTable,
     factors_of,
     logsumexp_rows,
 )
-from kuri_customizer.learning.rewards.linear import LinearBayesReward
-from kuri_customizer.learning.rewards.mcmc import (
+from kuri_customizer.learning.preference.rewards.linear import LinearBayesReward
+from kuri_customizer.learning.preference.rewards.mcmc import (
     _target_v,
     ball_from_gaussian,
     gaussian_from_ball,

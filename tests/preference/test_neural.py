@@ -9,12 +9,12 @@ import pytest
 import torch
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.rewards.evidence import (
+from kuri_customizer.learning.preference.rewards.evidence import (
     ChoiceEvidence,
     PreferenceEvidence,
     RankingEvidence,
 )
-from kuri_customizer.learning.rewards.neural import NeuralReward
+from kuri_customizer.learning.preference.rewards.neural import NeuralReward
 
 
 @pytest.fixture(autouse=True)

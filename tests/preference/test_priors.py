@@ -13,9 +13,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from kuri_customizer.learning.diversity import attribute_groups
-from kuri_customizer.learning.explain import Explanation
-from kuri_customizer.learning.priors import (
+from kuri_customizer.learning.preference.diversity import attribute_groups
+from kuri_customizer.learning.preference.explain import Explanation
+from kuri_customizer.learning.preference.priors import (
     SIGNAL_VOCABULARY,
     Prior,
     SignalPrior,
@@ -23,8 +23,8 @@ from kuri_customizer.learning.priors import (
     library_priors,
     signal_scores,
 )
-from kuri_customizer.learning.suggest import EVIDENCE_HALF, PRIOR_BLEND, Suggester
-from kuri_customizer.learning.whole_signal import whole_signal_triples
+from kuri_customizer.learning.preference.suggest import EVIDENCE_HALF, PRIOR_BLEND, Suggester
+from kuri_customizer.learning.preference.whole_signal import whole_signal_triples
 from kuri_customizer.names import MODALITIES, SIGNALS, BehaviorRef, Modality, Signal
 
 if TYPE_CHECKING:
@@ -68,7 +68,7 @@ def test_behavior_words_are_tags_then_name_and_description_words() -> None:
 
 
 def test_cold_start_is_deterministic(lib_home: LibHome) -> None:
-    from kuri_customizer.learning import priors
+    from kuri_customizer.learning.preference import priors
 
     root, lib = lib_home
     first = library_priors(root, lib, Modality.KINETIC)
@@ -187,7 +187,7 @@ def test_no_near_duplicate_pair_in_a_top_five(
 ) -> None:
     """On the real library with the app's features: no two of a top 5 are variants of one
     recipe (easing / palette / timbre / tempo) nor have feature cosine ≥ .95."""
-    from kuri_customizer.learning.suggest import default_suggester
+    from kuri_customizer.learning.preference.suggest import default_suggester
 
     root, lib = lib_home
     fake_store.users += ["ann"]
@@ -215,7 +215,7 @@ def test_attribute_groups_join_variants_of_one_recipe_only(lib_home: LibHome) ->
 def test_each_explanation_says_what_the_pair_shares(
     lib_home: LibHome, fake_store: FakeStore
 ) -> None:
-    from kuri_customizer.learning.suggest import default_suggester
+    from kuri_customizer.learning.preference.suggest import default_suggester
 
     root, lib = lib_home
     fake_store.users += ["ann"]

@@ -11,13 +11,13 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.queries import (
+from kuri_customizer.learning.preference.queries import (
     exhaustive_query,
     information_gain,
     search_query,
     select_query,
 )
-from kuri_customizer.learning.rewards.linear import LinearBayesReward
+from kuri_customizer.learning.preference.rewards.linear import LinearBayesReward
 
 from .conftest import simulate_choices
 
@@ -76,7 +76,7 @@ def test_select_query_draws_distinct_items_from_the_library(unit_features: UnitF
 @settings(max_examples=30, deadline=None)
 @given(arrays(np.float64, (40, 16), elements=st.floats(-150, 150)), st.booleans())
 def test_fast_pool_information_gain_equals_log_space_formula(u: np.ndarray, none: bool) -> None:
-    from kuri_customizer.learning.queries import _Pool
+    from kuri_customizer.learning.preference.queries import _Pool
 
     sets = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 39], [10, 20, 30]])
     fast = _Pool(u, 3).ig([sets[:, 0], sets[:, 1], sets[:, 2]], none_option=none)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.suggest import Suggester
+from kuri_customizer.learning.preference.suggest import Suggester
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 if TYPE_CHECKING:
@@ -215,7 +215,7 @@ def test_equal_features_in_a_new_array_keep_the_posterior(
 def test_before_any_answer_suggestions_resemble_what_the_user_tried(
     fake_store: FakeStore, library: Items, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from kuri_customizer.learning import suggest as suggest_module
+    from kuri_customizer.learning.preference import suggest as suggest_module
     from kuri_customizer.store.records import PresentedSet
 
     monkeypatch.setattr(suggest_module, "POPULATION_WITH_TRIES", 0.0)  # tries alone
@@ -287,7 +287,7 @@ def test_a_full_top_k_even_when_the_best_candidates_are_near_duplicates(
 def test_tries_refine_the_population_ordering_instead_of_replacing_it(
     fake_store: FakeStore, library: Items
 ) -> None:
-    from kuri_customizer.learning.suggest import POPULATION_WITH_TRIES
+    from kuri_customizer.learning.preference.suggest import POPULATION_WITH_TRIES
     from kuri_customizer.store.records import PresentedSet
 
     refs, feats, _ = library

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.linalg
 from scipy.special import gammainc, gammaincinv, gammaln
 
-from kuri_customizer.learning.rewards.evidence import FactorTable
+from kuri_customizer.learning.preference.rewards.evidence import FactorTable
 
 MALA_TARGET_ACCEPT = 0.574
 """Optimal acceptance rate of MALA in high dimension (Roberts & Rosenthal 1998)."""
@@ -113,7 +113,7 @@ def gold_standard_alignment(
     size of that statistic is n_chains·n_steps/τ (τ its integrated autocorrelation time).
     Slow (minutes at d = 128): for benchmarks, not the app.
     """
-    from kuri_customizer.learning.rewards._threads import single_blas_thread
+    from kuri_customizer.learning.preference.rewards._threads import single_blas_thread
 
     dim = table.dim
     v = rng.standard_normal((n_chains, dim))

@@ -1,6 +1,6 @@
 """Ranked, diverse, explained suggestions per user, signal and modality (thin glue).
 
-    from kuri_customizer.learning.suggest import Suggester, library_features_provider
+    from kuri_customizer.learning.preference.suggest import Suggester, library_features_provider
     sug = Suggester(store, library_features_provider(data_dir, lib, user="alice"), user="alice", seed=0)
     for s in sug.suggest("idle", "kinetic", top=5):
         print(s.ref, s.score, s.uncertainty, s.explanation.text if s.explanation else "")
@@ -28,12 +28,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kuri_customizer.errors import NotFoundError, ValidationError
-from kuri_customizer.learning.diversity import attribute_groups, diverse_top
-from kuri_customizer.learning.explain import Explanation, shared_aspects
-from kuri_customizer.learning.priors import default_prior
-from kuri_customizer.learning.queries import select_query
-from kuri_customizer.learning.rewards._threads import single_blas_thread
-from kuri_customizer.learning.rewards.evidence import (
+from kuri_customizer.learning.features.shipped import default_features
+from kuri_customizer.learning.features.tagfeatures import hybrid_features, modality_records
+from kuri_customizer.learning.preference.diversity import attribute_groups, diverse_top
+from kuri_customizer.learning.preference.explain import Explanation, shared_aspects
+from kuri_customizer.learning.preference.priors import default_prior
+from kuri_customizer.learning.preference.queries import select_query
+from kuri_customizer.learning.preference.rewards._threads import single_blas_thread
+from kuri_customizer.learning.preference.rewards.evidence import (
     DEFAULT_RANKING_MODE,
     ChoiceEvidence,
     Evidence,
@@ -41,10 +43,8 @@ from kuri_customizer.learning.rewards.evidence import (
     RankingEvidence,
     RankingMode,
 )
-from kuri_customizer.learning.rewards.linear import LinearBayesReward
-from kuri_customizer.learning.shipped import default_features
-from kuri_customizer.learning.tagfeatures import hybrid_features, modality_records
-from kuri_customizer.learning.whole_signal import whole_signal_triples
+from kuri_customizer.learning.preference.rewards.linear import LinearBayesReward
+from kuri_customizer.learning.preference.whole_signal import whole_signal_triples
 from kuri_customizer.names import (
     MODALITIES,
     BehaviorRef,
@@ -67,10 +67,10 @@ def library_features_provider(
 ) -> FeaturesProvider:
     """The app's features: the current encoder's, next to the tags' (by default).
 
-    Content features are :func:`kuri_customizer.learning.embeddings.library_embeddings` (the
+    Content features are :func:`kuri_customizer.learning.features.embeddings.library_embeddings` (the
     user's CLEA model once trained, else the population's, else the self-supervised
     default). With ``tags`` they are joined by a 32-d latent-semantic embedding of the tags
-    (:func:`kuri_customizer.learning.tagfeatures.hybrid_features`), so a preference for an
+    (:func:`kuri_customizer.learning.features.tagfeatures.hybrid_features`), so a preference for an
     attribute the content features do not separate (a "bell" sound) is still learnable.
     The same array is returned while neither part changes (the Suggester keys on identity).
     """
@@ -82,7 +82,7 @@ def library_features_provider(
         if fast is not None:
             refs, content = fast
         else:
-            from kuri_customizer.learning.embeddings import library_embeddings
+            from kuri_customizer.learning.features.embeddings import library_embeddings
 
             refs, content = library_embeddings(data_dir, lib, modality, user=user, signal=signal)
         if not tags:
@@ -110,7 +110,7 @@ def default_suggester(
 ) -> Suggester:
     """The app's and the CLI's suggester: the library's features
     (:func:`library_features_provider`), the signal-semantics and population prior
-    (:func:`kuri_customizer.learning.priors.default_prior`) and the library for explanations
+    (:func:`kuri_customizer.learning.preference.priors.default_prior`) and the library for explanations
     and diversity; ``options`` go to :class:`Suggester`."""
 
     return Suggester(
@@ -141,7 +141,7 @@ class Suggestion:
     """``posterior`` (this user's answers and rankings), ``tries`` (none yet: similarity to what
     the user tried), ``population`` (nothing tried either: similarity to others' finalized
     behaviors), ``signal`` (none of these: the signal's meaning, see
-    :mod:`kuri_customizer.learning.priors`) or ``prior`` (no prior either: every score is 0).
+    :mod:`kuri_customizer.learning.preference.priors`) or ``prior`` (no prior either: every score is 0).
     With a prior, the first three are blended with it (see :data:`PRIOR_BLEND`)."""
 
 
@@ -233,8 +233,8 @@ class Suggester:
         exploration_weight: weight of a try as evidence (0 = tries are ignored; default).
         ranking_mode: ``plackett_luce`` (default) or ``pairs``.
         prior: what lists and suggestions start from before any evidence, blended in after
-            (a :class:`kuri_customizer.learning.priors.PriorProvider`; the app's and CLI's is
-            :func:`kuri_customizer.learning.priors.default_prior`). None: no prior (scores 0
+            (a :class:`kuri_customizer.learning.preference.priors.PriorProvider`; the app's and CLI's is
+            :func:`kuri_customizer.learning.preference.priors.default_prior`). None: no prior (scores 0
             before evidence, the study designers' finals unused).
         library: the open library, for explanations that say what two behaviors share and
             for diversity by recipe attributes (None: by features only).
@@ -586,13 +586,13 @@ class Suggester:
         """The top behaviors for this user, diverse and explained.
 
         Ranked by :meth:`ranking`; greedy maximal marginal relevance over the
-        ``n_candidates`` best items (:func:`kuri_customizer.learning.diversity.diverse_top`):
+        ``n_candidates`` best items (:func:`kuri_customizer.learning.preference.diversity.diverse_top`):
         no two picks more similar than ``max_similarity``, none two built-in variants that
         differ only in easing, palette, timbre or tempo (when the suggester has the library),
         and a full ``top`` even when the best are near-duplicates. Rejected items never
         appear. Each is explained by the behavior it resembles most among what the user
         chose, ranked, tried or finalized and others finalized, and in what
-        (:mod:`kuri_customizer.learning.explain`); before any of those, by the signal word it
+        (:mod:`kuri_customizer.learning.preference.explain`); before any of those, by the signal word it
         matches.
         """
         if top < 1:

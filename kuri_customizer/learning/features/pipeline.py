@@ -16,10 +16,20 @@ from typing import TYPE_CHECKING, Any
 import torch
 
 from kuri_customizer.errors import KuriError
-from kuri_customizer.learning.data import fingerprint, gather_sets, index_sets, split_by_user
-from kuri_customizer.learning.inputs import INPUTS_VERSION, InputTable, library_inputs
-from kuri_customizer.learning.models import FeatureModel, model_name, save_model, user_scope
-from kuri_customizer.learning.train import ProgressFn, TrainConfig, train
+from kuri_customizer.learning.features.data import (
+    fingerprint,
+    gather_sets,
+    index_sets,
+    split_by_user,
+)
+from kuri_customizer.learning.features.inputs import INPUTS_VERSION, InputTable, library_inputs
+from kuri_customizer.learning.features.models import (
+    FeatureModel,
+    model_name,
+    save_model,
+    user_scope,
+)
+from kuri_customizer.learning.features.train import ProgressFn, TrainConfig, train
 from kuri_customizer.names import Modality, Signal
 from kuri_customizer.store import Store
 
@@ -60,14 +70,14 @@ def train_model(
         data_dir: the data directory (inputs cache, database, models).
         lib: the open library.
         modality, method, dim, signal: what to train (signal None = one model for all signals).
-        source: ``study``, ``local`` or ``both`` (see :mod:`kuri_customizer.learning.data`).
+        source: ``study``, ``local`` or ``both`` (see :mod:`kuri_customizer.learning.features.data`).
         study_dir: the study folder for ``study`` / ``both``.
         user: local sets of this user only; a ``local`` run for one user is that user's
             personal model.
         include_queries: train on 3-option query sets too.
         collection: where the study's visual/auditory ids resolve (default ``study``).
         epochs, nproc, seed, val_fraction, patience, max_seconds, selection, max_steps:
-            training settings (``learning.train.TrainConfig``; budgets in epochs/steps, the
+            training settings (``learning.features.train.TrainConfig``; budgets in epochs/steps, the
             optional time cap in CPU seconds).
         scope: model scope (default ``user-<user>`` for a one-user local run, else
             ``population``).

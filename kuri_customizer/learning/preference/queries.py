@@ -24,7 +24,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.rewards._threads import single_blas_thread
+from kuri_customizer.learning.preference.rewards._threads import single_blas_thread
 
 
 class RewardBelief(Protocol):

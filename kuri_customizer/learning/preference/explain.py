@@ -4,7 +4,7 @@ An :class:`Explanation` names what the suggested item resembles — a behavior t
 ranked high, tried or finalized, or that another user finalized — and *in what*: the recipe
 attributes the two share (motion, pitch, pan…) or else their shared tags; or, before any
 evidence, which word of the signal's vocabulary it matches
-(:mod:`kuri_customizer.learning.priors`). :meth:`Explanation.render` turns it into text with
+(:mod:`kuri_customizer.learning.preference.priors`). :meth:`Explanation.render` turns it into text with
 the behaviors' names; the app and the CLI both call it, the app through :func:`why` (which
 also words "no preferences yet").
 """

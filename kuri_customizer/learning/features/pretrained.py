@@ -3,7 +3,7 @@
 A seeded ``ae`` model per modality at d = :data:`DEFAULT_DIM`, trained on the built-in
 library's own inputs (no download, nothing from the study) for fixed epochs
 (:data:`PRETRAIN_EPOCHS`), so every install gets the same weights. They ship with the package
-(:mod:`kuri_customizer.learning.shipped`, with the built-in library's features): at first use
+(:mod:`kuri_customizer.learning.features.shipped`, with the built-in library's features): at first use
 the shipped file is installed as ``pretrained.<modality>.all.ae.d16`` in the data directory's
 models folder, no training. Only when it does not fit (another built-in recipe or encoder-input
 version, another size) is the model trained here at first use (seconds for kinetic and
@@ -17,8 +17,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from kuri_customizer.learning.inputs import INPUTS_VERSION, InputTable, library_inputs
-from kuri_customizer.learning.models import (
+from kuri_customizer.learning.features.inputs import INPUTS_VERSION, InputTable, library_inputs
+from kuri_customizer.learning.features.models import (
     FeatureModel,
     current_version,
     load_file,
@@ -26,8 +26,8 @@ from kuri_customizer.learning.models import (
     model_name,
     save_model,
 )
-from kuri_customizer.learning.shipped import install_model, shipped_model_bytes
-from kuri_customizer.learning.train import TrainConfig, train
+from kuri_customizer.learning.features.shipped import install_model, shipped_model_bytes
+from kuri_customizer.learning.features.train import TrainConfig, train
 from kuri_customizer.names import BUILTIN, Modality
 
 if TYPE_CHECKING:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.rewards.evidence import (
+from kuri_customizer.learning.preference.rewards.evidence import (
     ChoiceEvidence,
     Evidence,
     ExplorationEvidence,

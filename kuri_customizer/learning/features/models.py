@@ -28,7 +28,7 @@ import torch
 
 from kuri_customizer import paths
 from kuri_customizer.errors import NotFoundError, ValidationError
-from kuri_customizer.learning.encoders import FeatureNet, make_net
+from kuri_customizer.learning.features.encoders import FeatureNet, make_net
 from kuri_customizer.names import Modality, Signal, parse_modality
 
 FORMAT = "kuri-feature-model/1"

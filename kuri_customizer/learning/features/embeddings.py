@@ -6,9 +6,9 @@
 The default model (``model=None``) is, in order: the user's personal model for the signal, the
 user's model for all signals, the population model for the signal, the population model for
 all signals, and finally the self-supervised default
-(:func:`kuri_customizer.learning.pretrained.ensure_pretrained`: shipped with the package, or
+(:func:`kuri_customizer.learning.features.pretrained.ensure_pretrained`: shipped with the package, or
 produced at first use when the shipped one does not fit). Under the shipped default model the
-built-in library's features are the shipped ones (:mod:`kuri_customizer.learning.shipped`): no
+built-in library's features are the shipped ones (:mod:`kuri_customizer.learning.features.shipped`): no
 encoder inputs are computed.
 
 Cache: ``cache/learning/emb-<model key>-<library version>.npz`` on disk and a small in-memory
@@ -28,14 +28,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kuri_customizer import paths
-from kuri_customizer.learning.inputs import InputTable, library_inputs
-from kuri_customizer.learning.models import (
+from kuri_customizer.learning.features.inputs import InputTable, library_inputs
+from kuri_customizer.learning.features.models import (
     FeatureModel,
     find_current,
     load_model,
     user_scope,
 )
-from kuri_customizer.learning.shipped import shipped_features
+from kuri_customizer.learning.features.shipped import shipped_features
 from kuri_customizer.names import BehaviorRef, Modality, Signal, parse_modality, parse_signal
 
 if TYPE_CHECKING:
@@ -64,7 +64,7 @@ def default_model(
             found = find_current(root, scope=scope, modality=m, signal=s)
             if found is not None:
                 return found
-    from kuri_customizer.learning.pretrained import ensure_pretrained
+    from kuri_customizer.learning.features.pretrained import ensure_pretrained
 
     return ensure_pretrained(root, lib, m)
 

@@ -35,15 +35,15 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.rewards._threads import single_blas_thread
-from kuri_customizer.learning.rewards.evidence import (
+from kuri_customizer.learning.preference.rewards._threads import single_blas_thread
+from kuri_customizer.learning.preference.rewards.evidence import (
     ChoiceFactor,
     Evidence,
     FactorTable,
     factors_of,
     logsumexp_rows,
 )
-from kuri_customizer.learning.rewards.mcmc import (
+from kuri_customizer.learning.preference.rewards.mcmc import (
     MALA_TARGET_ACCEPT,
     ball_from_gaussian,
     gaussian_from_ball,

@@ -11,7 +11,7 @@ tried and a passed-over one. What the data do support is the choice itself: from
 for a signal, the person tried these and not those. This objective models exactly that: a
 learned unit vector q_s per signal, an item's score cos(Φ(x), q_s)/τ, and the InfoNCE loss of
 each explored item against the ignored items of its own list
-(:func:`kuri_customizer.learning.losses.listwise_nce_loss`).
+(:func:`kuri_customizer.learning.features.losses.listwise_nce_loss`).
 
 Features: Φ(x) (the encoder's output), or with ``signal_feature`` per signal
 [Φ̂ | w·Φ̂·q̂_s] — the signal's learned score appended as one more, weighted column, so the
@@ -122,8 +122,8 @@ def train_listwise(
     """
     import torch
 
-    from kuri_customizer.learning.encoders import make_net
-    from kuri_customizer.learning.losses import listwise_nce_loss
+    from kuri_customizer.learning.features.encoders import make_net
+    from kuri_customizer.learning.features.losses import listwise_nce_loss
 
     lists = _lists(sets, refs)
     if not lists:

@@ -1,8 +1,8 @@
 """The words of the signal prior: each signal's weighted vocabulary, a behavior's words, and
 a word's affinity to each signal by the text model.
 
-The lowest part of :mod:`kuri_customizer.learning.priors`, apart so that
-:mod:`kuri_customizer.learning.shipped` (which precomputes the affinities of the built-in
+The lowest part of :mod:`kuri_customizer.learning.preference.priors`, apart so that
+:mod:`kuri_customizer.learning.features.shipped` (which precomputes the affinities of the built-in
 words into ``shipped/signal_words.npz``) and the priors (which read that table) both import it
 and not each other.
 """
@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from kuri_customizer.learning.textmodel import text_embeddings
+from kuri_customizer.learning.features.textmodel import text_embeddings
 from kuri_customizer.names import SIGNAL_DESCRIPTIONS, SIGNALS, Signal
 
 VOCAB_VERSION = 2

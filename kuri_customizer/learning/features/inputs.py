@@ -245,6 +245,6 @@ def library_inputs(
 
 
 def _shape(modality: Modality) -> tuple[int, ...]:
-    from kuri_customizer.learning.encoders import INPUT_SHAPES
+    from kuri_customizer.learning.features.encoders import INPUT_SHAPES
 
     return INPUT_SHAPES[modality]

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer.errors import KuriError, ValidationError
-from kuri_customizer.learning.inputs import InputTable
+from kuri_customizer.learning.features.inputs import InputTable
+from kuri_customizer.learning.features.triplets import IndexedSet
 from kuri_customizer.learning.study import DEFAULT_COLLECTIONS, ExplorationSet, load_explorations
-from kuri_customizer.learning.triplets import IndexedSet
 from kuri_customizer.names import Modality, Signal
 
 SOURCES = ("study", "local", "both")

@@ -1,6 +1,6 @@
 """What the app reads from the learning layer's suggester, as a structural type.
 
-:class:`~kuri_customizer.learning.suggest.Suggester` satisfies :class:`SuggesterSurface`; the
+:class:`~kuri_customizer.learning.preference.suggest.Suggester` satisfies :class:`SuggesterSurface`; the
 app's test fakes satisfy it or the part their code under test calls (they are cast where they
 leave some of it out, and the app's ``hasattr`` checks say what it does without that part).
 """
@@ -15,7 +15,7 @@ import numpy as np
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 if TYPE_CHECKING:
-    from kuri_customizer.learning.suggest import SignalSuggestion, Suggestion
+    from kuri_customizer.learning.preference.suggest import SignalSuggestion, Suggestion
 
 
 class Ordering(Protocol):

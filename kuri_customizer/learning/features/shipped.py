@@ -1,20 +1,20 @@
 """Files shipped with the package so that a fresh install suggests at once (no training).
 
-    .venv/bin/python -m kuri_customizer.learning.shipped            # remake every file
-    .venv/bin/python -m kuri_customizer.learning.shipped --check    # compare, write nothing
-    .venv/bin/python -m kuri_customizer.learning.shipped --words-only   # the word table only
+    .venv/bin/python -m kuri_customizer.learning.features.shipped            # remake every file
+    .venv/bin/python -m kuri_customizer.learning.features.shipped --check    # compare, write nothing
+    .venv/bin/python -m kuri_customizer.learning.features.shipped --words-only   # the word table only
 
 Everything here is made by our own code from the **built-in library only** (never from study
 data), deterministically (seed 0, one torch thread):
 
 - ``shipped/pretrained.<modality>.pt``: the default self-supervised model of each modality
-  (:mod:`kuri_customizer.learning.pretrained`: ``ae``, d = 16, the fixed epochs), in the
+  (:mod:`kuri_customizer.learning.features.pretrained`: ``ae``, d = 16, the fixed epochs), in the
   feature-model file format with ``created`` = 0, so the bytes are the same on every remake;
 - ``shipped/pretrained.<modality>.npz``: that model's features of every built-in behavior
   (ids, float32 (N, 16)), with the built-in source version and the inputs version they belong
   to;
 - ``shipped/signal_words.npz``: each built-in word's affinity to each signal under the text
-  model (:func:`kuri_customizer.learning.priors.word_affinities`), so the signal prior needs
+  model (:func:`kuri_customizer.learning.preference.priors.word_affinities`), so the signal prior needs
   the text model only for the words of imported collections.
 
 A shipped file is used only when its versions match the library's (a new built-in recipe
@@ -37,8 +37,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kuri_customizer import paths
-from kuri_customizer.learning.inputs import INPUTS_VERSION, library_inputs
-from kuri_customizer.learning.signal_words import (
+from kuri_customizer.learning.features.inputs import INPUTS_VERSION, library_inputs
+from kuri_customizer.learning.features.signal_words import (
     VOCAB_VERSION,
     behavior_words,
     word_affinities,
@@ -130,7 +130,7 @@ def shipped_words() -> dict[str, tuple[np.ndarray, tuple[str, ...]]]:
 
 
 DEFAULT_NAME = "pretrained.{modality}.all.ae.d16"
-"""Name of the default model (as :func:`kuri_customizer.learning.pretrained.pretrained_name`
+"""Name of the default model (as :func:`kuri_customizer.learning.features.pretrained.pretrained_name`
 gives it; spelled out here so this path needs no torch)."""
 
 _FAST: dict[tuple[str, str, str, str], tuple[list[Any], np.ndarray]] = {}
@@ -143,7 +143,7 @@ def default_features(
     ones: no personal or population model exists for it, the library holds only built-in
     behaviors of it, and the default model is (or, installed now, becomes) the shipped file.
     None otherwise (the caller goes through
-    :func:`kuri_customizer.learning.embeddings.library_embeddings`). The same array is
+    :func:`kuri_customizer.learning.features.embeddings.library_embeddings`). The same array is
     returned for the same library version."""
 
     root = Path(data_dir)
@@ -210,7 +210,7 @@ def write_model_files(
     the features of ``table`` under the rounded weights; returns (model bytes, features)."""
     import torch
 
-    from kuri_customizer.learning.models import FORMAT, FeatureModel, _plain
+    from kuri_customizer.learning.features.models import FORMAT, FeatureModel, _plain
 
     with torch.no_grad():
         for t in list(net.parameters()) + list(net.buffers()):
@@ -254,7 +254,7 @@ def make_files(
     """
     import torch
 
-    from kuri_customizer.learning.pretrained import train_default
+    from kuri_customizer.learning.features.pretrained import train_default
 
     torch.set_num_threads(1)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -8,7 +8,7 @@
 After ``every`` new explorations of (user, modality) the trainer queues a job; one daemon
 thread runs the jobs in order, so the caller (the page) never waits. A job:
 
-1. starts from the features in use now (:func:`~kuri_customizer.learning.embeddings.default_model`:
+1. starts from the features in use now (:func:`~kuri_customizer.learning.features.embeddings.default_model`:
    the user's model, else the population's, else the self-supervised default);
 2. reads the user's logged presented sets of that modality (oldest first), holds out the newest
    ``val_fraction`` of them, and fine-tunes with ``method`` (CLEA by default) on the rest,
@@ -29,12 +29,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from kuri_customizer.learning.data import index_sets, local_sets
-from kuri_customizer.learning.embeddings import default_model, embed_table, library_embeddings
-from kuri_customizer.learning.inputs import library_inputs
-from kuri_customizer.learning.models import FeatureModel, model_name, save_model, user_scope
-from kuri_customizer.learning.train import TrainConfig, train
-from kuri_customizer.learning.triplets import triplet_accuracy, validation_triplets
+from kuri_customizer.learning.features.data import index_sets, local_sets
+from kuri_customizer.learning.features.embeddings import (
+    default_model,
+    embed_table,
+    library_embeddings,
+)
+from kuri_customizer.learning.features.inputs import library_inputs
+from kuri_customizer.learning.features.models import (
+    FeatureModel,
+    model_name,
+    save_model,
+    user_scope,
+)
+from kuri_customizer.learning.features.train import TrainConfig, train
+from kuri_customizer.learning.features.triplets import triplet_accuracy, validation_triplets
 from kuri_customizer.library import open_library
 from kuri_customizer.names import Modality, parse_modality
 from kuri_customizer.store import Store

@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 from kuri_customizer.errors import ValidationError
-from kuri_customizer.learning.encoders import (
+from kuri_customizer.learning.features.encoders import (
     BETAS,
     MARGINS,
     FeatureNet,
@@ -48,8 +48,8 @@ from kuri_customizer.learning.encoders import (
     make_net,
     method_spec,
 )
-from kuri_customizer.learning.losses import kl_loss, recon_loss, symmetric_triplet_loss
-from kuri_customizer.learning.triplets import (
+from kuri_customizer.learning.features.losses import kl_loss, recon_loss, symmetric_triplet_loss
+from kuri_customizer.learning.features.triplets import (
     IndexedSet,
     sample_triplets,
     triplet_accuracy,

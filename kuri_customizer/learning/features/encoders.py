@@ -8,7 +8,7 @@ and an optional decoder for the reconstruction variants.
 - kinetic: bidirectional 2-layer GRU, hidden 64, zero initial state (the reference code drew a
   random one at every call, which made its features stochastic), then a 2-layer MLP.
 
-Input shapes (see :mod:`kuri_customizer.learning.inputs`): visual (12, 32, 32) = 4 RGB frames,
+Input shapes (see :mod:`kuri_customizer.learning.features.inputs`): visual (12, 32, 32) = 4 RGB frames,
 auditory (1, 64, 64) log-mel, kinetic (50, 3) normalized joint angles.
 """
 
