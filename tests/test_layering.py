@@ -51,6 +51,17 @@ HEAVY: dict[str, set[str]] = {
 """The parts that may import viser and torch: the library, the store, the robot and the
 export know nothing of either; only the app knows viser."""
 
+LEARNING: dict[str, set[str]] = {
+    "study": set(),
+    "features": {"study"},
+    "preference": {"features", "study"},
+    "__init__": set(),
+}
+"""Inside ``learning``: which of its parts may import which. ``study`` (the study's files:
+explorations, rankings, final signals) is the base both halves, ``evaluation`` and the app
+read; feature learning knows nothing of preferences; preference learning learns on the
+features."""
+
 LAZY: dict[str, str] = {
     # optional extras: a missing one fails where it is used, with the pip install that fixes it
     "rclpy": "extra ros2",
@@ -310,6 +321,43 @@ def test_the_allowed_graph_is_the_one_in_docs_architecture():
     text = ARCHITECTURE.read_text(encoding="utf-8")
     assert diagram() in text, "regenerate it: python tests/test_layering.py"
     assert mermaid() in text, "regenerate it: python tests/test_layering.py"
+    assert learning_diagram() in text, "regenerate it: python tests/test_layering.py"
+
+
+def learning_part(module: str) -> str | None:
+    """``features``, ``preference``, ``study`` or ``__init__`` for a module of ``learning``."""
+    parts = module.split(".")
+    if len(parts) < 2 or parts[1] != "learning":
+        return None
+    return parts[2] if len(parts) > 2 else "__init__"
+
+
+def learning_diagram() -> str:
+    """:data:`LEARNING` as text, top first."""
+    order = sorted(LEARNING, key=lambda p: (-len(LEARNING[p]), p))
+    return "\n".join(
+        f"learning.{p:<10} -> {', '.join(sorted(LEARNING[p])) or '(nothing)'}"
+        for p in order
+        if p != "__init__"
+    )
+
+
+def test_every_part_of_learning_is_in_the_learning_graph():
+    parts = {learning_part(module_name(p)) for p in (PACKAGE / "learning").rglob("*.py")}
+    assert parts == set(LEARNING), (parts - set(LEARNING), set(LEARNING) - parts)
+
+
+def test_feature_learning_knows_nothing_of_preference_learning():
+    wrong = []
+    for path in sorted((PACKAGE / "learning").rglob("*.py")):
+        source = module_name(path)
+        a = learning_part(source)
+        assert a is not None
+        for module, line in imported_modules(path):
+            b = learning_part(module)
+            if b is not None and b != a and b not in LEARNING[a]:
+                wrong.append(f"{source}:{line} imports {module}")
+    assert not wrong, wrong
 
 
 def test_only_heavy_or_optional_packages_are_imported_inside_functions():
@@ -336,3 +384,4 @@ def test_imports_inside_functions_count_too():
 
 if __name__ == "__main__":
     sys.stdout.write(f"```\n{diagram()}\n```\n\n```mermaid\n{mermaid()}\n```\n")
+    sys.stdout.write(f"\n```\n{learning_diagram()}\n```\n")

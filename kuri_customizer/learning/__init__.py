@@ -1,9 +1,10 @@
-"""The learning layer: CLEA feature models, their training, embeddings and preference models.
+"""The learning layer, two halves on a common base (docs/architecture.md, "Layers"):
 
-    from kuri_customizer.learning.features.embeddings import library_embeddings
-    refs, feats = library_embeddings(data_dir, lib, "kinetic")     # (N, d), cached
-    from kuri_customizer.learning.features.pipeline import train_model       # `kuri-customizer train`
-    from kuri_customizer.learning.features.worker import BackgroundTrainer   # personal fine-tuning
+- :mod:`kuri_customizer.learning.features`: feature learning (CLEA feature models, their
+  training, embeddings, the shipped models);
+- :mod:`kuri_customizer.learning.preference`: preference learning (reward models, queries,
+  suggestions, priors), on those features;
+- :mod:`kuri_customizer.learning.study`: the study's files, which both halves read.
 
 Nothing is imported here, so importing the package does not load torch.
 """
