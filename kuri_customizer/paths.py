@@ -17,8 +17,6 @@ import os
 import tempfile
 from pathlib import Path
 
-import platformdirs
-
 from kuri_customizer.errors import KuriError
 
 ENV_HOME = "KURI_CUSTOMIZER_HOME"
@@ -36,6 +34,8 @@ def data_dir(override: str | os.PathLike[str] | None = None, *, create: bool = T
     elif os.environ.get(ENV_HOME):
         path = Path(os.environ[ENV_HOME]).expanduser()
     else:
+        import platformdirs
+
         path = Path(platformdirs.user_data_dir(APP_NAME, appauthor=False))
     if create:
         try:

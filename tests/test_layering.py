@@ -92,12 +92,19 @@ LAZY: dict[str, str] = {
     "jsonschema": "0.17 s",
     # its fonts are read only to build the visual library; a broken install says what fixes it
     "fontawesomefree": "guarded",
+    # paths is imported by `kuri-customizer --help`; only the default data directory needs it
+    "platformdirs": "40 ms",
 }
 """The only third-party packages a function of kuri_customizer may import inside itself (the
 reason beside each); every other import sits at the top of its module. A function may also
 import a module of this package inside itself when that module, at its top, reaches one of
 these (it would load it), and a CLI command module (``cli/*``) may import the layer its
-command runs there, so that ``kuri-customizer --help`` loads typer and the CLI alone."""
+command runs, and :data:`CLI_LAZY`, there, so that ``kuri-customizer --help`` loads typer and
+the CLI alone."""
+
+CLI_LAZY: dict[str, str] = {"numpy": "0.1-0.4 s that --help does not need"}
+"""Packages the CLI command modules import inside the commands that use them (and the other
+modules at the top)."""
 
 
 def part_of(module: str) -> str:
@@ -231,8 +238,10 @@ def needless_function_imports() -> list[str]:
         for node, modules in function_imports(path):
             for module in modules:
                 ours = module.split(".")[0] == "kuri_customizer"
-                if ours and part_of(source) == "cli" and part_of(module) != "cli":
-                    continue  # a command's layer (kuri-customizer --help stays fast)
+                if part_of(source) == "cli" and (
+                    (ours and part_of(module) != "cli") or module.split(".")[0] in CLI_LAZY
+                ):
+                    continue  # a command's layer or package (kuri-customizer --help stays fast)
                 if loads_lazy(module) is None:
                     wrong.append(f"{source}:{node.lineno} imports {module}")
     return wrong

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import typer
 
 from kuri_customizer import paths
@@ -34,6 +33,7 @@ def print_json(obj: Any) -> None:
 
 
 def _default(obj: Any) -> Any:
+    import numpy as np
 
     if isinstance(obj, np.ndarray):
         return obj.tolist()

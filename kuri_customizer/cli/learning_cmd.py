@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
@@ -226,6 +225,7 @@ def embed_cmd(
     json_out: JsonOpt = False,
 ) -> None:
     """Embed the whole library with a feature model (cached; refreshed when the model changes)."""
+    import numpy as np
 
     from kuri_customizer import paths
     from kuri_customizer.learning.features.embeddings import default_model, library_embeddings

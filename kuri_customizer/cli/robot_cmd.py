@@ -21,7 +21,6 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
 from kuri_customizer.cli.common import DataDirOpt, JsonOpt, print_json, resolve_data_dir
@@ -523,6 +522,7 @@ def render(
     data_dir: DataDirOpt = None,
 ) -> None:
     """Render the Kuri offscreen with MuJoCo (MUJOCO_GL=egl) in a pose or mid-behavior."""
+    import numpy as np
 
     from kuri_customizer.robot.render import render_pose, save_png
 
