@@ -56,7 +56,7 @@ class SuggestionsPanel(_Panel):
         if self.showing is not None and self.showing == modality:
             self._show(self.showing)
 
-    def _whole_signals(self) -> list[tuple[dict[Modality, BehaviorRef], float]] | str:
+    def _whole_signals(self) -> list[tuple[dict[Modality, BehaviorRef], float, str]] | str:
         session, services = self.page.session, self.page.services
         user, signal = session.user or "", session.signal
         ready = [services.learning_ready(user, signal, m) for m in MODALITIES]
@@ -70,7 +70,13 @@ class SuggestionsPanel(_Panel):
         result = services.learned(user, signal, MODALITIES[0], lambda s: s.suggest_signal(signal))
         if result is None:
             return "Whole signals are not available right now: press the button again."
-        return list(result.triples)
+
+        def name(ref: BehaviorRef) -> str:
+            return str(services.behavior(ref).label)
+
+        return [
+            (p, sc, w.render(name)) for (p, sc), w in zip(result.triples, result.why, strict=True)
+        ]
 
     def _show(self, modality: Modality | None = None) -> None:
         session, services = self.page.session, self.page.services
@@ -92,7 +98,7 @@ class SuggestionsPanel(_Panel):
             self.gui.add_markdown(f"**Whole signals for {session.signal.label}**", order=order)
             if isinstance(whole, str):
                 self.gui.add_markdown(f"*{html.escape(whole)}*", order=order + 0.5)
-            for n, (parts, score) in enumerate(triples[:3]):
+            for n, (parts, score, why) in enumerate(triples[:3]):
                 order += 10
                 self.triples.append(parts)
                 rows = " · ".join(
@@ -101,6 +107,7 @@ class SuggestionsPanel(_Panel):
                     if p in parts
                 )
                 self.gui.add_markdown(f"{n + 1}. {rows}", order=order)
+                self.gui.add_markdown(f"*{html.escape(why)}*", order=order + 0.5)
                 play = self.gui.add_button(
                     f"Play whole signal {n + 1}",
                     icon="player-play",

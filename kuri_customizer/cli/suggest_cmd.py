@@ -105,8 +105,9 @@ def suggest_cmd(
                         "parts": {m.value: str(r) for m, r in parts.items()},
                         "names": {m.value: name(r) for m, r in parts.items()},
                         "score": round(score, 4),
+                        "why": why.render(name),
                     }
-                    for parts, score in whole.triples
+                    for (parts, score), why in zip(whole.triples, whole.why, strict=True)
                 ],
                 "from_users": [
                     {
@@ -142,7 +143,7 @@ def suggest_cmd(
         typer.echo("\nwhole signals:")
         for k, t in enumerate(result["whole_signal"]["triples"], 1):
             parts = " + ".join(f"{m} “{n}”" for m, n in t["names"].items())
-            typer.echo(f"  {k}. {parts}  ({t['score']:+.2f})")
+            typer.echo(f"  {k}. {parts}  ({t['score']:+.2f})  — {t['why']}")
         for u in result["whole_signal"]["from_users"]:
             ch = ", ".join(f"{m} {n or 'none'}" for m, n in u["names"].items())
             typer.echo(f"  {u['user']}'s signal ({u['score']:+.2f}): {ch}")

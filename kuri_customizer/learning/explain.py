@@ -6,7 +6,9 @@ attributes the two share (motion, pitch, pan…) or else their shared tags; or, 
 evidence, which word of the signal's vocabulary it matches
 (:mod:`kuri_customizer.learning.priors`). :meth:`Explanation.render` turns it into text with
 the behaviors' names; the app and the CLI both call it, the app through :func:`why` (which
-also words "no preferences yet").
+also words "no preferences yet"). A whole signal's reason is a :class:`SignalExplanation`
+(made by :func:`kuri_customizer.learning.whole_signal.explain_triple`): which other users
+finalized which of its parts together, and each other part's own :class:`Explanation`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from kuri_customizer.names import BehaviorRef
+from kuri_customizer.names import BehaviorRef, Modality
 
 # Recipe attributes a person recognizes, in the order they are worth saying; per modality of
 # the built-in library (imported items have none and fall back to tags).
@@ -77,6 +79,76 @@ class Explanation:
         if self.source.startswith("you "):
             return f"resembles {label} that {self.source}{what}"
         return f"resembles {label}, {self.source}{what}"
+
+
+PART_WORDS = {Modality.VISUAL: "screen", Modality.AUDITORY: "sound", Modality.KINETIC: "head"}
+"""What a person calls each modality's part of a whole signal."""
+
+
+@dataclass(frozen=True)
+class PartReason:
+    """One part of a whole signal and why it is there."""
+
+    modality: Modality
+    ref: BehaviorRef
+    why: Explanation | None
+    """The part's own reason (as its modality's suggestion); None: none."""
+    finalized_by: tuple[str, ...] = ()
+    """Other users who finalized this very part for the signal (with no other of its parts)."""
+
+
+@dataclass(frozen=True)
+class SignalExplanation:
+    """Why a whole signal (one part per modality) is suggested."""
+
+    parts: tuple[PartReason, ...]
+    """Its parts, in modality order."""
+    together: tuple[tuple[tuple[str, ...], tuple[BehaviorRef, ...]], ...] = ()
+    """(users, parts): other users who finalized these two or more of its parts together."""
+    signal: str = ""
+    """The signal's label."""
+
+    @property
+    def text(self) -> str:
+        """One line with refs for names (see :meth:`render`)."""
+        return self.render()
+
+    def render(self, name: Callable[[BehaviorRef], str] | None = None) -> str:
+        """One line: ``bo and cy finalized this sound and head together; the screen
+        resembles “Star spin” that you tried (same colours)`` (parts by their role: the
+        line above it names them)."""
+        clauses: list[str] = []
+        covered: set[BehaviorRef] = set()
+        for users, refs in self.together:
+            if len(refs) == len(self.parts):
+                clauses.append(f"{_who(users)} finalized this very signal")
+            else:
+                roles = _and([PART_WORDS[r.modality] for r in refs])
+                clauses.append(f"{_who(users)} finalized this {roles} together")
+            covered.update(refs)
+        for p in self.parts:
+            role = PART_WORDS[p.modality]
+            if p.ref in covered:
+                if p.finalized_by:
+                    clauses.append(f"{_who(p.finalized_by)} finalized this {role} too")
+                continue
+            if p.finalized_by:
+                clauses.append(f"{_who(p.finalized_by)} finalized this {role}")
+            elif p.why is not None:
+                clauses.append(f"the {role} {p.why.render(name)}")
+        if not clauses:
+            return f"fits {self.signal}" if self.signal else ""
+        return "; ".join(clauses)
+
+
+def _and(words: list[str]) -> str:
+    return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} and {words[-1]}"
+
+
+def _who(users: tuple[str, ...]) -> str:
+    if len(users) > 3:
+        return f"{', '.join(users[:2])} and {len(users) - 2} others"
+    return _and(list(users))
 
 
 NO_EVIDENCE = "no preferences from you yet: try options, answer a quick choice or rank"

@@ -29,7 +29,7 @@ import numpy as np
 
 from kuri_customizer.errors import NotFoundError, ValidationError
 from kuri_customizer.learning.diversity import attribute_groups, diverse_top
-from kuri_customizer.learning.explain import Explanation, shared_aspects
+from kuri_customizer.learning.explain import Explanation, SignalExplanation, shared_aspects
 from kuri_customizer.learning.queries import select_query
 from kuri_customizer.learning.rewards._threads import single_blas_thread
 from kuri_customizer.learning.rewards.evidence import (
@@ -41,7 +41,12 @@ from kuri_customizer.learning.rewards.evidence import (
     RankingMode,
 )
 from kuri_customizer.learning.rewards.linear import LinearBayesReward
-from kuri_customizer.learning.whole_signal import whole_signal_triples
+from kuri_customizer.learning.whole_signal import (
+    Near,
+    explain_triple,
+    near_duplicates,
+    whole_signal_triples,
+)
 from kuri_customizer.names import (
     MODALITIES,
     BehaviorRef,
@@ -156,7 +161,11 @@ class SignalSuggestion:
     triples: list[tuple[dict[Modality, BehaviorRef], float]] = field(default_factory=list)
     """Whole signals (one behavior per modality the library has), best first, with their
     score: the sum of each part's standardized ranking score plus :data:`TOGETHER_BONUS` per
-    pair of parts other users finalized together for this signal."""
+    pair of parts other users finalized together for this signal. No two share a part or hold
+    near-duplicate parts, as far as the candidates allow
+    (:func:`~kuri_customizer.learning.whole_signal.whole_signal_triples`)."""
+    why: list[SignalExplanation] = field(default_factory=list)
+    """Per triple (same order), why it is suggested (render it with the behaviors' names)."""
 
 
 EVIDENCE_HALF = 10.0
@@ -673,20 +682,31 @@ class Suggester:
         return out
 
     def suggest_signal(
-        self, signal: Signal | str, *, top_users: int = 3, top_triples: int = 3, pool: int = 8
+        self,
+        signal: Signal | str,
+        *,
+        top_users: int = 3,
+        top_triples: int = 3,
+        pool: int = 8,
+        max_similarity: float = 0.95,
     ) -> SignalSuggestion:
         """Best behavior per modality, whole-signal triples, and other users' finalized
         signals scored for this user.
 
         Triples are drawn from each modality's ``pool`` suggestions (:meth:`suggest`: diverse)
-        plus the parts of other users' finals for the signal, scored by the sum of the parts' standardized
-        :meth:`ranking` scores plus :data:`TOGETHER_BONUS` for each pair of parts that another
-        user finalized together; no two triples share a part in every modality.
+        plus the parts of other users' finals for the signal, scored by the sum of the parts'
+        standardized :meth:`ranking` scores plus :data:`TOGETHER_BONUS` for each pair of parts
+        that another user finalized together. No two shown triples share a part or hold two
+        near-duplicates of one modality (:meth:`suggest`'s rule: variants of one recipe, or
+        feature cosine ≥ ``max_similarity``) while the candidates allow; each is explained by
+        :func:`~kuri_customizer.learning.whole_signal.explain_triple`.
         """
         sig = parse_signal(signal)
         best: dict[Modality, Suggestion | None] = {}
         standardized: dict[Modality, tuple[dict[BehaviorRef, int], np.ndarray]] = {}
         cands: dict[Modality, list[BehaviorRef]] = {}
+        near_in: dict[Modality, Near] = {}
+        reasons: dict[BehaviorRef, Explanation | None] = {}
         for mod in MODALITIES:
             picks = self.suggest(sig, mod, top=pool)  # diverse: no two variants of one recipe
             best[mod] = picks[0] if picks else None
@@ -696,6 +716,10 @@ class Suggester:
             sc, _, _ = self._ranking(st, sig, mod)
             standardized[mod] = (st.index, _z(sc))
             cands[mod] = [p.ref for p in picks]
+            reasons.update((p.ref, p.explanation) for p in picks)
+            near_in[mod] = near_duplicates(
+                self._groups(st), _unit(st.feats), st.index, max_similarity
+            )
         finals: list[tuple[str, dict[Modality, BehaviorRef | None]]] = []
         for u in self.store.list_users():
             if u.name == self.user:
@@ -713,13 +737,12 @@ class Suggester:
             if vals:
                 ranked.append((name, choices, float(np.mean(vals))))
         ranked.sort(key=lambda t: -t[2])
-        return SignalSuggestion(
-            best,
-            ranked[:top_users],
-            whole_signal_triples(
-                standardized, cands, finals, top=top_triples, bonus=TOGETHER_BONUS
-            ),
-        )
+        triples = whole_signal_triples(
+            standardized, cands, finals, top=top_triples, bonus=TOGETHER_BONUS,
+            near=lambda a, b: a.modality in near_in and near_in[a.modality](a, b),
+        )  # fmt: skip
+        why = [explain_triple(parts, finals, reasons, signal=sig.label) for parts, _ in triples]
+        return SignalSuggestion(best, ranked[:top_users], triples, why)
 
 
 def _unit(feats: np.ndarray) -> np.ndarray:
