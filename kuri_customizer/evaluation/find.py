@@ -51,9 +51,11 @@ if TYPE_CHECKING:
 
 ORDERINGS = ("id", "random")
 """Baselines with no suggester: library order and a seeded random order."""
-FIXED = ("tags", "text", "ae", "vae", "default", "fresh")
+FIXED = ("tags", "text", "ae", "vae", "default", "fresh", "default+text", "tags+text", "ae+text")
 """Feature methods that are not refit per fold (``default`` = the app's [ae | tags];
-``fresh`` = the same features as a fresh install sees them: no other users' finals)."""
+``fresh`` = the same features as a fresh install sees them: no other users' finals;
+``X+text`` = X's blocks and the ``text`` block side by side, each balanced, so each block
+contributes comparably: ``default+text`` = [ae | tags | text])."""
 FOLDED = ("clea", "clea+ae", "clea+vae", "nce", "nce+tags", "nce-sig", "nce-sig+tags")
 """Feature methods trained on the population per fold (the paper's CLEA variants and the
 listwise variants of :mod:`kuri_customizer.learning.listwise`)."""
@@ -505,6 +507,11 @@ def method_features(
         ae, _ = method_features(data, "ae", None, s, lib=lib, cache=cache, memo=memo)
         tags, _ = method_features(data, "tags", None, s, lib=lib, cache=cache, memo=memo)
         return {None: np.hstack([balanced(ae[None]), balanced(tags[None])])}, {}
+    if method.endswith("+text"):
+        parts = ["ae", "tags"] if method == "default+text" else [method[: -len("+text")]]
+        blocks = [method_features(data, p, None, s, lib=lib, cache=cache, memo=memo)[0][None]
+                  for p in [*parts, "text"]]  # fmt: skip
+        return {None: np.hstack([balanced(b) for b in blocks])}, {}
     if method.endswith("+tags"):
         base, info = method_features(data, method[: -len("+tags")], fold, s, lib=lib, cache=cache,
                                      memo=memo)  # fmt: skip

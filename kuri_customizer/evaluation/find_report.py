@@ -141,15 +141,21 @@ def best_method(res: FindResult, k: str = "0", *, exclude: Sequence[str] = ("ora
 def tests(
     res: FindResult, refs: Sequence[str] = ("tags", "text", "default", "id", "random")
 ) -> list[dict[str, Any]]:
-    """The best method at k = 0 against each reference, at every k."""
+    """The best method at k = 0 against each reference, every other feature method (a
+    candidate for a default) against ``default``, ``tags`` and ``text``, and both defaults
+    against the orderings, at every k."""
     methods = set(r["method"] for r in res.rows)
+    order = list(dict.fromkeys(r["method"] for r in res.rows))
     best = best_method(res)
     ks = sorted({str(r["k"]) for r in res.rows}, key=_k_order)
+    others = [m for m in order if m not in {best, *refs, "fresh", "oracle"}]
     out = []
     for k in ks:
-        for ref in refs:
-            if ref in methods and ref != best:
-                t = paired_test(res, best, ref, k)
+        for a, ref in [(best, r) for r in refs] + [
+            (m, r) for m in others for r in ("default", "tags", "text")
+        ]:
+            if ref in methods and ref != a:
+                t = paired_test(res, a, ref, k)
                 if t:
                     out.append(t)
         for base in ("default", "fresh"):  # both defaults vs the orderings with no model

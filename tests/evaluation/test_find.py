@@ -9,12 +9,15 @@ import numpy as np
 import pytest
 
 from kuri_customizer.evaluation.find import (
+    FeatureCache,
+    FindData,
     FindSettings,
     _pieces_for,
     assign_folds,
     evidence_draws,
     fold_training_sets,
     log_pieces,
+    method_features,
     mid_rank,
     run_find,
     study_find_data,
@@ -120,6 +123,32 @@ def test_run_find_ranks_through_the_suggester_and_trains_without_the_fold(kineti
     for t in res.training:
         held = {u for u, f in data.folds.items() if f == t["fold"]}
         assert t["method"] == "nce" and not (set(t["train_people"]) & held)
+
+
+def test_text_variants_join_balanced_blocks(kinetic_home: Path) -> None:
+    """``tags+text`` = [tags | text], each block centred and scaled to mean row norm 1 (so
+    each counts alike in the suggester's cosines); the text embedding is stubbed."""
+    from kuri_customizer.learning.tagfeatures import balanced
+    from kuri_customizer.library import open_library
+
+    lib = open_library(kinetic_home, build=False, progress=False)
+    try:
+        refs = list(lib.refs(Modality.KINETIC))
+        data = FindData("study", Modality.KINETIC, refs, np.zeros((len(refs), 1)), [], {}, [], {})
+        s = FindSettings()
+        memo = {"text": np.random.default_rng(0).standard_normal((len(refs), 384)) + 3.0}
+        joined, tags, text = (
+            method_features(data, m, None, s, lib=lib, cache=FeatureCache(None), memo=memo)[0][None]
+            for m in ("tags+text", "tags", "text")
+        )
+    finally:
+        lib.close()
+    d = tags.shape[1]
+    assert joined.shape == (len(refs), d + s.text_dim)
+    for block in (joined[:, :d], joined[:, d:]):
+        assert np.allclose(block.mean(axis=0), 0.0, atol=1e-9)
+        assert np.mean(np.linalg.norm(block, axis=1)) == pytest.approx(1.0)
+    assert np.allclose(joined[:, d:], balanced(text)) and np.allclose(joined[:, :d], balanced(tags))
 
 
 def test_quick_cli_writes_the_tables(kinetic_home: Path, tmp_path: Path) -> None:
@@ -239,3 +268,26 @@ def test_listwise_training_learns_a_signal_direction(kinetic_home: Path) -> None
         ListwiseConfig(Modality.KINETIC, dim=8, epochs=2, patience=0), x, refs, sets
     )
     assert np.array_equal(again.features[None], again2.features[None])  # seeded
+
+
+def test_every_candidate_is_tested_against_default_tags_and_text() -> None:
+    """find_tests.csv holds each candidate variant vs ``default``, ``tags`` and ``text``
+    (not only the best method at k = 0), from per-person mean ranks."""
+    from kuri_customizer.evaluation.find import FindResult
+    from kuri_customizer.evaluation.find_report import tests
+
+    rng = np.random.default_rng(0)
+    shift = {"id": 900, "random": 800, "tags": 300, "text": 310, "default": 320,
+             "tags+text": 200, "ae+text": 400}  # fmt: skip
+    rows = [
+        {"method": m, "user": f"p{u}", "signal": "idle", "k": k, "rank": float(base + rng.integers(50)),
+         "shown": True, "basis": "population", "n_items": 1000, "draw": 0}
+        for m, base in shift.items() for u in range(8) for k in ("0", "all")
+    ]  # fmt: skip
+    out = tests(FindResult("study", Modality.KINETIC, FindSettings(), rows=rows))
+    pairs = {(t["k"], t["a"], t["b"]) for t in out}
+    assert ("0", "tags+text", "default") in pairs  # the best at k = 0 vs the references
+    for k in ("0", "all"):
+        assert {(k, "ae+text", b) for b in ("default", "tags", "text")} <= pairs
+    t = next(t for t in out if (t["k"], t["a"], t["b"]) == ("0", "ae+text", "default"))
+    assert t["n_people"] == 8 and t["b_better"] == 8 and t["p"] < 0.05
