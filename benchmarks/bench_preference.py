@@ -9,7 +9,8 @@ Sections (medians over seeds; times are wall-clock per call, one BLAS thread):
    model's β) users, unit-norm Gaussian features, d = 8, 32, 128: ours (waste-free SMC +
    Gaussian-coordinate MALA) vs classic resample-move (the baseline, same run), vs the CLEA
    reference's 10,000 fixed prior samples, and at d = 128 vs a gold standard (2,000 long
-   MALA chains, ≥ 100k effective samples in the full run); update time per answer.
+   MALA chains, ≥ 100k effective samples in the full run); update time per answer, and (1b)
+   split by kind: a plain reweight vs one or more resample-moves.
 2. Exploratory actions as weak evidence (tries from a 20-item list), weights 0 / .1 / .3 / 1.
 3. Query selection time on a 6,000-item library, and its IG vs random triples.
 4. Suggestion refresh (log an answer in a real SQLite store → sync → top-5), and the same
@@ -92,20 +93,46 @@ def run_alignment(
         d, rng=np.random.default_rng(seed + 1000), beta=BETA, **(model_kw or {})
     )
     table = FactorTable(d)
-    times, cpu, curve = [], [], []
+    times, cpu, curve, moves = [], [], [], []
     for _ in range(n_queries):
         idx = rng.choice(2000, 3, replace=False)
         c = answer(feats[idx] @ w_true, rng, noisy)
         ev = ChoiceEvidence(feats[idx], None if c == 3 else c)
         table.extend(factors_of(ev))
+        before = model.n_resamples
         t, c0 = time.perf_counter(), time.process_time()
         model.update(ev)
         times.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c0)
+        moves.append(model.n_resamples - before)  # 0: a plain reweight
         curve.append(model.alignment(w_true))
     finite = bool(np.all(np.isfinite(curve)) and np.all(np.isfinite(model.samples)))
     ref = fixed_sample_alignment(table, w_true, np.random.default_rng(seed + 2000))
-    return model, table, w_true, np.array(times), np.array(cpu), np.array(curve), ref, finite
+    return (model, table, w_true, np.array(times), np.array(cpu), np.array(curve), ref, finite,
+            np.array(moves))  # fmt: skip
+
+
+def print_update_kinds(by_kind: dict[tuple[int, str], list[tuple[np.ndarray, ...]]]) -> None:
+    """Section 1's update times (ours) split by what the update did: a plain reweight (no
+    resampling), one resample-move (MALA chains), or several (tempered in steps)."""
+    print("\n### 1b. ours: ms per update by kind (wall; 'cpu' = process CPU), all seeds")
+    print(
+        f"{'d':>4} {'user':>9} {'kind':>16} {'n':>4} {'share':>6} {'median':>7} {'p95':>6} "
+        f"{'max':>6} {'cpu med':>7} {'cpu p95':>7} {'cpu max':>7}"
+    )
+    for (d, user), runs in by_kind.items():
+        t = np.concatenate([r[0] for r in runs]) * 1e3
+        c = np.concatenate([r[1] for r in runs]) * 1e3
+        m = np.concatenate([r[2] for r in runs])
+        for kind, sel in (("reweight", m == 0), ("1 resample-move", m == 1),
+                          ("2+ resample-move", m >= 2)):  # fmt: skip
+            if not sel.any():
+                continue
+            print(
+                f"{d:>4} {user:>9} {kind:>16} {int(sel.sum()):>4} {sel.mean():6.2f} "
+                f"{np.median(t[sel]):7.2f} {np.percentile(t[sel], 95):6.2f} {t[sel].max():6.1f} "
+                f"{np.median(c[sel]):7.2f} {np.percentile(c[sel], 95):7.2f} {c[sel].max():7.1f}"
+            )
 
 
 def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
@@ -118,11 +145,17 @@ def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
         f"{'cpu mean':>8} {'cls mean':>8} {'cls p95':>7} {'speed-up':>8} {'align@10':>8} "
         f"{'finite':>6}"
     )
+    by_kind: dict[tuple[int, str], list[tuple[np.ndarray, ...]]] = {}
     for d in (8, 32, 128):
         for noisy in (False, True):
             rows = []
             for seed in seeds:
-                model, table, w_true, times, cpu, curve, ref, finite = run_alignment(d, seed, noisy)
+                model, table, w_true, times, cpu, curve, ref, finite, moves = run_alignment(
+                    d, seed, noisy
+                )
+                by_kind.setdefault((d, "noisy" if noisy else "noiseless"), []).append(
+                    (times, cpu, moves)
+                )
                 cls = run_alignment(d, seed, noisy, model_kw=CLASSIC)
                 gold = float("nan")
                 gold_info = ""
@@ -166,6 +199,7 @@ def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
             for r in rows:
                 if r["info"]:
                     print(f"       {r['info']}")
+    print_update_kinds(by_kind)
 
 
 def section_exploration(seeds: list[int]) -> None:
