@@ -154,7 +154,11 @@ class ExplorePanel(_Panel):
         self.tag.value = tags[0] if tags and tags[0] in self.tag.options else ANY_TAG
         self.query.value = query
         if search:
-            self.render(session.search(modality, query, tags))
+            options = session.search(modality, query, tags)
+            if not options.behaviors and (query or tags):  # remembered before it was forgotten
+                self.query.value, self.tag.value = "", ANY_TAG
+                options = session.search(modality)
+            self.render(options)
 
     def _tag_changed(self) -> None:
         if self._showing is not None:

@@ -242,7 +242,9 @@ class ClientSession:
                     session=self.session_id,
                 )
             self.results[m] = options
-            self.queries[m] = (query, tags)
+            # A search that finds nothing is not remembered: the modality's next list (another
+            # signal's, after a reload) would be empty too, with nothing on the page saying why.
+            self.queries[m] = (query, tags) if found else ("", ())
             self.modality = m
             self._save()
             return options

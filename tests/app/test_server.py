@@ -133,6 +133,29 @@ def test_the_page_lists_exactly_the_presented_set(app):
         c.close()
 
 
+def test_a_search_that_finds_nothing_does_not_empty_the_next_signal(app):
+    c, page = connect_page(app)
+    try:
+        page.open_user("nina")
+        page.explore.show_modality(Modality.VISUAL, search=True)
+        page.explore.query.value = "zzzz-no-such-word"
+        page.explore._search()
+        assert page.explore.buttons == {}  # nothing found: no tile shown
+        page._signal_clicked(Signal.SEARCHING)
+        shown = page.session.results[Modality.VISUAL].refs
+        assert len(shown) == 100 and list(page.explore.buttons) == [str(r) for r in shown]
+        assert page.explore.query.value == ""  # the search box says what the list is
+        # and a reload (a new page of the same user) shows a list too
+        c2, again = connect_page(app)
+        try:
+            again.open_user("nina")
+            assert len(again.explore.buttons) == 100
+        finally:
+            c2.close()
+    finally:
+        c.close()
+
+
 def test_two_tabs_of_one_user_share_state(app):
     c1, tab1 = connect_page(app)
     c2, tab2 = connect_page(app)
