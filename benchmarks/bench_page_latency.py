@@ -76,6 +76,55 @@ VISIBLE_REFS = (
 REFS_JS = f"([sel, text]) => ({VISIBLE_REFS})(sel, text)"
 
 
+class Wire:
+    """What the server sends one page per measured step: the GUI messages (count, msgpack
+    bytes) queued between the click's arrival at the server and the last of them, and when.
+
+    It wraps the page client's websocket connection (viser's ``queue_message`` and its
+    incoming-message handler, looked up per call) for the benchmark only; scene messages
+    (the robot's joints and chest screen, which stream while a try loops) are counted apart.
+    """
+
+    def __init__(self, client) -> None:
+        conn = client._websock_connection
+        self.arrived = 0.0
+        self.last_gui = 0.0
+        self.gui: list = []
+        self.scene = 0
+        queue, handle = conn.queue_message, conn._handle_incoming_message
+
+        def queue_message(message) -> None:
+            if type(message).__name__.startswith("Gui"):
+                self.gui.append(message)
+                self.last_gui = time.perf_counter()
+            else:
+                self.scene += 1
+            queue(message)
+
+        async def handle_incoming(client_id, message) -> None:
+            if type(message).__name__.startswith("Gui") and not self.arrived:
+                self.arrived = time.perf_counter()
+            await handle(client_id, message)
+
+        conn.queue_message = queue_message
+        conn._handle_incoming_message = handle_incoming
+
+    def start(self) -> None:
+        self.arrived, self.last_gui, self.gui, self.scene = 0.0, 0.0, [], 0
+
+    def nbytes(self) -> int:
+        import msgspec
+
+        return sum(len(msgspec.msgpack.encode(m.as_serializable_dict())) for m in self.gui)
+
+
+SPLIT = ("to server", "server py", "to DOM", "server cpu", "gui msgs", "gui kB")
+"""Per step of the ``event`` rows: click dispatched → click at the server (ms), → the last GUI
+message queued (ms, the callbacks' Python), → the DOM shows it (ms: websocket, React,
+layout); the server process's CPU time over the step (ms, all its threads: the robot's
+stream included); GUI messages sent and their msgpack kilobytes."""
+
+
 def p95(xs: list[float]) -> float:
     xs = sorted(xs)
     return xs[min(len(xs) - 1, int(round(0.95 * (len(xs) - 1))))]
@@ -124,7 +173,12 @@ def dom_changes(
     )
 
 
-def run(home: Path, rounds: int) -> dict[str, list[float]]:
+Split = dict[str, list[tuple[float, ...]]]
+
+
+def run(
+    home: Path, rounds: int, modes: tuple[str, ...] = MODES
+) -> tuple[dict[tuple[str, str], list[float]], Split]:
     from playwright.sync_api import sync_playwright
 
     from kuri_customizer.app.server import AppServer
@@ -139,6 +193,7 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
     services.explore_wait_s = 60.0
     app = AppServer(home, port=0, services=services).start()
     out: dict[tuple[str, str], list[float]] = {(k, m): [] for k in TARGETS_MS for m in MODES}
+    split: Split = {k: [] for k in TARGETS_MS}
     try:
         assert app.wait_library(900), services.status
         with sync_playwright() as pw:
@@ -163,6 +218,27 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
             # measured with the product's own wait for a signal's ordering (the warm-up above
             # waited longer so that each first list is the learned one)
             services.explore_wait_s = explore_wait_s
+            wire = Wire(server.client)
+
+            def begin() -> tuple[float, float]:
+                wire.start()
+                return time.perf_counter(), time.process_time()
+
+            def record(what: str, how: str, t0: float, c0: float) -> None:
+                t1, c1 = time.perf_counter(), time.process_time()
+                out[what, how].append(1000 * (t1 - t0))
+                if how == "event" and wire.arrived:
+                    split[what].append(
+                        (
+                            1000 * (wire.arrived - t0),
+                            1000 * max(0.0, wire.last_gui - wire.arrived),
+                            1000 * (t1 - max(wire.last_gui, wire.arrived)),
+                            1000 * (c1 - c0),
+                            float(len(wire.gui)),
+                            wire.nbytes() / 1000,
+                        )
+                    )
+
             search = (
                 page.locator("label", has_text="Search words")
                 .locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
@@ -170,7 +246,7 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                 .first
             )
             for i in range(rounds):
-                how = MODES[(i // 2) % 2]
+                how = modes[(i // 2) % len(modes)]
                 # try (visual, then kinetic on odd rounds)
                 m = Modality.VISUAL if i % 2 == 0 else Modality.KINETIC
                 if server.session.modality != m:
@@ -181,22 +257,22 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                 n0 = scene.frames_shown
                 output.max_joint_change = 0.0
                 tile = page.locator("button:visible:has(img.kuri-preview)").nth(i % 10)
-                t0 = time.perf_counter()
+                t0, c0 = begin()
                 press(tile, how)
                 if m is Modality.VISUAL:
                     wait(lambda n0=n0, sc=scene: sc.frames_shown > n0, SLOW_S)
                 else:
                     wait(lambda o=output: o.max_joint_change > 1e-3, SLOW_S)
-                out["try", how].append(1000 * (time.perf_counter() - t0))
+                record("try", how, t0, c0)
                 # search
                 words = WORDS[m.value]
                 search.fill(words[i % len(words)] if i % 3 else "")
                 before = refs(page, TILES)
-                t0 = time.perf_counter()
+                t0, c0 = begin()
                 press(button(page, "Search"), how)
                 try:
                     dom_changes(page, TILES, before, 10_000, mode=how)
-                    out["search", how].append(1000 * (time.perf_counter() - t0))
+                    record("search", how, t0, c0)
                 except Exception:  # the same list (a word with the same results): skip
                     pass
                 # answer → next question
@@ -205,17 +281,17 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                     button(page, "Show me three options").click()
                     button(page, "Choose A").wait_for()
                 before = refs(page, QUICK, "Try")
-                t0 = time.perf_counter()
+                t0, c0 = begin()
                 press(button(page, "Choose A"), how)
                 dom_changes(page, QUICK, before, 1000 * SLOW_S, text="Try", mode=how)
-                out["answer", how].append(1000 * (time.perf_counter() - t0))
+                record("answer", how, t0, c0)
                 page.get_by_role("tab", name="Explore").click()
                 # switch signal
                 # (the new signal's list may hold the same refs as the last: wait for the list
                 # the server logged as shown, then for the DOM to show exactly it)
                 s = SIGNALS[(SIGNALS.index(server.session.signal) + 1) % len(SIGNALS)]
                 n_sets = len(store.presented_sets(user="bench"))
-                t0 = time.perf_counter()
+                t0, c0 = begin()
                 press(button(page, s.label), how)
                 wait(lambda n=n_sets: len(store.presented_sets(user="bench")) > n, SLOW_S)
                 shown = ",".join(str(r) for r in store.presented_sets(user="bench")[-1].shown)
@@ -225,12 +301,12 @@ def run(home: Path, rounds: int) -> dict[str, list[float]]:
                     timeout=1000 * SLOW_S,
                     polling="raf" if how == "person" else 10,
                 )
-                out["switch signal", how].append(1000 * (time.perf_counter() - t0))
+                record("switch signal", how, t0, c0)
             browser.close()
     finally:
         app.stop()
         services.close()
-    return out
+    return out, split
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -238,6 +314,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--data-dir", type=Path, default=None, help="a data dir with the library")
     parser.add_argument("--rounds", type=int, default=20)
     parser.add_argument("--quick", action="store_true", help="5 rounds")
+    parser.add_argument(
+        "--modes", choices=("both", *MODES), default="both", help="which click rows to time"
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -254,14 +333,20 @@ def main(argv: list[str] | None = None) -> int:
             source = args.data_dir
         home = clone_data_dir(Path(source), tmp / "home")
         load_before = Path("/proc/loadavg").read_text().strip()
-        out = run(home, rounds)
+        cpu0 = time.process_time()
+        wall0 = time.perf_counter()
+        out, split = run(home, rounds, MODES if args.modes == "both" else (args.modes,))
+        cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
         load_after = Path("/proc/loadavg").read_text().strip()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"load before: {load_before}   after: {load_after}   cores: {os.cpu_count()}")
+    print(f"this process (server + driver): {cpu_s:.1f} s CPU over {wall_s:.1f} s wall")
     print(f"{'what':<14} {'click':<7} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'target':>7}  ok")
     ok = True
     for (what, how), xs in out.items():
+        if not xs and args.modes != "both" and how != args.modes:
+            continue
         if not xs:
             print(f"{what:<14} {how:<7} {0:>3} {'-':>10} {'-':>8} {TARGETS_MS[what]:>7.0f}  -")
             continue
@@ -272,6 +357,12 @@ def main(argv: list[str] | None = None) -> int:
             f"{what:<14} {how:<7} {len(xs):>3} {med:>10.0f} {hi:>8.0f} {TARGETS_MS[what]:>7.0f}  "
             f"{'yes' if good else 'NO'}"
         )
+    print("\nwhere an event row's time goes (medians over its rounds; see SPLIT):")
+    print(f"{'what':<14} {'n':>3} " + " ".join(f"{h:>10}" for h in SPLIT))
+    for what, rows in split.items():
+        if rows:
+            cols = [statistics.median(c) for c in zip(*rows, strict=True)]
+            print(f"{what:<14} {len(rows):>3} " + " ".join(f"{c:>10.0f}" for c in cols))
     return 0 if ok else 1
 
 
