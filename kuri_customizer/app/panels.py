@@ -73,6 +73,13 @@ def option_button(
     return btn
 
 
+def gallery_tile(page: Page, b: Behavior, *, css: bool) -> tuple[str, str | None, str]:
+    """A gallery tile's label, hint and icon HTML (the 128 × 96 preview, ``data-ref``)."""
+    uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref), px=media.GALLERY_PX[0])
+    icon = media.gallery_icon_html(uri, ref=str(b.ref), css=css)
+    return gallery_label(b), detail(b) or None, icon
+
+
 def gallery_label(b: Behavior) -> str:
     """A gallery tile's words: the readable name, and a sound's duration."""
     if b.modality is Modality.AUDITORY and b.duration_s:
@@ -137,7 +144,19 @@ class ExplorePanel(_Panel):
         self.search_btn.on_click(self.page.guard(self._search))
         self.tag.on_update(self.page.guard(self._tag_changed))
         self.buttons: dict[str, Any] = {}
+        """The shown tiles by behavior ref, in the list's order."""
+        self.tiles: list[Any] = []
+        """Every tile added so far, by place (those past the list are hidden)."""
+        self.tile_refs: list[Any] = []
+        """The behavior ref each tile shows (or last showed, when hidden), by place."""
+        self.shown: list[Any] = []
+        """The behavior refs of the shown list, by place."""
         self._showing: Modality | None = None
+
+    def new_box(self) -> None:
+        """Replace the gallery with an empty one (its tiles go with it)."""
+        super().new_box()
+        self.tiles, self.tile_refs, self.buttons, self.shown = [], [], {}, []
 
     def show_modality(self, modality: Modality, *, search: bool) -> None:
         """Switch to ``modality``: its tags, its remembered search, and (re)list the options."""
@@ -170,26 +189,66 @@ class ExplorePanel(_Panel):
         self.render(self.page.session.search(m, self.query.value, tags))
 
     def render(self, options: Any) -> None:
-        """Show ``options`` (an OptionSet already logged as presented)."""
+        """Show ``options`` (an OptionSet already logged as presented).
+
+        The gallery's tiles are kept between lists (one per place in the list): a new list
+        sets the name, hint and preview of the places whose option changed and hides the
+        places it does not fill, all in one atomic update. Removing and re-adding about 100
+        image buttons per list cost the browser most of a search (tiles re-mounted) and the
+        wire a remove and a full create per tile; viser's client does not re-sort on an
+        ``order`` update, so the tiles keep their places and their contents move.
+        """
         behaviors = options.behaviors
         query, tags = self.page.session.queries[self.page.session.modality]
         what = " ".join(
             x for x in (f"“{query}”" if query else "", f"tag {tags[0]}" if tags else "") if x
         )
-        self.count.content = (
-            f"**{len(behaviors)}** options{' for ' + html.escape(what) if what else ''}"
-            + (" — click one to try it." if behaviors else ". Try other words or another tag.")
-        )
-        self.new_box()
-        self.buttons = {}
-        with self.page.client.atomic(), self.box:
+        with self.page.client.atomic():
+            self.count.content = (
+                f"**{len(behaviors)}** options{' for ' + html.escape(what) if what else ''}"
+                + (" — click one to try it." if behaviors else ". Try other words or another tag.")
+            )
+            self.buttons = {}
             for i, b in enumerate(behaviors):
-                btn = option_button(
-                    self.page, b, label=gallery_label(b), order=i, large=True, css=i == 0
-                )
-                btn.on_click(self.page.guard(lambda ref=b.ref: self._try(ref)))
-                self.buttons[str(b.ref)] = btn
+                self.buttons[str(b.ref)] = self._place(i, b)
+            for tile in self.tiles[len(behaviors) :]:
+                if tile.visible:
+                    tile.visible = False
+            self.shown = [b.ref for b in behaviors]
             self.mark_current()
+
+    def _place(self, i: int, b: Behavior) -> Any:
+        """The gallery's tile at place ``i``, showing ``b`` (added on first use)."""
+        if i == len(self.tiles):
+            label, hint, icon = gallery_tile(self.page, b, css=i == 0)
+            with self.box:
+                tile = self.gui.add_button(label, hint=hint, order=i)
+            viser_compat.set_button_icon_html(tile, icon)
+            tile.on_click(self.page.guard(lambda i=i: self._try_place(i)))
+            self.tiles.append(tile)
+            self.tile_refs.append(b.ref)
+            return tile
+        tile = self.tiles[i]
+        if self.tile_refs[i] != b.ref:
+            # (read before set: viser casts every assigned value before it compares)
+            label, hint, icon = gallery_tile(self.page, b, css=i == 0)
+            if tile.label != label:
+                tile.label = label
+            if tile.hint != hint:
+                tile.hint = hint
+            if viser_compat.button_icon_html(tile) != icon:
+                viser_compat.set_button_icon_html(tile, icon)
+            self.tile_refs[i] = b.ref
+        if not tile.visible:
+            tile.visible = True
+        return tile
+
+    def _try_place(self, i: int) -> None:
+        """A click on the tile at place ``i``: try what it shows now (a click sent just
+        before a new list arrived tries the new list's option there; both are logged as
+        presented)."""
+        if i < len(self.shown):
+            self._try(self.shown[i])
 
     def _try(self, ref: Any) -> None:
         self.page.session.try_option(ref, context="search")

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kuri_customizer.app import panels
 from kuri_customizer.app.server import AppServer, is_loopback
 from kuri_customizer.app.viser_compat import button_icon_html
 from kuri_customizer.errors import KuriError
@@ -141,9 +142,11 @@ def test_a_search_that_finds_nothing_does_not_empty_the_next_signal(app):
         page.explore.query.value = "zzzz-no-such-word"
         page.explore._search()
         assert page.explore.buttons == {}  # nothing found: no tile shown
+        assert not any(t.visible for t in page.explore.tiles)
         page._signal_clicked(Signal.SEARCHING)
         shown = page.session.results[Modality.VISUAL].refs
         assert len(shown) == 100 and list(page.explore.buttons) == [str(r) for r in shown]
+        assert all(t.visible for t in page.explore.tiles[:100])
         assert page.explore.query.value == ""  # the search box says what the list is
         # and a reload (a new page of the same user) shows a list too
         c2, again = connect_page(app)
@@ -152,6 +155,35 @@ def test_a_search_that_finds_nothing_does_not_empty_the_next_signal(app):
             assert len(again.explore.buttons) == 100
         finally:
             c2.close()
+    finally:
+        c.close()
+
+
+def test_a_new_list_updates_the_gallery_tiles_in_place(app):
+    c, page = connect_page(app)
+    try:
+        page.open_user("olga")
+        page.explore.show_modality(Modality.VISUAL, search=True)
+        tiles = list(page.explore.tiles)
+        assert len(tiles) == 100
+        types_before = len(c.types)
+        page.explore.query.value = "beep"
+        page.explore._search()
+        shown = page.session.results[Modality.VISUAL].refs
+        assert 0 < len(shown) < 100
+        assert page.explore.tiles == tiles  # the same tiles: none removed or added
+        assert [t.visible for t in tiles] == [i < len(shown) for i in range(100)]
+        for i, ref in enumerate(shown):
+            assert f'data-ref="{ref}"' in (button_icon_html(tiles[i]) or "")
+            assert tiles[i].label.startswith(app.services.behavior(ref).label)
+        wait_for(lambda: len(c.types) > types_before)
+        time.sleep(0.3)
+        sent = c.types[types_before:]
+        assert "GuiRemoveMessage" not in sent and "GuiButtonMessage" not in sent
+        # a click on a tile's place tries the option now shown there
+        page.explore._try_place(1)
+        assert page.session.candidates[page.session.signal][Modality.VISUAL] == shown[1]
+        assert tiles[1].color == panels.CURRENT_COLOR and tiles[0].color is None
     finally:
         c.close()
 
