@@ -114,6 +114,8 @@ class Services:
         self._warming: set[tuple[str, Signal, Modality]] = set()
         self._learn_errors: dict[tuple[str, Signal, Modality], str] = {}
         self._pool: Any = None
+        self._thumbs: dict[BehaviorRef, Path] = {}
+        self._tags: dict[tuple[Modality, str], list[str]] = {}
         self._suggester_factory = suggester_factory
         self.learning = learning
         self.explore_wait_s = 5.0
@@ -193,9 +195,13 @@ class Services:
         )
 
     def tags(self, modality: Modality, *, limit: int = 60) -> list[str]:
-        """The most used tags of a modality, most used first."""
-        pairs = sorted(self.catalog.all_tags(modality), key=lambda p: (-p[1], p[0]))
-        return [tag for tag, _ in pairs[:limit]]
+        """The most used tags of a modality, most used first (kept per library version: a
+        page asks on every signal and modality shown)."""
+        key = (modality, f"{self.catalog.version}/{limit}")
+        if key not in self._tags:
+            pairs = sorted(self.catalog.all_tags(modality), key=lambda p: (-p[1], p[0]))
+            self._tags[key] = [tag for tag, _ in pairs[:limit]]
+        return list(self._tags[key])
 
     def behavior(self, ref: BehaviorRef) -> Behavior:
         """The record of ``ref`` (NotFoundError when unknown)."""
@@ -206,8 +212,15 @@ class Services:
         return self.catalog.load(ref)
 
     def thumbnail_path(self, ref: BehaviorRef) -> Path:
-        """The cached PNG summary of ``ref``."""
-        return Path(self.catalog.thumbnail(ref))
+        """The cached PNG summary of ``ref`` (a built-in's path is kept: a gallery asks for
+        100 at a time, and it changes only when the library is rebuilt, before the server
+        starts)."""
+        path = self._thumbs.get(ref)
+        if path is None:
+            path = Path(self.catalog.thumbnail(ref))
+            if ref.is_builtin:
+                self._thumbs[ref] = path
+        return path
 
     # ------------------------------------------------------------------- store
     def user(self, name: str) -> str:
