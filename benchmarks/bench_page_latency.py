@@ -44,6 +44,7 @@ import shutil
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -77,40 +78,67 @@ REFS_JS = f"([sel, text]) => ({VISIBLE_REFS})(sel, text)"
 
 
 class Wire:
-    """What the server sends one page per measured step: the GUI messages (count, msgpack
-    bytes) queued between the click's arrival at the server and the last of them, and when.
+    """What the server does for one measured step of one page (the benchmark only).
 
-    It wraps the page client's websocket connection (viser's ``queue_message`` and its
-    incoming-message handler, looked up per call) for the benchmark only; scene messages
-    (the robot's joints and chest screen, which stream while a try loops) are counted apart.
+    It wraps the page client's viser connection (``queue_message`` and the incoming-message
+    handler, looked up per call) and the page's callback lock (``Page._lock``, which
+    :meth:`Page.guard` takes around every callback: the wrapper keeps the same lock and
+    notes when the first callback after the click waited for it, got it and let it go).
+    GUI messages count only when the callback's thread queued them: the robot's status line
+    and joint readout, updated 5 times a second from the player while a try loops, are not
+    the step's (they went in ``other``, with the scene's messages).
     """
 
-    def __init__(self, client) -> None:
-        conn = client._websock_connection
-        self.arrived = 0.0
-        self.last_gui = 0.0
-        self.gui: list = []
-        self.scene = 0
+    def __init__(self, page) -> None:
+        conn = page.client._websock_connection
         queue, handle = conn.queue_message, conn._handle_incoming_message
+        wire = self
+        self.start()
 
         def queue_message(message) -> None:
-            if type(message).__name__.startswith("Gui"):
-                self.gui.append(message)
-                self.last_gui = time.perf_counter()
+            if threading.get_ident() == wire.thread and type(message).__name__.startswith("Gui"):
+                wire.gui.append(message)
             else:
-                self.scene += 1
+                wire.other += 1
             queue(message)
 
         async def handle_incoming(client_id, message) -> None:
-            if type(message).__name__.startswith("Gui") and not self.arrived:
-                self.arrived = time.perf_counter()
+            if type(message).__name__.startswith("Gui") and not wire.arrived:
+                wire.arrived = time.perf_counter()
             await handle(client_id, message)
+
+        class Lock:
+            def __init__(self, lock) -> None:
+                self.lock = lock
+                self.depth: dict[int, int] = {}
+
+            def __enter__(self):
+                me = threading.get_ident()
+                t = time.perf_counter()
+                got = self.lock.__enter__()
+                depth = self.depth.get(me, 0)
+                self.depth[me] = depth + 1
+                first = wire.arrived and not wire.thread and depth == 0
+                if first and not threading.current_thread().name.startswith("kuri-"):
+                    wire.thread, wire.called, wire.got = me, t, time.perf_counter()
+                return got
+
+            def __exit__(self, *exc):
+                me = threading.get_ident()
+                self.depth[me] -= 1
+                if me == wire.thread and self.depth[me] == 0 and not wire.done:
+                    wire.done = time.perf_counter()
+                return self.lock.__exit__(*exc)
 
         conn.queue_message = queue_message
         conn._handle_incoming_message = handle_incoming
+        page._lock = Lock(page._lock)
 
     def start(self) -> None:
-        self.arrived, self.last_gui, self.gui, self.scene = 0.0, 0.0, [], 0
+        self.arrived = self.called = self.got = self.done = 0.0
+        self.thread = 0
+        self.gui: list = []
+        self.other = 0
 
     def nbytes(self) -> int:
         import msgspec
@@ -118,11 +146,23 @@ class Wire:
         return sum(len(msgspec.msgpack.encode(m.as_serializable_dict())) for m in self.gui)
 
 
-SPLIT = ("to server", "server py", "to DOM", "server cpu", "gui msgs", "gui kB")
-"""Per step of the ``event`` rows: click dispatched → click at the server (ms), → the last GUI
-message queued (ms, the callbacks' Python), → the DOM shows it (ms: websocket, React,
-layout); the server process's CPU time over the step (ms, all its threads: the robot's
-stream included); GUI messages sent and their msgpack kilobytes."""
+SPLIT = (
+    "to server",
+    "to callback",
+    "lock wait",
+    "callback",
+    "to DOM",
+    "server cpu",
+    "gui msgs",
+    "gui kB",
+)
+"""Per step of the ``event`` rows (ms unless said): click dispatched → click at the server's
+event loop (the browser's main thread runs the click and the websocket send: it is busy
+drawing the 3D view in software while a try loops) → the callback starts (viser's thread
+pool) → it got the page's lock → it returned (the page's Python) → the DOM shows the result
+(websocket, React, layout, and the 10 ms polling); the server process's CPU time over the
+step (all its threads, the robot's stream included); the callback's GUI messages and their
+msgpack kilobytes (before viser's zstd)."""
 
 
 def p95(xs: list[float]) -> float:
@@ -218,7 +258,7 @@ def run(
             # measured with the product's own wait for a signal's ordering (the warm-up above
             # waited longer so that each first list is the learned one)
             services.explore_wait_s = explore_wait_s
-            wire = Wire(server.client)
+            wire = Wire(server)
 
             def begin() -> tuple[float, float]:
                 wire.start()
@@ -227,12 +267,14 @@ def run(
             def record(what: str, how: str, t0: float, c0: float) -> None:
                 t1, c1 = time.perf_counter(), time.process_time()
                 out[what, how].append(1000 * (t1 - t0))
-                if how == "event" and wire.arrived:
+                if how == "event" and wire.arrived and wire.done:
                     split[what].append(
                         (
                             1000 * (wire.arrived - t0),
-                            1000 * max(0.0, wire.last_gui - wire.arrived),
-                            1000 * (t1 - max(wire.last_gui, wire.arrived)),
+                            1000 * (wire.called - wire.arrived),
+                            1000 * (wire.got - wire.called),
+                            1000 * (wire.done - wire.got),
+                            1000 * (t1 - wire.done),
                             1000 * (c1 - c0),
                             float(len(wire.gui)),
                             wire.nbytes() / 1000,
