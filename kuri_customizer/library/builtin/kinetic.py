@@ -22,15 +22,13 @@ import numpy as np
 
 from kuri_customizer.errors import ValidationError
 from kuri_customizer.library.builtin.base import BuiltinEntry
-from kuri_customizer.library.builtin.kinetic_keyframes import (  # noqa: F401 - re-exported
-    _EASINGS,
+from kuri_customizer.library.builtin.kinetic_keyframes import (  # noqa: F401 - and re-exported
     _JOINTS,
     KEYFRAMES_FILE,
     Easing,
     Keyframes,
     Pattern,
     _easing_fn,
-    _fail,
     _study_name,
     load_keyframes,
     readable_name,
