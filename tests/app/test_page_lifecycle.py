@@ -57,7 +57,9 @@ def test_100_pages_in_waves_give_back_memory_and_threads(fresh_home: Path) -> No
     assert len(rows) == 11
     assert rows[5]["rss"] - rows[2]["rss"] <= 100, [round(r["rss"]) for r in rows]
     assert all(r["threads"] <= rows[0]["threads"] for r in rows), [r["threads"] for r in rows]
-    # Executor workers are reused and bounded (how many depends on the load), never per page.
+    # Executor workers are reused and bounded (how many depends on the load), never per page,
+    # and no page leaves an executor of its own behind.
     assert all(r["pool"] <= POOL_LIMIT for r in rows), [r["pool"] for r in rows]
+    assert all(r["pools"] <= rows[0]["pools"] for r in rows), [r["pools"] for r in rows]
     assert rows[-1].get("last_page_ok") == 1.0
     assert rows[-1]["errors"] == 0

@@ -32,17 +32,20 @@ def wait(cond: Any, timeout: float = 60.0) -> None:
         time.sleep(0.01)
 
 
-POOL_LIMIT = min(32, (os.cpu_count() or 1) + 4)
-"""The most workers a ``ThreadPoolExecutor`` made without ``max_workers`` keeps (asyncio's
-default executor, which viser's blocking handlers run on): it starts one more whenever a task
-arrives while every worker is busy, so how many it reaches depends on the machine's load."""
+POOL_LIMIT = 32
+"""The most workers an executor of the app's process keeps: viser runs GUI and scene callbacks
+on its server's ``ThreadPoolExecutor(max_workers=32)`` (``viser/_viser.py``), and asyncio's
+default executor holds at most ``min(32, cpus + 4)``. A pool starts one more worker whenever a
+task arrives while every worker is busy, so how many it reaches depends on the machine's load
+(8 of viser's seen at load 5-9 on 2 cores), never on how many pages came and went."""
 
 
-def thread_counts() -> tuple[int, int]:
-    """(threads other than executor workers, the most workers of any one executor).
+def thread_counts() -> tuple[int, int, int]:
+    """(threads other than executor workers, the most workers of any one executor, executors).
 
     Executor workers are bounded (:data:`POOL_LIMIT`) and reused, so they are counted apart:
-    a page that leaves a thread behind shows in the first number."""
+    a page that leaves a thread behind shows in the first number, a page that leaves an
+    executor behind in the third."""
     pools: collections.Counter[str] = collections.Counter()
     other = 0
     for t in threading.enumerate():
@@ -50,7 +53,7 @@ def thread_counts() -> tuple[int, int]:
             pools[t.name.rpartition("_")[0]] += 1
         else:
             other += 1
-    return other, max(pools.values(), default=0)
+    return other, max(pools.values(), default=0), len(pools)
 
 
 _CONNECT = threading.Lock()
@@ -99,7 +102,7 @@ def run_waves(
     home: Path, pages: int, wave: int, *, learning: bool = True
 ) -> list[dict[str, float]]:
     """``pages`` visits in waves of ``wave`` (after a warm-up wave); one row per wave: ``rss``
-    (MiB), ``threads`` and ``pool`` (:func:`thread_counts`), ``wall`` and ``cpu`` (s),
+    (MiB), ``threads``, ``pool`` and ``pools`` (:func:`thread_counts`), ``wall`` and ``cpu`` (s),
     ``errors`` (failed visits so far); the first row (wave 0) also has ``start`` (threads
     before any page) and the last ``last_page_ok``."""
     from kuri_customizer.app.server import AppServer, release_memory
@@ -120,7 +123,7 @@ def run_waves(
             w.join()
         wait(lambda: not app.pages)
         release_memory()
-        threads0, pool0 = thread_counts()
+        threads0, pool0, pools0 = thread_counts()
         rows.append(
             {
                 "wave": 0,
@@ -128,6 +131,7 @@ def run_waves(
                 "rss": rss_mib(),
                 "threads": threads0,
                 "pool": pool0,
+                "pools": pools0,
                 "start": threads_start,
             }
         )
@@ -149,7 +153,7 @@ def run_waves(
                 wait(lambda: thread_counts()[0] <= threads0, timeout=10.0)
             release_memory()
             done += k
-            threads, pool = thread_counts()
+            threads, pool, pools = thread_counts()
             rows.append(
                 {
                     "wave": n,
@@ -157,6 +161,7 @@ def run_waves(
                     "rss": rss_mib(),
                     "threads": threads,
                     "pool": pool,
+                    "pools": pools,
                     "wall": time.perf_counter() - t0,
                     "cpu": time.process_time() - c0,
                     "errors": float(len(ERRORS)),
