@@ -70,11 +70,17 @@ if TYPE_CHECKING:
 
 ORDERINGS = ("id", "random")
 """Baselines with no suggester: library order and a seeded random order."""
-FIXED = ("tags", "text", "ae", "vae", "default", "fresh", "default+text", "tags+text", "ae+text")
-"""Feature methods that are not refit per fold (``default`` = the app's [ae | tags];
-``fresh`` = the same features as a fresh install sees them: no other users' finals;
+FIXED = ("tags", "text", "ae", "vae", "default", "fresh", "default+text", "tags+text", "ae+text",
+         "fresh+text")  # fmt: skip
+"""Feature methods that are not refit per fold (``default`` = [ae | tags], the app's kinetic
+features until 2026-12-22 and still its visual and auditory ones; ``tags+text`` = the app's
+kinetic features now (:mod:`kuri_customizer.learning.features.textfeatures`);
+``fresh`` = ``default``'s features as a fresh install sees them: no other users' finals;
 ``X+text`` = X's blocks and the ``text`` block side by side, each balanced, so each block
-contributes comparably: ``default+text`` = [ae | tags | text])."""
+contributes comparably: ``default+text`` = [ae | tags | text]; ``fresh+text`` = the
+``tags+text`` features as a fresh install sees them)."""
+FRESH = ("fresh", "fresh+text")
+"""The methods replayed as a fresh install: the replayed person is the store's only user."""
 FOLDED = ("clea", "clea+ae", "clea+vae", "nce", "nce+tags", "nce-sig", "nce-sig+tags")
 """Feature methods trained on the population per fold (the paper's CLEA variants and the
 listwise variants of :mod:`kuri_customizer.learning.features.listwise`)."""
@@ -499,8 +505,9 @@ def method_features(
         if data.attributes is None:
             raise KuriError("oracle features exist only for simulated populations")
         return {None: np.asarray(data.attributes, dtype=np.float64)}, {}
-    if method == "fresh":
-        return method_features(data, "default", None, s, lib=lib, cache=cache, memo=memo)
+    if method in FRESH:
+        same = "default" if method == "fresh" else "tags+text"
+        return method_features(data, same, None, s, lib=lib, cache=cache, memo=memo)
     if method == "default":
         ae, _ = method_features(data, "ae", None, s, lib=lib, cache=cache, memo=memo)
         tags, _ = method_features(data, "tags", None, s, lib=lib, cache=cache, memo=memo)
@@ -736,7 +743,7 @@ def run_find(
                                 rank, basis = float(np.flatnonzero(perm == target)[0] + 1), "random"
                             else:
                                 f = feats_of[(m, fold if (m, fold) in feats_of else None)]
-                                seen = _OwnOnly(store, name) if m == "fresh" else store
+                                seen = _OwnOnly(store, name) if m in FRESH else store
                                 sug = make_suggester(seen, _provider(data.refs, f), user=name,
                                                      seed=s.seed, n_particles=s.n_particles,
                                                      prior=prior)  # fmt: skip

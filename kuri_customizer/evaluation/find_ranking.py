@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer.evaluation.find import (
+    FRESH,
     FindResult,
     _key,
     _OwnOnly,
@@ -148,7 +149,7 @@ def run_ranking_find(
                             perm = np.random.default_rng([s.seed, h]).permutation(n)
                             rank, basis = float(np.flatnonzero(perm == target)[0] + 1), "random"
                         elif m in feats_of:
-                            seen = _OwnOnly(store, name) if m == "fresh" else store
+                            seen = _OwnOnly(store, name) if m in FRESH else store
                             sug = make_suggester(seen, _provider(data.refs, feats_of[m]),
                                                  user=name, seed=s.seed,
                                                  n_particles=s.n_particles, prior=prior)  # fmt: skip

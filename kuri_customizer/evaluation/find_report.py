@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from kuri_customizer import paths
-from kuri_customizer.evaluation.find import FindResult
+from kuri_customizer.evaluation.find import FRESH, FindResult
 
 SUBSETS = ("all", "shown", "never shown")
 
@@ -148,7 +148,7 @@ def tests(
     order = list(dict.fromkeys(r["method"] for r in res.rows))
     best = best_method(res)
     ks = sorted({str(r["k"]) for r in res.rows}, key=_k_order)
-    others = [m for m in order if m not in {best, *refs, "fresh", "oracle"}]
+    others = [m for m in order if m not in {best, *refs, *FRESH, "oracle"}]
     out = []
     for k in ks:
         for a, ref in [(best, r) for r in refs] + [
@@ -158,10 +158,11 @@ def tests(
                 t = paired_test(res, a, ref, k)
                 if t:
                     out.append(t)
-        for base in ("default", "fresh"):  # both defaults vs the orderings with no model
-            if base not in methods or base == best:
+        for base in ("default", *FRESH):  # the defaults vs the orderings with no model
+            if base not in methods:
                 continue
-            for ref in ("id", "random", *(("tags", "text") if base == "default" else ())):
+            also = {"default": ("tags", "text"), "fresh+text": ("fresh",)}.get(base, ())
+            for ref in ("id", "random", *also):
                 if ref in methods:
                     t = paired_test(res, base, ref, k)
                     if t and t not in out:

@@ -137,9 +137,9 @@ def test_text_variants_join_balanced_blocks(kinetic_home: Path) -> None:
         data = FindData("study", Modality.KINETIC, refs, np.zeros((len(refs), 1)), [], {}, [], {})
         s = FindSettings()
         memo = {"text": np.random.default_rng(0).standard_normal((len(refs), 384)) + 3.0}
-        joined, tags, text = (
+        joined, tags, text, fresh = (
             method_features(data, m, None, s, lib=lib, cache=FeatureCache(None), memo=memo)[0][None]
-            for m in ("tags+text", "tags", "text")
+            for m in ("tags+text", "tags", "text", "fresh+text")
         )
     finally:
         lib.close()
@@ -149,6 +149,7 @@ def test_text_variants_join_balanced_blocks(kinetic_home: Path) -> None:
         assert np.allclose(block.mean(axis=0), 0.0, atol=1e-9)
         assert np.mean(np.linalg.norm(block, axis=1)) == pytest.approx(1.0)
     assert np.allclose(joined[:, d:], balanced(text)) and np.allclose(joined[:, :d], balanced(tags))
+    assert np.array_equal(fresh, joined)  # fresh+text: the same features, replayed as fresh
 
 
 def test_quick_cli_writes_the_tables(kinetic_home: Path, tmp_path: Path) -> None:
@@ -291,3 +292,27 @@ def test_every_candidate_is_tested_against_default_tags_and_text() -> None:
         assert {(k, "ae+text", b) for b in ("default", "tags", "text")} <= pairs
     t = next(t for t in out if (t["k"], t["a"], t["b"]) == ("0", "ae+text", "default"))
     assert t["n_people"] == 8 and t["b_better"] == 8 and t["p"] < 0.05
+
+
+def test_fresh_text_is_tested_against_id_random_and_fresh() -> None:
+    """``fresh+text`` (the app's kinetic features as a fresh install): find_tests.csv holds it
+    against id, random and ``fresh`` at every k (the switch's decision rule)."""
+    from kuri_customizer.evaluation.find import FindResult
+    from kuri_customizer.evaluation.find_report import tests
+
+    rng = np.random.default_rng(1)
+    shift = {"id": 900, "random": 800, "tags": 300, "text": 310, "default": 320, "fresh": 500,
+             "tags+text": 200, "fresh+text": 450}  # fmt: skip
+    rows = [
+        {"method": m, "user": f"p{u}", "signal": "idle", "k": k, "rank": float(base + rng.integers(30)),
+         "shown": True, "basis": "population", "n_items": 1000, "draw": 0}
+        for m, base in shift.items() for u in range(8) for k in ("0", "all")
+    ]  # fmt: skip
+    out = tests(FindResult("study", Modality.KINETIC, FindSettings(), rows=rows))
+    pairs = {(t["k"], t["a"], t["b"]) for t in out}
+    for k in ("0", "all"):
+        assert {(k, "fresh+text", b) for b in ("id", "random", "fresh")} <= pairs
+        assert (k, "tags+text", "default") in pairs
+        assert (k, "fresh+text", "default") not in pairs  # not a with-population candidate
+    t = next(t for t in out if (t["k"], t["a"], t["b"]) == ("0", "fresh+text", "fresh"))
+    assert t["a_better"] == 8 and t["p"] < 0.05
