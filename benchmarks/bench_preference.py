@@ -376,7 +376,9 @@ def section_real_refresh(library_home: Path | None, n_events: int) -> None:
     from kuri_customizer.store import Store
 
     home = _library_home(library_home)
-    print("\n## 6. Refresh on the real library (app features [content | tags], prior)")
+    print(
+        "\n## 6. Refresh on the real library (app features: kinetic [tags | text], others [content | tags]; prior)"
+    )
     print(
         f"{'modality':>9} {'p50 ms':>7} {'p95 ms':>7} {'max ms':>7} {'cpu p50':>7} {'cpu p95':>7}"
         f" {'+query p50':>10} {'+query p95':>10} {'cpu p95':>7}"

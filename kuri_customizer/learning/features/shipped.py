@@ -3,6 +3,7 @@
     .venv/bin/python -m kuri_customizer.learning.features.shipped            # remake every file
     .venv/bin/python -m kuri_customizer.learning.features.shipped --check    # compare, write nothing
     .venv/bin/python -m kuri_customizer.learning.features.shipped --words-only   # the word table only
+    .venv/bin/python -m kuri_customizer.learning.features.shipped --text-only    # the kinetic text rows only
 
 Everything here is made by our own code from the **built-in library only** (never from study
 data), deterministically (seed 0, one torch thread):
@@ -15,7 +16,11 @@ data), deterministically (seed 0, one torch thread):
   to;
 - ``shipped/signal_words.npz``: each built-in word's affinity to each signal under the text
   model (:func:`kuri_customizer.learning.preference.priors.word_affinities`), so the signal prior needs
-  the text model only for the words of imported collections.
+  the text model only for the words of imported collections;
+- ``shipped/text.kinetic.npz``: the text block of the app's kinetic features ([tags | text],
+  :mod:`kuri_customizer.learning.features.textfeatures`) for every built-in movement: MiniLM
+  on "name. tags", seeded projection to 32-d (ids, float32 (N, 32)), with the built-in source
+  version, so the built-in library needs no model run.
 
 A shipped file is used only when its versions match the library's (a new built-in recipe
 version or encoder-input version falls back to training at first use, as before).
@@ -43,6 +48,7 @@ from kuri_customizer.learning.features.signal_words import (
     behavior_words,
     word_affinities,
 )
+from kuri_customizer.learning.features.textfeatures import make_text_file, text_file
 from kuri_customizer.library import open_library
 from kuri_customizer.names import BUILTIN, MODALITIES, Modality
 
@@ -53,6 +59,10 @@ SHIPPED_DIR = Path(__file__).resolve().parent / "shipped"
 """Where the shipped files live (package data)."""
 
 WORDS_FILE = SHIPPED_DIR / "signal_words.npz"
+
+TEXT_MODALITIES = (Modality.KINETIC,)
+"""The modalities whose built-in text rows are shipped (the ones whose app features hold a
+text block)."""
 
 
 def model_file(modality: Modality) -> Path:
@@ -247,8 +257,10 @@ def make_files(
     *,
     modalities: Sequence[Modality] = MODALITIES,
     words: bool = True,
+    text: Sequence[Modality] = TEXT_MODALITIES,
 ) -> dict[str, str]:
-    """Train, embed and write the shipped files into ``out_dir``; returns name → digest.
+    """Train, embed and write the shipped files into ``out_dir``; returns name → digest
+    (names: a modality, ``signal_words``, ``text.<modality>`` for each of ``text``).
 
     ``data_dir`` must hold the built-in library only (a fresh one is built when empty).
     """
@@ -278,6 +290,10 @@ def make_files(
             )
             done[m.value] = _digest(data)
             print(f"{m.value}: model {_digest(data)}, features {feats_np.shape}", file=sys.stderr)
+        for m in text:
+            data, rows = make_text_file(lib, m, out_dir)
+            done[f"text.{m.value}"] = _digest(data)
+            print(f"text.{m.value}: {rows.shape}", file=sys.stderr)
     finally:
         lib.close()
     if not words:
@@ -302,6 +318,14 @@ def same_content(a: Path, b: Path, name: str, *, atol: float = 1e-5) -> bool:
         with np.load(path, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
 
+    if name.startswith("text."):
+        m = Modality(name[len("text.") :])
+        x, y = arrays(text_file(m, a)), arrays(text_file(m, b))
+        return (
+            json.loads(str(x["meta"])) == json.loads(str(y["meta"]))
+            and bool(np.array_equal(x["ids"], y["ids"]))
+            and bool(np.allclose(x["feats"], y["feats"], atol=1e-4))
+        )
     if name == "signal_words":
         x, y = arrays(a / WORDS_FILE.name), arrays(b / WORDS_FILE.name)
         mx, my = json.loads(str(x["meta"])), json.loads(str(y["meta"]))
@@ -330,13 +354,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--modality", action="append", default=None, help="only these (repeatable)")
     ap.add_argument("--words-only", action="store_true", help="only the signal word table (no "
                     "training: after a change of the signal vocabulary)")  # fmt: skip
+    ap.add_argument("--text-only", action="store_true", help="only the kinetic text rows (no "
+                    "training: after a change of the built-in names or tags)")  # fmt: skip
     args = ap.parse_args(argv)
     root = args.data_dir or Path(tempfile.mkdtemp(prefix="kuri-shipped-"))
     mods = [Modality(m) for m in args.modality] if args.modality else list(MODALITIES)
-    if args.words_only:
+    text = [m for m in TEXT_MODALITIES if m in mods]
+    if args.words_only or args.text_only:
         mods = []
+        text = [] if args.words_only else list(TEXT_MODALITIES)
     out = Path(tempfile.mkdtemp(prefix="kuri-shipped-out-")) if args.check else args.out
-    made = make_files(root, out, modalities=mods, words=args.modality is None or args.words_only)
+    words = (args.modality is None and not args.text_only) or args.words_only
+    made = make_files(root, out, modalities=mods, words=words, text=text)
     bad = 0
     for name, digest in made.items():
         if not args.check:

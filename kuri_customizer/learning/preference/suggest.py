@@ -19,6 +19,8 @@ item of each ranking.
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -27,9 +29,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from kuri_customizer.errors import NotFoundError, ValidationError
+from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
 from kuri_customizer.learning.features.shipped import default_features
 from kuri_customizer.learning.features.tagfeatures import hybrid_features, modality_records
+from kuri_customizer.learning.features.textfeatures import KINETIC_FEATURES, tags_text_features
 from kuri_customizer.learning.preference.diversity import attribute_groups, diverse_top
 from kuri_customizer.learning.preference.explain import (
     Explanation,
@@ -71,10 +74,41 @@ FeaturesProvider = Callable[[Modality, Signal], tuple[Sequence[BehaviorRef], np.
 """(modality, signal) → (refs in library order, features (N, d)) of the whole library."""
 
 
+ENV_KINETIC = "KURI_KINETIC_FEATURES"
+"""Environment variable naming the app's kinetic features (one of
+:data:`~kuri_customizer.learning.features.textfeatures.KINETIC_FEATURES`; default the first)."""
+
+_NOTICED: set[str] = set()
+"""(data dir, library version)s whose fallback notice was printed in this process."""
+
+
+def kinetic_features_name(name: str | None = None) -> str:
+    """``name``, else ``$KURI_KINETIC_FEATURES``, else ``tags+text``; checked."""
+    name = name or os.environ.get(ENV_KINETIC) or KINETIC_FEATURES[0]
+    if name not in KINETIC_FEATURES:
+        raise ValidationError(
+            f"kinetic features: {name!r} is not one of {', '.join(KINETIC_FEATURES)}"
+        )
+    return name
+
+
 def library_features_provider(
-    data_dir: Path, lib: LibraryReader, *, user: str | None = None, tags: bool = True
+    data_dir: Path,
+    lib: LibraryReader,
+    *,
+    user: str | None = None,
+    tags: bool = True,
+    kinetic: str | None = None,
 ) -> FeaturesProvider:
-    """The app's features: the current encoder's, next to the tags' (by default).
+    """The app's features: [tags | text] for kinetic, the current encoder's next to the
+    tags' for the other modalities (by default).
+
+    Kinetic (``kinetic`` = ``tags+text``, the default, measured on the study's designers:
+    docs/evaluation.md "Defaults, as measured"): :func:`kuri_customizer.learning.features.
+    textfeatures.tags_text_features`, the built-in behaviors' text rows shipped, an imported
+    collection's computed with the text model; without the text model an imported kinetic
+    collection falls back to [content | tags] with a one-line notice on stderr.
+    ``kinetic="ae+tags"`` (or ``$KURI_KINETIC_FEATURES``) keeps [content | tags].
 
     Content features are :func:`kuri_customizer.learning.features.embeddings.library_embeddings` (the
     user's CLEA model once trained, else the population's, else the self-supervised
@@ -83,10 +117,31 @@ def library_features_provider(
     attribute the content features do not separate (a "bell" sound) is still learnable.
     The same array is returned while neither part changes (the Suggester keys on identity).
     """
+    kinetic_name = kinetic_features_name(kinetic)
     memo: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # modality → (content, hybrid)
+    text_memo: dict[
+        str, tuple[Sequence[BehaviorRef], np.ndarray]
+    ] = {}  # lib version → [tags | text]
+    no_text: set[str] = set()  # lib versions whose text block needs the missing text model
 
     def provide(modality: Modality, signal: Signal) -> tuple[Sequence[BehaviorRef], np.ndarray]:
-
+        tkey = f"{modality.value}:{lib.version}"
+        if tags and modality is Modality.KINETIC and kinetic_name == "tags+text":
+            if tkey in text_memo:
+                return text_memo[tkey]
+            if tkey not in no_text:
+                try:
+                    refs_t, both_t = tags_text_features(lib, modality)
+                except KuriError as exc:  # an imported collection and no text model
+                    no_text.add(tkey)
+                    if f"{data_dir}:{tkey}" not in _NOTICED:  # once per data dir and library
+                        _NOTICED.add(f"{data_dir}:{tkey}")
+                        print(f"notice: kinetic features are [ae | tags], not tags+text ({exc})",
+                              file=sys.stderr)  # fmt: skip
+                else:
+                    both_t.setflags(write=False)
+                    text_memo[tkey] = (refs_t, both_t)
+                    return refs_t, both_t
         fast = default_features(data_dir, lib, modality, user=user)  # no torch on a fresh install
         if fast is not None:
             refs, content = fast
@@ -115,16 +170,18 @@ def default_suggester(
     *,
     user: str,
     seed: int = 0,
+    kinetic: str | None = None,
     **options: Any,
 ) -> Suggester:
     """The app's and the CLI's suggester: the library's features
-    (:func:`library_features_provider`), the signal-semantics and population prior
+    (:func:`library_features_provider`; ``kinetic`` names the kinetic set), the
+    signal-semantics and population prior
     (:func:`kuri_customizer.learning.preference.priors.default_prior`) and the library for explanations
     and diversity; ``options`` go to :class:`Suggester`."""
 
     return Suggester(
         store,
-        library_features_provider(data_dir, lib, user=user),
+        library_features_provider(data_dir, lib, user=user, kinetic=kinetic),
         user=user,
         seed=seed,
         prior=default_prior(data_dir, lib),
