@@ -217,7 +217,7 @@ Split = dict[str, list[tuple[float, ...]]]
 
 
 def run(
-    home: Path, rounds: int, modes: tuple[str, ...] = MODES, *, still: bool = False
+    home: Path, rounds: int, modes: tuple[str, ...] = MODES
 ) -> tuple[dict[tuple[str, str], list[float]], Split]:
     from playwright.sync_api import sync_playwright
 
@@ -306,9 +306,6 @@ def run(
                 else:
                     wait(lambda o=output: o.max_joint_change > 1e-3, SLOW_S)
                 record("try", how, t0, c0)
-                if still:  # the robot stops: the 3D view has nothing to draw during the rest
-                    button(page, "Stop").dispatch_event("click")
-                    time.sleep(1.0)
                 # search
                 words = WORDS[m.value]
                 search.fill(words[i % len(words)] if i % 3 else "")
@@ -362,13 +359,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--modes", choices=("both", *MODES), default="both", help="which click rows to time"
     )
-    parser.add_argument(
-        "--robot",
-        choices=("looping", "still"),
-        default="looping",
-        help="still: press Stop after each try, so search, answer and switch are timed "
-        "while the 3D view has nothing to draw (what the software WebGL costs them)",
-    )
     args = parser.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -387,14 +377,12 @@ def main(argv: list[str] | None = None) -> int:
         load_before = Path("/proc/loadavg").read_text().strip()
         cpu0 = time.process_time()
         wall0 = time.perf_counter()
-        modes = MODES if args.modes == "both" else (args.modes,)
-        out, split = run(home, rounds, modes, still=args.robot == "still")
+        out, split = run(home, rounds, MODES if args.modes == "both" else (args.modes,))
         cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
         load_after = Path("/proc/loadavg").read_text().strip()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"load before: {load_before}   after: {load_after}   cores: {os.cpu_count()}")
-    print(f"robot during search, answer and switch: {args.robot}")
     print(f"this process (server + driver): {cpu_s:.1f} s CPU over {wall_s:.1f} s wall")
     print(f"{'what':<14} {'click':<7} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'target':>7}  ok")
     ok = True
