@@ -62,8 +62,8 @@ WORDS = {
     "visual": ["heart", "star", "bell", "clock", "sun", "moon", "face", "arrow"],
     "kinetic": ["look", "shake", "blink", "tilt"],
 }
-"""Search words per modality that find options (a search with none would leave the next
-signal's list empty too: the query is remembered per modality)."""
+"""Search words per modality that find options (a search with none would time nothing: the
+DOM check waits for tiles)."""
 TILES = "button img.kuri-preview"
 """The gallery's previews (a CSS selector: the page's own ``querySelectorAll`` runs it)."""
 QUICK = "button img[data-ref]"
