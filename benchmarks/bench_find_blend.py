@@ -50,7 +50,8 @@ def main() -> None:
 
     torch.set_num_threads(1)
     from kuri_customizer import paths
-    from kuri_customizer.evaluation.find import FindResult, FindSettings, run_find, study_find_data
+    from kuri_customizer.evaluation.find import FindResult, FindSettings, run_find
+    from kuri_customizer.evaluation.find_data import study_find_data
     from kuri_customizer.evaluation.find_report import case_ranks, summarize
     from kuri_customizer.evaluation.find_task import _study_table
     from kuri_customizer.learning.preference import suggest

@@ -41,14 +41,8 @@ def main() -> None:
 
     torch.set_num_threads(1)
     from kuri_customizer import paths
-    from kuri_customizer.evaluation.find import (
-        _provider,
-        log_pieces,
-        make_suggester,
-        mid_rank,
-        simulated_find_data,
-        study_find_data,
-    )
+    from kuri_customizer.evaluation.find import _provider, log_pieces, make_suggester, mid_rank
+    from kuri_customizer.evaluation.find_data import simulated_find_data, study_find_data
     from kuri_customizer.learning.features.inputs import library_inputs
     from kuri_customizer.learning.features.listwise import ListwiseConfig, train_listwise
     from kuri_customizer.library import open_library

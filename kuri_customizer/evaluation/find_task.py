@@ -23,15 +23,13 @@ from kuri_customizer.evaluation.find import (
     FOLDED,
     ORDERINGS,
     FeatureCache,
-    FindData,
     FindResult,
     FindSettings,
     find_prior,
     method_features,
     run_find,
-    simulated_find_data,
-    study_find_data,
 )
+from kuri_customizer.evaluation.find_data import FindData, simulated_find_data, study_find_data
 from kuri_customizer.evaluation.find_ranking import ranking_cases, run_ranking_find
 from kuri_customizer.learning.features.inputs import library_inputs, table_from_data
 from kuri_customizer.learning.study import DEFAULT_COLLECTIONS

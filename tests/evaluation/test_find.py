@@ -10,16 +10,18 @@ import pytest
 
 from kuri_customizer.evaluation.find import (
     FeatureCache,
-    FindData,
     FindSettings,
-    _pieces_for,
-    assign_folds,
     evidence_draws,
     fold_training_sets,
     log_pieces,
     method_features,
     mid_rank,
     run_find,
+)
+from kuri_customizer.evaluation.find_data import (
+    FindData,
+    _pieces_for,
+    assign_folds,
     study_find_data,
 )
 from kuri_customizer.names import BehaviorRef, Modality, Signal

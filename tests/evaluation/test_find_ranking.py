@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kuri_customizer.evaluation.find import FindSettings, study_find_data
+from kuri_customizer.evaluation.find import FindSettings
+from kuri_customizer.evaluation.find_data import study_find_data
 from kuri_customizer.evaluation.find_ranking import PAIR_COUNTS, ranking_cases, run_ranking_find
 from kuri_customizer.names import Modality
 

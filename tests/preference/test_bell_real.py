@@ -66,7 +66,8 @@ def _has_tag(lib, ref: BehaviorRef) -> bool:
 @pytest.fixture(scope="module")
 def scenario(pretrained_copier, tmp_path_factory):
     from kuri_customizer.learning.features.embeddings import default_model
-    from kuri_customizer.learning.preference.suggest import Suggester, library_features_provider
+    from kuri_customizer.learning.preference.providers import library_features_provider
+    from kuri_customizer.learning.preference.suggest import Suggester
     from kuri_customizer.library import open_library
     from kuri_customizer.store import Store
 

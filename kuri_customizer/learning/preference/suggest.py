@@ -1,6 +1,7 @@
 """Ranked, diverse, explained suggestions per user, signal and modality (thin glue).
 
-    from kuri_customizer.learning.preference.suggest import Suggester, library_features_provider
+    from kuri_customizer.learning.preference.providers import library_features_provider
+    from kuri_customizer.learning.preference.suggest import Suggester
     sug = Suggester(store, library_features_provider(data_dir, lib, user="alice"), user="alice", seed=0)
     for s in sug.suggest("idle", "kinetic", top=5):
         print(s.ref, s.score, s.uncertainty, s.explanation.text if s.explanation else "")
@@ -19,20 +20,16 @@ item of each ranking.
 
 from __future__ import annotations
 
-import os
-import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from kuri_customizer.errors import KuriError, NotFoundError, ValidationError
-from kuri_customizer.learning.features.shipped import default_features
-from kuri_customizer.learning.features.tagfeatures import hybrid_features, modality_records
-from kuri_customizer.learning.features.textfeatures import KINETIC_FEATURES, tags_text_features
+from kuri_customizer.errors import NotFoundError, ValidationError
+from kuri_customizer.learning.features.tagfeatures import modality_records
 from kuri_customizer.learning.preference.diversity import attribute_groups, diverse_top
 from kuri_customizer.learning.preference.explain import (
     Explanation,
@@ -40,6 +37,10 @@ from kuri_customizer.learning.preference.explain import (
     shared_aspects,
 )
 from kuri_customizer.learning.preference.priors import default_prior
+from kuri_customizer.learning.preference.providers import (
+    FeaturesProvider,
+    library_features_provider,
+)
 from kuri_customizer.learning.preference.queries import select_query
 from kuri_customizer.learning.preference.rewards._threads import single_blas_thread
 from kuri_customizer.learning.preference.rewards.evidence import (
@@ -69,98 +70,6 @@ from kuri_customizer.names import (
 if TYPE_CHECKING:
     from kuri_customizer.library.protocols import LibraryReader
     from kuri_customizer.store.protocols import EventReads
-
-FeaturesProvider = Callable[[Modality, Signal], tuple[Sequence[BehaviorRef], np.ndarray]]
-"""(modality, signal) → (refs in library order, features (N, d)) of the whole library."""
-
-
-ENV_KINETIC = "KURI_KINETIC_FEATURES"
-"""Environment variable naming the app's kinetic features (one of
-:data:`~kuri_customizer.learning.features.textfeatures.KINETIC_FEATURES`; default the first)."""
-
-_NOTICED: set[str] = set()
-"""(data dir, library version)s whose fallback notice was printed in this process."""
-
-
-def kinetic_features_name(name: str | None = None) -> str:
-    """``name``, else ``$KURI_KINETIC_FEATURES``, else ``tags+text``; checked."""
-    name = name or os.environ.get(ENV_KINETIC) or KINETIC_FEATURES[0]
-    if name not in KINETIC_FEATURES:
-        raise ValidationError(
-            f"kinetic features: {name!r} is not one of {', '.join(KINETIC_FEATURES)}"
-        )
-    return name
-
-
-def library_features_provider(
-    data_dir: Path,
-    lib: LibraryReader,
-    *,
-    user: str | None = None,
-    tags: bool = True,
-    kinetic: str | None = None,
-) -> FeaturesProvider:
-    """The app's features: [tags | text] for kinetic, the current encoder's next to the
-    tags' for the other modalities (by default).
-
-    Kinetic (``kinetic`` = ``tags+text``, the default, measured on the study's designers:
-    docs/evaluation.md "Defaults, as measured"): :func:`kuri_customizer.learning.features.
-    textfeatures.tags_text_features`, the built-in behaviors' text rows shipped, an imported
-    collection's computed with the text model; without the text model an imported kinetic
-    collection falls back to [content | tags] with a one-line notice on stderr.
-    ``kinetic="ae+tags"`` (or ``$KURI_KINETIC_FEATURES``) keeps [content | tags].
-
-    Content features are :func:`kuri_customizer.learning.features.embeddings.library_embeddings` (the
-    user's CLEA model once trained, else the population's, else the self-supervised
-    default). With ``tags`` they are joined by a 32-d latent-semantic embedding of the tags
-    (:func:`kuri_customizer.learning.features.tagfeatures.hybrid_features`), so a preference for an
-    attribute the content features do not separate (a "bell" sound) is still learnable.
-    The same array is returned while neither part changes (the Suggester keys on identity).
-    """
-    kinetic_name = kinetic_features_name(kinetic)
-    memo: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # modality → (content, hybrid)
-    text_memo: dict[
-        str, tuple[Sequence[BehaviorRef], np.ndarray]
-    ] = {}  # lib version → [tags | text]
-    no_text: set[str] = set()  # lib versions whose text block needs the missing text model
-
-    def provide(modality: Modality, signal: Signal) -> tuple[Sequence[BehaviorRef], np.ndarray]:
-        tkey = f"{modality.value}:{lib.version}"
-        if tags and modality is Modality.KINETIC and kinetic_name == "tags+text":
-            if tkey in text_memo:
-                return text_memo[tkey]
-            if tkey not in no_text:
-                try:
-                    refs_t, both_t = tags_text_features(lib, modality)
-                except KuriError as exc:  # an imported collection and no text model
-                    no_text.add(tkey)
-                    if f"{data_dir}:{tkey}" not in _NOTICED:  # once per data dir and library
-                        _NOTICED.add(f"{data_dir}:{tkey}")
-                        print(f"notice: kinetic features are [ae | tags], not tags+text ({exc})",
-                              file=sys.stderr)  # fmt: skip
-                else:
-                    both_t.setflags(write=False)
-                    text_memo[tkey] = (refs_t, both_t)
-                    return refs_t, both_t
-        fast = default_features(data_dir, lib, modality, user=user)  # no torch on a fresh install
-        if fast is not None:
-            refs, content = fast
-        else:
-            from kuri_customizer.learning.features.embeddings import library_embeddings
-
-            refs, content = library_embeddings(data_dir, lib, modality, user=user, signal=signal)
-        if not tags:
-            return refs, content
-
-        key = f"{modality.value}:{lib.version}"
-        hit = memo.get(key)
-        if hit is None or hit[0] is not content:
-            both = hybrid_features(refs, content, lib, modality)
-            both.setflags(write=False)
-            hit = memo[key] = (content, both)
-        return refs, hit[1]
-
-    return provide
 
 
 def default_suggester(
