@@ -30,6 +30,7 @@ from kuri_customizer.evaluation.simulated import (
     simulate_rankings,
 )
 from kuri_customizer.learning.features.data import index_sets, split_by_user
+from kuri_customizer.learning.features.textfeatures import behavior_text
 from kuri_customizer.learning.features.triplets import IndexedSet
 from kuri_customizer.learning.study import (
     DEFAULT_COLLECTIONS,
@@ -85,13 +86,15 @@ def _index_and_split(sets: Sequence[Any], table: Any, *, seed: int) -> tuple[lis
     return train, val, indexed.dropped_refs, indexed.dropped_sets
 
 
-def _library_texts(
+def library_texts(
     lib: LibraryReader, refs: Sequence[BehaviorRef]
 ) -> tuple[list[tuple[str, ...]], list[str]]:
+    """Per ref, its tags and what the text model reads for it
+    (:func:`~kuri_customizer.learning.features.textfeatures.behavior_text`)."""
     tags, texts = [], []
     for b in lib.get_many(refs):
         tags.append(tuple(b.tags))
-        texts.append(f"{b.name}. {', '.join(b.tags)}")
+        texts.append(behavior_text(b.name, b.tags))
     return tags, texts
 
 
@@ -140,7 +143,7 @@ def study_dataset(
                 f"study:{p.pid}", p.signal, modality, pairs, rows[p.favorite], tuple(ex)
             )
         )
-    tags, texts = _library_texts(lib, refs)
+    tags, texts = library_texts(lib, refs)
     return Dataset("study", modality, refs, table.x, tags, texts, train, val, parts,
                    train_users=[s.user for s in train], notes=notes)  # fmt: skip
 
@@ -207,7 +210,7 @@ def simulated_dataset(
             time_of[id(item)] = s.time
     train, val, _ = split_by_user(indexed, val_fraction=0.25, seed=seed)
     times = [time_of[id(t)] for t in train]
-    tags, texts = _library_texts(lib, refs)
+    tags, texts = library_texts(lib, refs)
     return Dataset("simulated", modality, refs, table.x, tags, texts, train, val, parts,
                    train_times=times, train_users=[t.user for t in train], attributes=A,
                    notes=[f"{n_designers} simulated designers x 4 signals, {len(pop.sets)} presented sets; {n_participants} evaluation participants"])  # fmt: skip
@@ -302,7 +305,7 @@ def export_dataset(
                 f"user:{user}", sig, modality, participant_pairs(rows), rows[-1][-1], exemplars
             )
         )
-    tags, texts = _library_texts(lib, list(table.refs))
+    tags, texts = library_texts(lib, list(table.refs))
     return Dataset("export", modality, list(table.refs), table.x, tags, texts, train, [], parts,
                    train_times=train_times, train_users=[s.user for s in train])  # fmt: skip
 

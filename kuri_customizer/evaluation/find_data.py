@@ -20,6 +20,7 @@ import numpy as np
 
 from kuri_customizer.errors import KuriError
 from kuri_customizer.evaluation.attributes import recipe_attributes
+from kuri_customizer.evaluation.datasets import library_texts
 from kuri_customizer.evaluation.simulated import PopulationModel, simulate_population
 from kuri_customizer.learning.study import (
     DEFAULT_COLLECTIONS,
@@ -32,26 +33,6 @@ from kuri_customizer.names import BUILTIN, BehaviorRef, Modality, Signal
 
 if TYPE_CHECKING:
     from kuri_customizer.library.protocols import LibraryReader
-
-ORDERINGS = ("id", "random")
-"""Baselines with no suggester: library order and a seeded random order."""
-FIXED = ("tags", "text", "ae", "vae", "default", "fresh", "default+text", "tags+text", "ae+text",
-         "fresh+text")  # fmt: skip
-"""Feature methods that are not refit per fold (``default`` = [ae | tags], the app's kinetic
-features until 2026-12-22 and still its visual and auditory ones; ``tags+text`` = the app's
-kinetic features now (:mod:`kuri_customizer.learning.features.textfeatures`);
-``fresh`` = ``default``'s features as a fresh install sees them: no other users' finals;
-``X+text`` = X's blocks and the ``text`` block side by side, each balanced, so each block
-contributes comparably: ``default+text`` = [ae | tags | text]; ``fresh+text`` = the
-``tags+text`` features as a fresh install sees them)."""
-FRESH = ("fresh", "fresh+text")
-"""The methods replayed as a fresh install: the replayed person is the store's only user."""
-FOLDED = ("clea", "clea+ae", "clea+vae", "nce", "nce+tags", "nce-sig", "nce-sig+tags")
-"""Feature methods trained on the population per fold (the paper's CLEA variants and the
-listwise variants of :mod:`kuri_customizer.learning.features.listwise`)."""
-ORACLE = ("oracle",)
-"""Simulated populations only: the true attributes."""
-FIND_METHODS = ORDERINGS + FIXED + FOLDED + ORACLE
 
 
 @dataclass(frozen=True)
@@ -216,7 +197,7 @@ def study_find_data(
             cases.append(
                 FindCase(user, sig, modality, target, pieces, shown or shown_in_query_sets)
             )
-    tags, texts = _texts(lib, refs)
+    tags, texts = library_texts(lib, refs)
     notes = [
         f"{len(cases)} designer × signal cases with a final {modality.value} behavior "
         f"({sum(not c.pieces for c in cases)} with no evidence; {sum(not c.shown for c in cases)} "
@@ -290,17 +271,7 @@ def simulated_find_data(
             pieces, shown = _pieces_for(target, lists, answers, known)
             cases.append(FindCase(f"sim:{pid}", sig, modality, target, pieces, shown))
     fold_of = assign_folds([f"sim:{p}" for p in range(1, n_designers + 1)], folds, seed=seed)
-    tags, texts = _texts(lib, refs)
+    tags, texts = library_texts(lib, refs)
     notes = [f"{n_designers} simulated designers x 4 signals; {len(cases)} cases"]
     return FindData("simulated", modality, refs, table.x, cases, finals, sets, fold_of, tags,
                     texts, attributes=A, notes=notes)  # fmt: skip
-
-
-def _texts(
-    lib: LibraryReader, refs: Sequence[BehaviorRef]
-) -> tuple[list[tuple[str, ...]], list[str]]:
-    tags, texts = [], []
-    for b in lib.get_many(refs):
-        tags.append(tuple(b.tags))
-        texts.append(f"{b.name}. {', '.join(b.tags)}")
-    return tags, texts
