@@ -1,9 +1,10 @@
 """The only place the app touches the other layers (library, store, robot, learning, export).
 
 Everything the page needs from below goes through :class:`Services`, so the panels and the
-per-client controller stay free of SQL, math and simulation. The layers that pull heavy
-packages (learning: scipy and torch; the robot's player: mujoco or pybullet; the speaker:
-simpleaudio) are imported inside the methods that use them, so a page opens before they load
+per-client controller stay free of SQL, math and simulation. The suggester (scipy) and the
+background trainer (torch) are imported inside the methods that use them, so a page opens
+before they load; the robot's player and speaker are imported at the top and load their
+heavy packages (mujoco or pybullet, simpleaudio) only when a player or a sound is made
 (docs/architecture.md, "Lazy imports").
 """
 
