@@ -10,7 +10,7 @@ import pytest
 
 from kuri_customizer.app import panels
 from kuri_customizer.app.server import AppServer, is_loopback
-from kuri_customizer.app.viser_compat import button_icon_html
+from kuri_customizer.app.viser_compat import button_icon_html, is_removed
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import JOINT_NEUTRAL
 from kuri_customizer.names import Modality, Signal
@@ -166,6 +166,9 @@ def test_a_new_list_updates_the_gallery_tiles_in_place(app):
         page.explore.show_modality(Modality.VISUAL, search=True)
         tiles = list(page.explore.tiles)
         assert len(tiles) == 100
+        # the first list's 100 tiles reach the client before the window is opened
+        wait_for(lambda: c.types.count("GuiButtonMessage") >= 100)
+        time.sleep(0.3)
         types_before = len(c.types)
         page.explore.query.value = "beep"
         page.explore._search()
@@ -179,7 +182,11 @@ def test_a_new_list_updates_the_gallery_tiles_in_place(app):
         wait_for(lambda: len(c.types) > types_before)
         time.sleep(0.3)
         sent = c.types[types_before:]
-        assert "GuiRemoveMessage" not in sent and "GuiButtonMessage" not in sent
+        assert not any(is_removed(t) for t in tiles)
+        # Removing and re-adding the gallery would send one of each per tile (100); other panels
+        # may add or remove a few meanwhile (e.g. Suggestions, when a learning warm-up ends).
+        assert sent.count("GuiRemoveMessage") < 10, sent.count("GuiRemoveMessage")
+        assert sent.count("GuiButtonMessage") < 10, sent.count("GuiButtonMessage")
         # a click on a tile's place tries the option now shown there
         page.explore._try_place(1)
         assert page.session.candidates[page.session.signal][Modality.VISUAL] == shown[1]
