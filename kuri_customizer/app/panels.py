@@ -63,21 +63,17 @@ def option_button(
     ``large``, a gallery tile: the 128 × 96 preview and the readable name beside it."""
     btn = page.gui.add_button(label or b.label, hint=hint or detail(b) or None, order=order)
     if large:
-        uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref), px=media.GALLERY_PX[0])
-        viser_compat.set_button_icon_html(
-            btn, media.gallery_icon_html(uri, ref=str(b.ref), css=css)
-        )
+        viser_compat.set_button_icon_html(btn, tile_icon(page, b, css=css))
     else:
         uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref))
         viser_compat.set_button_icon_html(btn, media.option_icon_html(uri, ref=str(b.ref)))
     return btn
 
 
-def gallery_tile(page: Page, b: Behavior, *, css: bool) -> tuple[str, str | None, str]:
-    """A gallery tile's label, hint and icon HTML (the 128 × 96 preview, ``data-ref``)."""
+def tile_icon(page: Page, b: Behavior, *, css: bool = True) -> str:
+    """A gallery tile's icon HTML: the 128 × 96 preview, ``data-ref`` naming the behavior."""
     uri = media.thumbnail_uri(page.services.thumbnail_path(b.ref), px=media.GALLERY_PX[0])
-    icon = media.gallery_icon_html(uri, ref=str(b.ref), css=css)
-    return gallery_label(b), detail(b) or None, icon
+    return media.gallery_icon_html(uri, ref=str(b.ref), css=css)
 
 
 def gallery_label(b: Behavior) -> str:
@@ -149,14 +145,14 @@ class ExplorePanel(_Panel):
         """Every tile added so far, by place (those past the list are hidden)."""
         self.tile_refs: list[Any] = []
         """The behavior ref each tile shows (or last showed, when hidden), by place."""
-        self.shown: list[Any] = []
-        """The behavior refs of the shown list, by place."""
+        self.n_shown = 0
+        """How many places the shown list fills (the first ``n_shown`` of :attr:`tile_refs`)."""
         self._showing: Modality | None = None
 
     def new_box(self) -> None:
         """Replace the gallery with an empty one (its tiles go with it)."""
         super().new_box()
-        self.tiles, self.tile_refs, self.buttons, self.shown = [], [], {}, []
+        self.tiles, self.tile_refs, self.buttons, self.n_shown = [], [], {}, 0
 
     def show_modality(self, modality: Modality, *, search: bool) -> None:
         """Switch to ``modality``: its tags, its remembered search, and (re)list the options."""
@@ -214,16 +210,15 @@ class ExplorePanel(_Panel):
             for tile in self.tiles[len(behaviors) :]:
                 if tile.visible:
                     tile.visible = False
-            self.shown = [b.ref for b in behaviors]
+            self.n_shown = len(behaviors)
             self.mark_current()
 
     def _place(self, i: int, b: Behavior) -> Any:
         """The gallery's tile at place ``i``, showing ``b`` (added on first use)."""
         if i == len(self.tiles):
-            label, hint, icon = gallery_tile(self.page, b, css=i == 0)
             with self.box:
-                tile = self.gui.add_button(label, hint=hint, order=i)
-            viser_compat.set_button_icon_html(tile, icon)
+                tile = self.gui.add_button(gallery_label(b), hint=detail(b) or None, order=i)
+            viser_compat.set_button_icon_html(tile, tile_icon(self.page, b, css=i == 0))
             tile.on_click(self.page.guard(lambda i=i: self._try_place(i)))
             self.tiles.append(tile)
             self.tile_refs.append(b.ref)
@@ -231,7 +226,11 @@ class ExplorePanel(_Panel):
         tile = self.tiles[i]
         if self.tile_refs[i] != b.ref:
             # (read before set: viser casts every assigned value before it compares)
-            label, hint, icon = gallery_tile(self.page, b, css=i == 0)
+            label, hint, icon = (
+                gallery_label(b),
+                detail(b) or None,
+                tile_icon(self.page, b, css=i == 0),
+            )
             if tile.label != label:
                 tile.label = label
             if tile.hint != hint:
@@ -247,8 +246,8 @@ class ExplorePanel(_Panel):
         """A click on the tile at place ``i``: try what it shows now (a click sent just
         before a new list arrived tries the new list's option there; both are logged as
         presented)."""
-        if i < len(self.shown):
-            self._try(self.shown[i])
+        if i < self.n_shown:
+            self._try(self.tile_refs[i])
 
     def _try(self, ref: Any) -> None:
         self.page.session.try_option(ref, context="search")
