@@ -31,7 +31,7 @@ from kuri_customizer.learning.features.inputs import (
     encoder_input,
     library_inputs,
 )
-from kuri_customizer.learning.features.tagfeatures import tag_features
+from kuri_customizer.learning.features.tagfeatures import random_projection, tag_features
 from kuri_customizer.names import Modality
 
 if TYPE_CHECKING:
@@ -146,13 +146,6 @@ def subset_inputs(
     np.savez(buf, x=x, refs=np.array(json.dumps([str(r) for r in refs])))
     paths.atomic_write_bytes(path, buf.getvalue())
     return InputTable(modality, tuple(refs), x, lib.version)
-
-
-def random_projection(x: np.ndarray, dim: int, *, seed: int) -> np.ndarray:
-    """Gaussian random projection (N, t) → (N, dim) with entries N(0, 1/dim); seeded."""
-    x = np.asarray(x, dtype=np.float64)
-    g = np.random.default_rng(seed).standard_normal((x.shape[1], dim)) / np.sqrt(dim)
-    return x @ g
 
 
 def tag_method_features(tag_lists: Sequence[Sequence[str]], dim: int, *, seed: int) -> np.ndarray:

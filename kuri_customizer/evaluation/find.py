@@ -43,12 +43,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from kuri_customizer.errors import KuriError
-from kuri_customizer.evaluation.features import TrainSettings, learned_features, random_projection
+from kuri_customizer.evaluation.features import TrainSettings, learned_features
 from kuri_customizer.evaluation.find_data import FindCase, FindData, Piece
 from kuri_customizer.learning.features.data import index_sets, split_by_user
 from kuri_customizer.learning.features.inputs import InputTable
 from kuri_customizer.learning.features.listwise import ListwiseConfig, train_listwise
-from kuri_customizer.learning.features.tagfeatures import balanced, tag_embeddings
+from kuri_customizer.learning.features.tagfeatures import (
+    balanced,
+    random_projection,
+    tag_embeddings,
+)
 from kuri_customizer.learning.features.textmodel import text_embeddings
 from kuri_customizer.learning.preference.priors import SignalPrior
 from kuri_customizer.names import BehaviorRef, Modality, Signal

@@ -36,11 +36,11 @@ from kuri_customizer.evaluation.features import (
     LEARNED,
     TrainSettings,
     learned_features,
-    random_projection,
     subset_inputs,
     tag_method_features,
 )
 from kuri_customizer.evaluation.metrics import time_weights
+from kuri_customizer.learning.features.tagfeatures import random_projection
 from kuri_customizer.learning.features.textmodel import text_embeddings
 from kuri_customizer.learning.study import DEFAULT_COLLECTIONS
 from kuri_customizer.library import open_library

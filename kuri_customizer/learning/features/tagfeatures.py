@@ -125,6 +125,13 @@ def tfidf_bag(tag_lists: Sequence[Sequence[str]], *, min_count: int = 2) -> tupl
     return bag, vocab
 
 
+def random_projection(x: np.ndarray, dim: int, *, seed: int) -> np.ndarray:
+    """Gaussian random projection (N, t) → (N, dim) with entries N(0, 1/dim); seeded."""
+    x = np.asarray(x, dtype=np.float64)
+    g = np.random.default_rng(seed).standard_normal((x.shape[1], dim)) / np.sqrt(dim)
+    return x @ g
+
+
 def randomized_svd_rows(
     x: Any, dim: int, *, rng: np.random.Generator, n_iter: int = 4
 ) -> np.ndarray:

@@ -27,7 +27,12 @@ import numpy as np
 
 from kuri_customizer import paths
 from kuri_customizer.errors import KuriError
-from kuri_customizer.learning.features.tagfeatures import balanced, modality_records, tag_embeddings
+from kuri_customizer.learning.features.tagfeatures import (
+    balanced,
+    modality_records,
+    random_projection,
+    tag_embeddings,
+)
 from kuri_customizer.learning.features.textmodel import text_embeddings
 from kuri_customizer.names import BUILTIN, BehaviorRef, Modality, parse_modality
 
@@ -60,10 +65,10 @@ def behavior_text(name: str, tags: Sequence[str]) -> str:
 
 
 def project(emb: np.ndarray, dim: int = TEXT_DIM, *, seed: int = TEXT_SEED) -> np.ndarray:
-    """Gaussian random projection (N, t) → (N, dim), entries N(0, 1/dim), seeded (row-wise)."""
-    x = np.asarray(emb, dtype=np.float64)
-    g = np.random.default_rng(seed).standard_normal((x.shape[1], dim)) / np.sqrt(dim)
-    return x @ g
+    """The text block's projection of MiniLM rows (N, 384) → (N, dim): the evaluation's
+    :func:`~kuri_customizer.learning.features.tagfeatures.random_projection` at its ``text``
+    settings (dim 32, seed 32)."""
+    return random_projection(emb, dim, seed=seed)
 
 
 def _shipped_rows(modality: Modality, source_version: str | None) -> dict[int, np.ndarray]:
