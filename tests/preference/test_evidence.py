@@ -114,15 +114,22 @@ def test_exploration_is_weighted_and_off_at_zero() -> None:
     assert ExplorationEvidence(tried, np.zeros((0, 3))).factors() == []
 
 
-def test_gradient_matches_finite_differences() -> None:
+@pytest.mark.parametrize("fast", [False, True])
+@pytest.mark.parametrize("groups", ["one option count", "several option counts"])
+def test_gradient_matches_finite_differences(groups: str, fast: bool) -> None:
     rng = np.random.default_rng(1)
     table = FactorTable(6)
     table.extend(factors_of([ChoiceEvidence(rng.standard_normal((3, 6)), i % 3) for i in range(5)]))
-    table.extend(RankingEvidence(rng.standard_normal((5, 6))).factors())
+    if groups == "several option counts":
+        table.extend(RankingEvidence(rng.standard_normal((5, 6))).factors())
     eff = rng.random(table.n_factors)
     w = rng.standard_normal((3, 6)) * 0.3
-    _, g = table.log_probs_and_gradient(w, eff, beta=4.0)
-    assert g is not None
+    lp, g = table.log_probs_and_gradient(w, eff, beta=4.0, fast=fast)
+    assert g is not None and g.dtype == np.float64 and lp.dtype == np.float64
+    # the float32 path (fast) agrees with float64 to float32's resolution
+    np.testing.assert_allclose(
+        lp, table.factor_log_probs(w, beta=4.0), atol=1e-5 if fast else 1e-12
+    )
     num = np.zeros_like(w)
     for j in range(6):
         e = np.zeros(6)
@@ -130,7 +137,7 @@ def test_gradient_matches_finite_differences() -> None:
         hi = table.factor_log_probs(w + e, beta=4.0) @ eff
         lo = table.factor_log_probs(w - e, beta=4.0) @ eff
         num[:, j] = (hi - lo) / 2e-6
-    np.testing.assert_allclose(g, num, atol=1e-5)
+    np.testing.assert_allclose(g, num, atol=1e-4 if fast else 1e-5)
 
 
 @pytest.mark.parametrize(

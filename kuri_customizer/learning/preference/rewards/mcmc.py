@@ -228,8 +228,9 @@ def gaussian_mala_moves(
     """
     eff = effective_weights
     n, d = v.shape
-    # float32 pays for its casts only on big batches (e.g. the gold standard's 2,000 chains)
-    lt = chol.astype(np.float32) if n >= 512 else chol
+    # the preconditioner's products in float32: twice as fast, casts included (it only has
+    # to be the same map for the forward and the backward proposal, and it is)
+    lt = chol.astype(np.float32)
     # whitened coordinates x = L⁻¹ v: the preconditioned proposal is isotropic in x
     x = scipy.linalg.solve_triangular(chol, v.T, lower=True).T
     v = v.copy()
