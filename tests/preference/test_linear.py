@@ -184,3 +184,26 @@ def test_update_at_d128_is_reproducible_and_unchanged_by_the_fused_tempering(
         return model.mean_w
 
     assert np.allclose(run(False), run(True), atol=1e-10)
+
+
+def test_kept_gradient_equals_a_fresh_evaluation(unit_features: UnitFeatures) -> None:
+    """The chains start from the gradient kept from the last moves plus the factors added
+    since (a ranking of 5 and two choices after the moves): it must be the gradient a fresh
+    evaluation of every factor gives, tempered weights included."""
+    feats, w_true = unit_features(300, 16, seed=8)
+    rng = np.random.default_rng(9)
+    model = LinearBayesReward(16, n_particles=192, rng=np.random.default_rng(10))
+    for ev in simulate_choices(feats, w_true, 30, rng):
+        model.update(ev)
+    assert model._grad is not None and model.n_resamples > 0
+    model.update(RankingEvidence(feats[:5]))
+    for ev in simulate_choices(feats, w_true, 2, rng):
+        model.update(ev)
+    idx = np.arange(0, model.n_particles, 3)
+    for temper in (1.0, 0.4):
+        eff = model._table.weights.copy()
+        eff[-3:] *= temper
+        kept = model._start_gradient(idx, eff)
+        _, fresh = model._table.log_probs_and_gradient(model.samples[idx], eff, beta=model.beta)
+        assert kept is not None and fresh is not None
+        np.testing.assert_allclose(kept, fresh, rtol=1e-4, atol=1e-4)

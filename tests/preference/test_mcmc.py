@@ -48,7 +48,7 @@ def test_gradient_in_gaussian_coordinates_matches_finite_differences() -> None:
     table.extend(factors_of([ChoiceEvidence(rng.standard_normal((3, d)), i % 3) for i in range(6)]))
     v = rng.standard_normal((3, d)) * 1.3
     eff = table.weights
-    _, _, _, g = _target_v(v, table, eff, 3.0, fast=False)
+    _, _, _, g, _ = _target_v(v, table, eff, 3.0, fast=False)
     num = np.zeros_like(v)
     for j in range(d):
         e = np.zeros(d)

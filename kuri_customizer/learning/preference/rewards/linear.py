@@ -114,6 +114,11 @@ class LinearBayesReward:
         self._logw = np.zeros(self.n_particles)
         self._table = FactorTable(self.dim)
         self._lp = np.zeros((self.n_particles, 0))
+        # the log-likelihood's gradient in w at each particle, under the factor weights
+        # ``_grad_eff`` (the last moves' target): the next chains start from it plus the
+        # gradient of the factors whose weight changed since, instead of evaluating all
+        self._grad: np.ndarray | None = None
+        self._grad_eff = np.zeros(0)
         self._scale = 0.5
         self.n_resamples = 0
         """How many resample-move steps ran so far."""
@@ -260,13 +265,32 @@ class LinearBayesReward:
                 hi = mid
         return max(lo, current + 1e-6 * (1.0 - current)) if lo > current else hi
 
+    def _start_gradient(self, idx: np.ndarray, eff: np.ndarray) -> np.ndarray | None:
+        """The log-likelihood's gradient in w at particles ``idx`` under weights ``eff``,
+        from the kept one plus the factors whose weight changed (None: evaluate afresh)."""
+        if self._grad is None or self._grad_eff.shape[0] > eff.shape[0]:
+            return None
+        delta = eff.copy()
+        delta[: self._grad_eff.shape[0]] -= self._grad_eff
+        changed = np.flatnonzero(delta)
+        if changed.size == 0:
+            return self._grad[idx]
+        if changed.size > max(8, eff.shape[0] // 4):
+            return None
+        part = FactorTable(self.dim)
+        part.extend([self._table.factors[i] for i in changed])
+        _, g = part.log_probs_and_gradient(self._w[idx], delta[changed], beta=self.beta, fast=True)
+        assert g is not None
+        return self._grad[idx] + g
+
     def _resample_move(self, effective_weights: np.ndarray, *, waste_free: bool = True) -> None:
         chol = proposal_factor(self._v, self.weights)
         p = self.chain_length if waste_free else 1
         n_chains = -(-self.n_particles // p)
         idx = _systematic_resample(self.weights, self._rng, n_chains)
         self._logw = np.zeros(self.n_particles)
-        v, w, lp, stats = gaussian_mala_moves(
+        g0 = self._start_gradient(idx, effective_weights)
+        v, w, lp, g, stats = gaussian_mala_moves(
             self._v[idx],
             self._table,
             effective_weights,
@@ -276,6 +300,7 @@ class LinearBayesReward:
             n_moves=p - 1 if p > 1 else self.n_moves,
             rng=self._rng,
             keep_path=p > 1,
+            start=None if g0 is None else (self._w[idx], self._lp[idx], g0),
         )
         # waste-free: the chains' states, start included, are the new particles (the last
         # states of a few chains are dropped when N is not a multiple of the chain length)
@@ -284,6 +309,7 @@ class LinearBayesReward:
             w[: self.n_particles],
             lp[: self.n_particles],
         )
+        self._grad, self._grad_eff = g[: self.n_particles], effective_weights.copy()
         self.last_accept_rate = stats.accept_rate
         self._scale = float(
             np.clip(self._scale * np.exp(2.0 * (stats.accept_rate - MALA_TARGET_ACCEPT)), 1e-4, 4.0)

@@ -125,7 +125,7 @@ def gold_standard_alignment(
     with single_blas_thread():
         chol = proposal_factor(v)
         for _ in range(max(1, burn_in // 10)):
-            v, _, _, st = gaussian_mala_moves(
+            v, _, _, _, st = gaussian_mala_moves(
                 v, table, eff, beta=beta, chol=chol, step=step, n_moves=10, rng=rng
             )
             step = float(
@@ -133,7 +133,7 @@ def gold_standard_alignment(
             )
             chol = proposal_factor(v)
         for t in range(n_steps):
-            v, w, _, st = gaussian_mala_moves(
+            v, w, _, _, st = gaussian_mala_moves(
                 v, table, eff, beta=beta, chol=chol, step=step, n_moves=1, rng=rng
             )
             total += st.accept_rate
@@ -180,20 +180,29 @@ def _radius_derivative(r: np.ndarray, s: np.ndarray, d: int) -> np.ndarray:
     return (r / d) * np.exp(np.minimum(log_pdf - log_p, 700.0))
 
 
-def _target_v(
-    v: np.ndarray, table: FactorTable, eff: np.ndarray, beta: float, *, fast: bool = True
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(w, per-factor log-probs, log target, gradient in v) of N(0, I)·L(w(v))."""
-    w, r, s = ball_from_gaussian(v)
-    lp, g = table.log_probs_and_gradient(w, eff, beta=beta, fast=fast)
-    assert g is not None
+def _in_v(
+    v: np.ndarray, r: np.ndarray, s: np.ndarray, lp: np.ndarray, g: np.ndarray, eff: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(log target, gradient in v) of N(0, I)·L(w(v)) from the log-likelihood's per-factor
+    log-probs ``lp`` and gradient ``g`` with respect to w at w(v) (r = |w|, s = |v|)."""
     # chain rule through w = (r(s)/s)·v, s = |v|: ∇_v = a·g + b·v with a = r/s and
     # b = (r'(s) − a)(g·v)/s² − 1 (the −1 is the N(0, I) prior's gradient)
     a = r / s
     b = (_radius_derivative(r, s, v.shape[1]) - a) * (np.einsum("ij,ij->i", g, v) / (s * s)) - 1.0
     grad = a[:, None] * g + b[:, None] * v
-    logt = lp @ eff - 0.5 * np.einsum("ij,ij->i", v, v)
-    return w, lp, logt, grad
+    logt = lp @ eff - 0.5 * (s * s)
+    return logt, grad
+
+
+def _target_v(
+    v: np.ndarray, table: FactorTable, eff: np.ndarray, beta: float, *, fast: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(w, per-factor log-probs, log target, gradient in v, gradient in w) of N(0, I)·L(w(v))."""
+    w, r, s = ball_from_gaussian(v)
+    lp, g = table.log_probs_and_gradient(w, eff, beta=beta, fast=fast)
+    assert g is not None
+    logt, grad = _in_v(v, r, s, lp, g, eff)
+    return w, lp, logt, grad, g
 
 
 def gaussian_mala_moves(
@@ -207,7 +216,8 @@ def gaussian_mala_moves(
     n_moves: int,
     rng: np.random.Generator,
     keep_path: bool = False,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, MoveStats]:
+    start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, MoveStats]:
     """Preconditioned MALA in the Gaussian coordinates v of the ball (see above).
 
     Args:
@@ -221,10 +231,14 @@ def gaussian_mala_moves(
         rng: randomness.
         keep_path: return every state of every chain, start included (for waste-free SMC),
             instead of only the last: arrays of (n_moves + 1)·S rows, state-major.
+        start: (w, per-factor log-probs, log-likelihood gradient in w) of ``v`` under
+            ``effective_weights``, when the caller knows them (one evaluation of every
+            factor fewer); computed when None.
 
     Returns:
-        (v, w = ball_from_gaussian(v), per-factor log-probs (S, F), stats), with
-        (n_moves + 1)·S rows when ``keep_path``.
+        (v, w = ball_from_gaussian(v), per-factor log-probs (S, F), log-likelihood gradient
+        in w (S, d) under ``effective_weights``, stats), with (n_moves + 1)·S rows when
+        ``keep_path``.
     """
     eff = effective_weights
     n, d = v.shape
@@ -234,7 +248,12 @@ def gaussian_mala_moves(
     # whitened coordinates x = L⁻¹ v: the preconditioned proposal is isotropic in x
     x = scipy.linalg.solve_triangular(chol, v.T, lower=True).T
     v = v.copy()
-    w, lp, logt, grad = _target_v(v, table, eff, beta)
+    if start is None:
+        w, lp, logt, grad, g = _target_v(v, table, eff, beta)
+    else:
+        w, lp, g = (np.array(a, dtype=np.float64) for a in start)
+        s = np.maximum(np.sqrt(np.einsum("ij,ij->i", v, v)), 1e-300)
+        logt, grad = _in_v(v, np.sqrt(np.einsum("ij,ij->i", w, w)), s, lp, g, eff)
     gx = (grad.astype(lt.dtype, copy=False) @ lt).astype(np.float64, copy=False)  # ∇_x = Lᵀ∇_v
     sq, half = np.sqrt(step), 0.5 * step
     accepted = 0
@@ -242,13 +261,14 @@ def gaussian_mala_moves(
     path_v = np.empty((n_states, n, d))
     path_w = np.empty((n_states, n, d))
     path_lp = np.empty((n_states, n, lp.shape[1]))
+    path_g = np.empty((n_states, n, d))
     for t in range(n_moves):
         if keep_path:
-            path_v[t], path_w[t], path_lp[t] = v, w, lp
+            path_v[t], path_w[t], path_lp[t], path_g[t] = v, w, lp, g
         z = rng.standard_normal(x.shape)
         x_p = x + half * gx + sq * z
         v_p = (x_p.astype(lt.dtype, copy=False) @ lt.T).astype(np.float64, copy=False)
-        w_p, lp_p, logt_p, grad_p = _target_v(v_p, table, eff, beta)
+        w_p, lp_p, logt_p, grad_p, g_p = _target_v(v_p, table, eff, beta)
         gx_p = (grad_p.astype(lt.dtype, copy=False) @ lt).astype(np.float64, copy=False)
         back = x - x_p
         back -= half * gx_p
@@ -257,22 +277,24 @@ def gaussian_mala_moves(
             2.0 * step
         )
         ok = np.log(rng.random(n)) < log_alpha
-        x[ok], v[ok], w[ok], lp[ok], logt[ok], gx[ok] = (
+        x[ok], v[ok], w[ok], lp[ok], logt[ok], gx[ok], g[ok] = (
             x_p[ok],
             v_p[ok],
             w_p[ok],
             lp_p[ok],
             logt_p[ok],
             gx_p[ok],
+            g_p[ok],
         )
         accepted += int(ok.sum())
     stats = MoveStats(accepted / max(1, n_moves * n), n_moves)
     if keep_path:
-        path_v[-1], path_w[-1], path_lp[-1] = v, w, lp
+        path_v[-1], path_w[-1], path_lp[-1], path_g[-1] = v, w, lp, g
         return (
             path_v.reshape(-1, d),
             path_w.reshape(-1, d),
             path_lp.reshape(n_states * n, -1),
+            path_g.reshape(-1, d),
             stats,
         )
-    return v, w, lp, stats
+    return v, w, lp, g, stats
