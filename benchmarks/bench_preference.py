@@ -22,6 +22,9 @@ Sections (medians over seeds; times are wall-clock per call, one BLAS thread):
 7. A search's order: ``tiebreak`` (default) vs ``blend``, for a simulated user who prefers a
    timbre and searches a kind of sound: in the top 10, the share with the preferred timbre and
    the share that is the searched kind.
+8. (not in the default run: ``--sections 8``) Cheaper SMC schedules at d = 128 against the
+   gold standard: the shipped one, resampling at ESS < .3 N instead of .5 N, and tempering to
+   ESS .2 N; CPU per update, updates with two or more resample-moves, and ours / gold.
 """
 
 from __future__ import annotations
@@ -441,6 +444,64 @@ def section_search_order(library_home: Path | None, n_answers: int) -> None:
         lib.close()
 
 
+class _TemperTo(LinearBayesReward):
+    """The shipped posterior, but each tempering step goes as far as ESS = ``frac``·N (the
+    resampling threshold stays ``ess_threshold``): fewer tempered rounds, more degenerate
+    resampling."""
+
+    frac = 0.2
+
+    def _next_temper(self, ll_new: np.ndarray, current: float) -> float:
+        saved, self.ess_threshold = self.ess_threshold, self.frac
+        try:
+            return super()._next_temper(ll_new, current)
+        finally:
+            self.ess_threshold = saved
+
+
+def section_schedules(seeds: list[int], gold_cfg: dict[str, int]) -> None:
+    print("\n## 8. Cheaper SMC schedules at d = 128 (100 answers; ours / gold at the end)")
+    print(f"{'user':>9} {'seed':>4} {'schedule':>22} {'ours/gold':>9} {'cpu mean':>8} "
+          f"{'cpu max':>7} {'2+ moves':>8}")  # fmt: skip
+    schedules: list[tuple[str, type[LinearBayesReward], dict]] = [
+        ("shipped (ESS .5)", LinearBayesReward, {}),
+        ("resample at ESS .3", LinearBayesReward, {"ess_threshold": 0.3}),
+        ("temper to ESS .2", _TemperTo, {}),
+    ]
+    ratios: dict[str, list[float]] = {}
+    for noisy in (False, True):
+        for seed in seeds:
+            gold = float("nan")
+            for name, cls, kw in schedules:
+                rng = np.random.default_rng(seed)
+                feats = unit_rows(rng, 2000, 128)
+                w_true = unit_rows(rng, 1, 128)[0]
+                model = cls(128, rng=np.random.default_rng(seed + 1000), beta=BETA, **kw)
+                table = FactorTable(128)
+                cpu, moves = [], []
+                for _ in range(100):
+                    idx = rng.choice(2000, 3, replace=False)
+                    c = answer(feats[idx] @ w_true, rng, noisy)
+                    ev = ChoiceEvidence(feats[idx], None if c == 3 else c)
+                    table.extend(factors_of(ev))
+                    before, c0 = model.n_resamples, time.process_time()
+                    model.update(ev)
+                    cpu.append((time.process_time() - c0) * 1e3)
+                    moves.append(model.n_resamples - before)
+                if np.isnan(gold):
+                    gold = gold_standard_alignment(
+                        table, w_true, beta=BETA, rng=np.random.default_rng(seed + 3000), **gold_cfg
+                    ).alignment
+                ratio = model.alignment(w_true) / gold
+                ratios.setdefault(name, []).append(ratio)
+                print(f"{'noisy' if noisy else 'noiseless':>9} {seed:>4} {name:>22} {ratio:9.3f} "
+                      f"{np.mean(cpu):8.2f} {np.max(cpu):7.1f} {sum(m >= 2 for m in moves):>8}")  # fmt: skip
+    for name, r in ratios.items():
+        print(
+            f"  {name}: ours/gold mean {np.mean(r):.3f} (min {np.min(r):.3f}, max {np.max(r):.3f})"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one seed, smaller gold standard")
@@ -481,6 +542,8 @@ def main() -> None:
             section_real_refresh(args.library_home, 20 if args.quick else 40)
         if "7" in args.sections:
             section_search_order(args.library_home, 10)
+        if "8" in args.sections:
+            section_schedules(seeds, gold)
     load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else "?"
     print(f"\ntotal {time.time() - t0:.0f} s; load average at the end {load}")
 
