@@ -61,11 +61,21 @@ def suggest_cmd(
     ] = None,
     top: Annotated[int, typer.Option("--top", "-k", help="Suggestions per modality.")] = 5,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the posterior sampler.")] = 0,
+    kinetic_features: Annotated[
+        str | None,
+        typer.Option(
+            "--kinetic-features",
+            help="Kinetic features to rank on: tags+text (default) or ae+tags "
+            "(default: $KURI_KINETIC_FEATURES, else tags+text).",
+        ),
+    ] = None,
     data_dir: DataDirOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Print the suggestions."""
     from kuri_customizer.errors import KuriError
+    from kuri_customizer.learning.features.textfeatures import KINETIC_FEATURES
+    from kuri_customizer.learning.preference.providers import kinetic_features_name
     from kuri_customizer.learning.preference.suggest import default_suggester
     from kuri_customizer.library import open_library
     from kuri_customizer.store import Store
@@ -74,12 +84,18 @@ def suggest_cmd(
         raise ValidationError(f"--top: expected 1..100, got {top}")
     sig = parse_signal(signal, field="--signal")
     mods = [parse_modality(modality, field="--modality")] if modality else list(MODALITIES)
+    if kinetic_features is not None and kinetic_features not in KINETIC_FEATURES:
+        raise ValidationError(
+            f"--kinetic-features: expected one of {', '.join(KINETIC_FEATURES)}, "
+            f"got {kinetic_features!r}"
+        )
+    kinetic = kinetic_features_name(kinetic_features)
     root = resolve_data_dir(data_dir)
     store = Store.open(root)
     try:
         store.user(user, create=False)
         lib = open_library(root, build=True, progress=False)
-        sug = default_suggester(store, root, lib, user=user, seed=seed)
+        sug = default_suggester(store, root, lib, user=user, seed=seed, kinetic=kinetic)
 
         def name(ref: Any) -> str:
             try:

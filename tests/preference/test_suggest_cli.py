@@ -44,6 +44,10 @@ def test_bad_signal_and_top_are_rejected(
         == 2
     )
     assert "--top" in capsys.readouterr().err
+    bad_features = ["suggest", "--user", "a", "--signal", "idle", "--kinetic-features", "pca"]
+    assert main([*bad_features, "--data-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--kinetic-features" in err and "tags+text" in err
 
 
 def test_json_keeps_refs_and_text_prints_names(
@@ -83,6 +87,12 @@ def test_json_keeps_refs_and_text_prints_names(
         lib.close()
     assert code == 0 and "kinetic (evidence: 1)" in text and f"1. {name}" in text
     assert "kinetic:" not in text  # names, not refs
+    # the other kinetic feature set, by flag: a valid ranking of its own
+    code = main([*args, "-m", "kinetic", "--kinetic-features", "ae+tags", "--json",
+                 "--data-dir", str(fresh_home)])  # fmt: skip
+    other = json.loads(capsys.readouterr().out)["modalities"]["kinetic"]["suggestions"]
+    assert code == 0 and len(other) == 3
+    assert all(BehaviorRef.parse(s["ref"]).modality.value == "kinetic" for s in other)
 
 
 def test_fresh_install_top_ten_differs_between_idle_and_searching(

@@ -46,10 +46,11 @@ _NOTICED: set[str] = set()
 
 def kinetic_features_name(name: str | None = None) -> str:
     """``name``, else ``$KURI_KINETIC_FEATURES``, else ``tags+text``; checked."""
+    source = "kinetic features" if name else f"${ENV_KINETIC}"
     name = name or os.environ.get(ENV_KINETIC) or KINETIC_FEATURES[0]
     if name not in KINETIC_FEATURES:
         raise ValidationError(
-            f"kinetic features: {name!r} is not one of {', '.join(KINETIC_FEATURES)}"
+            f"{source}: expected one of {', '.join(KINETIC_FEATURES)}, got {name!r}"
         )
     return name
 
