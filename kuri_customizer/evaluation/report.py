@@ -472,6 +472,10 @@ def merge_results(folders: list[Path]) -> EvalResults:
     The merged wall time is the span from the earliest start to the latest end (runs side by
     side overlap; never their sum), NaN when a run lacks its times; CPU time is the sum.
 
+    A method is taken from the first run that has it: simulated runs all add ``oracle``, and
+    method subsets may overlap, so later copies of a method's rows (the same numbers again,
+    or another run's) are left out rather than counted twice.
+
     Raises:
         KuriError: a folder without ``results.json``.
     """
@@ -515,7 +519,9 @@ def merge_results(folders: list[Path]) -> EvalResults:
                       "cpu_seconds": d.get("cpu_seconds")} for f, d in zip(folders, loaded, strict=True)],
     )  # fmt: skip
     by_key: dict[tuple[str, str, str], ModalityResult] = {}
-    for d in loaded:
+    owner: dict[tuple[tuple[str, str, str], Any], int] = {}
+    """(part, method) → the run its rows are taken from (the first that has it)."""
+    for i, d in enumerate(loaded):
         out.skipped += [s for s in d["skipped"] if s not in out.skipped]
         for p in d["parts"]:
             proto = p.get("protocol", "default")
@@ -527,7 +533,9 @@ def merge_results(folders: list[Path]) -> EvalResults:
                 out.parts.append(by_key[key])
             mr = by_key[key]
             for name in ("rows", "curves", "noise", "training", "weighting"):
-                getattr(mr, name).extend(p[name])
+                getattr(mr, name).extend(
+                    r for r in p[name] if owner.setdefault((key, r.get("method")), i) == i
+                )
             mr.favorite_pairs.update(p.get("favorite_pairs", {}))
             mr.notes += [n for n in p["notes"] if n not in mr.notes]
     return out

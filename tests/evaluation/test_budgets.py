@@ -96,6 +96,10 @@ def test_merged_wall_time_is_the_span_not_the_sum(kinetic_home: Path, tmp_path: 
                      tmp_path / name)  # fmt: skip
     merged = merge_results([tmp_path / "a", tmp_path / "b"])
     assert merged.seconds == pytest.approx(720.0)
+    # both runs hold tags and the simulated runs' oracle: each method's rows count once
+    for got, ran in zip(merged.parts, res.parts, strict=True):
+        assert len(got.rows) == len(ran.rows) and len(got.curves) == len(ran.curves)
+        assert {r["method"] for r in got.rows} == {"tags", "oracle"}
     write_report(merged, tmp_path / "m")
     md = (tmp_path / "m" / "report.md").read_text()
     assert "Run time: 12.0 min wall" in md and "20.0 min" not in md
