@@ -30,7 +30,7 @@ import numpy as np
 
 from kuri_customizer import paths
 from kuri_customizer.errors import KuriError
-from kuri_customizer.evaluation.features import TrainSettings
+from kuri_customizer.evaluation.features import ALL_METHODS, TrainSettings
 from kuri_customizer.evaluation.metrics import paired_tests, posthoc_tests, rm_anova
 from kuri_customizer.evaluation.runner import EvalResults, EvalSettings, ModalityResult
 from kuri_customizer.names import parse_modality
@@ -520,7 +520,12 @@ def merge_results(folders: list[Path]) -> EvalResults:
     )  # fmt: skip
     by_key: dict[tuple[str, str, str], ModalityResult] = {}
     owner: dict[tuple[tuple[str, str, str], Any], int] = {}
-    """(part, method) → the run its rows are taken from (the first that has it)."""
+    """(part, method) → the run its rows are taken from (the first with results of it)."""
+    for i, d in enumerate(loaded):
+        for p in d["parts"]:
+            key = (p["population"], p["modality"], p.get("protocol", "default"))
+            for r in p["rows"]:
+                owner.setdefault((key, r["method"]), i)
     for i, d in enumerate(loaded):
         out.skipped += [s for s in d["skipped"] if s not in out.skipped]
         for p in d["parts"]:
@@ -538,4 +543,8 @@ def merge_results(folders: list[Path]) -> EvalResults:
                 )
             mr.favorite_pairs.update(p.get("favorite_pairs", {}))
             mr.notes += [n for n in p["notes"] if n not in mr.notes]
+    # tables list methods in the order of their rows: the usual order, not the runs'
+    order = {m: i for i, m in enumerate(dict.fromkeys((*ALL_METHODS, *methods)))}
+    for mr in out.parts:
+        mr.rows.sort(key=lambda r: order.get(r["method"], len(order)))
     return out

@@ -100,6 +100,11 @@ def test_merged_wall_time_is_the_span_not_the_sum(kinetic_home: Path, tmp_path: 
     for got, ran in zip(merged.parts, res.parts, strict=True):
         assert len(got.rows) == len(ran.rows) and len(got.curves) == len(ran.curves)
         assert {r["method"] for r in got.rows} == {"tags", "oracle"}
+    # merged the other way round, the tables still list the methods in the usual order
+    write_report(replace(res, parts=[replace(p, rows=[r for r in p.rows if r["method"] == "oracle"])
+                                     for p in res.parts]), tmp_path / "o")  # fmt: skip
+    reordered = merge_results([tmp_path / "o", tmp_path / "a"])
+    assert list(dict.fromkeys(r["method"] for r in reordered.parts[0].rows)) == ["tags", "oracle"]
     write_report(merged, tmp_path / "m")
     md = (tmp_path / "m" / "report.md").read_text()
     assert "Run time: 12.0 min wall" in md and "20.0 min" not in md
