@@ -55,7 +55,8 @@ def test_tiny_simulated_run_writes_every_output(kinetic_home: Path, tmp_path: Pa
     from kuri_customizer.evaluation.report import merge_results
 
     merged = merge_results([tmp_path / "out", tmp_path / "out"])
-    assert len(merged.parts) == 1 and len(merged.parts[0].rows) == 2 * len(part.rows)
+    # the same run twice: each method's rows count once, not twice
+    assert len(merged.parts) == 1 and len(merged.parts[0].rows) == len(part.rows)
     assert merged.settings.methods == TINY.methods
     # curves start at the prior and have n_queries + 1 points
     q = sorted({int(r["query"]) for r in csv.DictReader((tmp_path / "out" / "curves.csv").open())})
