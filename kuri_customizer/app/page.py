@@ -95,7 +95,7 @@ class Page:
             if event is not None and getattr(event, "client", None) is None:
                 return
             try:
-                with self._lock:
+                with self._lock, self._held():
                     fn()
             except KuriError as exc:
                 self.notify(str(exc), error=True)
@@ -104,6 +104,10 @@ class Page:
                 self.notify(f"{type(exc).__name__}: {exc}", error=True)
 
         return run
+
+    def _held(self) -> contextlib.AbstractContextManager[None]:
+        """The robot's scene held while a callback runs (``SceneOutput.hold``)."""
+        return self.output.hold() if self.output is not None else contextlib.nullcontext()
 
     def notify(self, message: str, *, error: bool = False) -> None:
         """Show a short notification on this page."""
@@ -230,6 +234,14 @@ class Page:
             self.camera_btn.on_click(self.guard(self._reset_camera))
             with self.robot_folder, gui.add_folder("Advanced", expand_by_default=False):
                 self.joints_md = gui.add_markdown("Head joints: not moving.")
+                self.shadows_cb = gui.add_checkbox(
+                    "Shadows",
+                    initial_value=self.scene.shadows if self.scene is not None else False,
+                    hint="Shadows under the robot: off by default, because a browser "
+                    "without a GPU draws each frame about twice as slowly with them.",
+                    disabled=self.scene is None,
+                )
+            self.shadows_cb.on_update(self.guard(self._shadows_changed))
             self.screen_btn.on_click(self.guard(self._look_at_screen))
 
             # The activities get their own panel on the left, so the options and the robot
@@ -249,6 +261,10 @@ class Page:
             self._set_enabled(False)
         if self.default_user:
             self.guard(lambda: self.open_user(self.default_user or "", unfinished=True))()
+
+    def _shadows_changed(self) -> None:
+        if self.scene is not None:
+            self.scene.set_shadows(self.shadows_cb.value)
 
     def _set_enabled(self, on: bool) -> None:
         """Show the signal, robot and activity panels only once a profile is open."""

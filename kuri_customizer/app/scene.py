@@ -5,9 +5,10 @@ Everything here uses the per-client handles (``client.scene``), so each page has
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypedDict
 
@@ -27,6 +28,11 @@ SCREEN_MAX_HZ = 8.0
 """Chest-screen image updates per second sent to a page, at most."""
 SCREEN_VIEW_M = 0.22
 """Distance of the "look at the screen" camera from the screen's centre."""
+SHADOWS = False
+"""Whether the scene's lights cast shadows when a page opens. Off: a browser that draws in
+software (no GPU, as headless Chromium here) paints a shadowed frame of this scene in about
+twice the time (≈ 200 vs 100 ms), and while a try loops the page's clicks and updates wait
+behind those frames. The "Advanced" fold has a switch."""
 
 
 class ScreenFrame(TypedDict):
@@ -82,14 +88,24 @@ class RobotScene:
         client: The viser ``ClientHandle`` whose scene this is.
         urdf: Path of the Kuri URDF.
         screen_pose: Where the chest screen is (``Services.robot_model``).
+        shadows: Whether the lights cast shadows (see ``SHADOWS``).
     """
 
-    def __init__(self, client: ClientHandle, *, urdf: Path, screen_pose: ScreenFrame) -> None:
+    def __init__(
+        self,
+        client: ClientHandle,
+        *,
+        urdf: Path,
+        screen_pose: ScreenFrame,
+        shadows: bool = SHADOWS,
+    ) -> None:
         from viser.extras import ViserUrdf
 
         self.client = client
         scene = client.scene
         scene.set_up_direction("+z")
+        self.shadows = bool(shadows)
+        scene.configure_default_lights(enabled=True, cast_shadow=self.shadows)
         scene.add_grid(
             "/floor",
             width=3.0,
@@ -125,6 +141,11 @@ class RobotScene:
         self.set_joints(JOINT_NEUTRAL)
         self.frames_shown = 0
         self.reset_camera()
+
+    def set_shadows(self, on: bool) -> None:
+        """Let the lights cast shadows (``on``) or not, in this client's scene."""
+        self.shadows = bool(on)
+        self.client.scene.configure_default_lights(enabled=True, cast_shadow=self.shadows)
 
     def reset_camera(self) -> None:
         """Frame Kuri with this client's camera."""
@@ -190,12 +211,42 @@ class SceneOutput:
         self._last_frame = 0.0
         self._play_id = 0
         self._lock = threading.Lock()
+        self._holds = 0
+        self._released = False
+        self.held_updates = 0
+        """Scene updates (joint ticks, screen frames) not sent because a hold was on."""
         self.max_joint_change = 0.0
         """Largest |executed − neutral| seen in the current playback, radians."""
 
-    def on_start(self, info: dict) -> None:
-        """A playback begins."""
+    @contextlib.contextmanager
+    def hold(self) -> Iterator[None]:
+        """Hold the robot's scene updates while a page callback runs.
+
+        viser's browser applies a batch of messages that holds any scene update only before
+        drawing a frame, and a browser drawing in software takes ~100 ms a frame: with the
+        robot streaming, the callback's GUI updates wait behind frames. Held, they go in
+        batches of their own, applied at once (the robot skips the ticks of the callback's
+        ~0.1 s and goes on from where the player is). A callback that starts a playback
+        releases the hold at once: its first frame is the answer to the click.
+        """
         with self._lock:
+            self._holds += 1
+            if self._holds == 1:
+                self._released = False
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._holds -= 1
+
+    def _holding(self) -> bool:
+        with self._lock:
+            return self._holds > 0 and not self._released
+
+    def on_start(self, info: dict) -> None:
+        """A playback begins (and any hold ends)."""
+        with self._lock:
+            self._released = True
             self._label = str(info.get("label") or info.get("title") or "")
             self.max_joint_change = 0.0
         self._set_audio_html("")
@@ -204,10 +255,13 @@ class SceneOutput:
         self._on_status(f"▶ Playing {self._label}".strip())
 
     def on_joints(self, t: float, commanded: np.ndarray, executed: np.ndarray) -> None:
-        """Move the head to the executed joints."""
-        self.scene.set_joints(executed)
-        change = float(np.max(np.abs(np.asarray(executed) - JOINT_NEUTRAL)))
-        self.max_joint_change = max(self.max_joint_change, change)
+        """Move the head to the executed joints (unless held: the next tick's pose goes)."""
+        if self._holding():
+            self.held_updates += 1
+        else:
+            self.scene.set_joints(executed)
+            change = float(np.max(np.abs(np.asarray(executed) - JOINT_NEUTRAL)))
+            self.max_joint_change = max(self.max_joint_change, change)
         now = time.monotonic()
         if now - self._last_status >= 0.2:
             self._last_status = now
@@ -224,6 +278,9 @@ class SceneOutput:
         each image slower than they come would otherwise show none while a try loops)."""
         now = time.monotonic()
         if now - self._last_frame < 1.0 / SCREEN_MAX_HZ:
+            return
+        if self._holding():
+            self.held_updates += 1
             return
         self._last_frame = now
         self.scene.show_frame(frame)

@@ -302,3 +302,65 @@ def test_library_progress_is_shown_until_the_panels_can_be_built(fake_services):
         c.close()
     finally:
         server.stop()
+
+
+def test_a_page_draws_without_shadows_until_asked(app):
+    """Shadows double a software-drawn frame: a new page's lights cast none; the Advanced
+    fold's switch turns them on and off again, in that page's scene only."""
+    c = Client(f"ws://127.0.0.1:{app.port}", keep={"EnableLightsMessage"})
+    before = set(app.pages)
+    new = wait_for(lambda: set(app.pages) - before)
+    page = app.pages[next(iter(new))]
+    wait_for(lambda: page.built)
+    other, page2 = connect_page(app)
+    try:
+        wait_for(lambda: c.kept)
+        assert [(m["enabled"], m["cast_shadow"]) for m in c.kept] == [(True, False)]
+        assert page.scene is not None and page.shadows_cb.value is False
+        c.set_value(page.shadows_cb, True)
+        wait_for(lambda: len(c.kept) == 2)
+        assert c.kept[-1]["cast_shadow"] is True and page.scene.shadows
+        assert page2.scene is not None and not page2.scene.shadows  # the other page's
+        c.set_value(page.shadows_cb, False)
+        wait_for(lambda: len(c.kept) == 3)
+        assert c.kept[-1]["cast_shadow"] is False
+    finally:
+        c.close()
+        other.close()
+
+
+def test_a_callback_holds_the_robot_stream_and_a_playback_releases_it(app):
+    """While a page callback runs, the robot's joint ticks and screen frames are not sent, so
+    the callback's GUI updates reach the browser in batches of their own; a callback that
+    starts a playback is not held (its first frame answers the click)."""
+    c, page = connect_page(app)
+    out, scene = page.output, page.scene
+    assert out is not None and scene is not None
+    q1, q2 = JOINT_NEUTRAL + 0.2, JOINT_NEUTRAL - 0.1
+    frame = np.full((8, 8, 3), 200, np.uint8)
+    try:
+        seen = []
+
+        def callback() -> None:
+            out.on_joints(0.0, q1, q1)  # the player ticks while the callback runs
+            out.on_frame(0.0, 0, frame)
+            seen.append((scene.joints.copy(), scene.frames_shown))
+
+        n0 = scene.frames_shown
+        page.guard(callback)()
+        assert np.allclose(seen[0][0], JOINT_NEUTRAL) and seen[0][1] == n0
+        assert out.held_updates == 2
+        out.on_joints(0.1, q1, q1)  # after it: the next tick goes
+        assert np.allclose(scene.joints, q1)
+
+        def try_it() -> None:
+            out.on_start({"label": "a try"})  # a playback begins: the hold ends
+            out.on_joints(0.0, q2, q2)
+            out.on_frame(0.0, 0, frame)
+            seen.append((scene.joints.copy(), scene.frames_shown))
+
+        page.guard(try_it)()
+        assert np.allclose(seen[1][0], q2) and seen[1][1] == n0 + 1
+        assert out.held_updates == 2
+    finally:
+        c.close()
