@@ -25,9 +25,14 @@ Each step is timed two ways, alternating by pairs of rounds (the same load for b
   checked every 10 ms: the page's own latency, without the browser's frame rate.
 
 Headless Chromium draws the 3D view in software (SwiftShader) on this machine's CPU: while a
-try streams the chest screen, it paints about 2 frames a second at load 7 (26 idle), so
-``click()``'s two-frame stability wait alone costs seconds. A browser with a GPU paints at the
+try loops it draws frame after frame, about 10 a second near idle (100 ms each;
+``bench_page_frames.py``), fewer under load, so ``click()``'s two-frame stability wait alone
+costs most of a second. A browser with a GPU paints at the
 display's rate; the ``event`` rows are the closer estimate of what a person waits there.
+
+With ``--robot stopped`` the robot is stopped (the page's **Stop**) after each try, so
+search, answer and switch are timed with a still 3D view (nothing to draw between frames);
+the default keeps the try looping while they are timed, as a person who tries and goes on.
 
 A step that takes more than ``SLOW_S`` stops the run and prints every thread's stack.
 
@@ -217,7 +222,7 @@ Split = dict[str, list[tuple[float, ...]]]
 
 
 def run(
-    home: Path, rounds: int, modes: tuple[str, ...] = MODES
+    home: Path, rounds: int, modes: tuple[str, ...] = MODES, robot: str = "looping"
 ) -> tuple[dict[tuple[str, str], list[float]], Split]:
     from playwright.sync_api import sync_playwright
 
@@ -308,6 +313,11 @@ def run(
                 else:
                     wait(lambda o=output: o.max_joint_change > 1e-3, SLOW_S)
                 record("try", how, t0, c0)
+                if robot == "stopped":
+                    button(page, "Stop").click()
+                    player = server.session.player
+                    wait(lambda p=player: p is None or not p.is_playing, SLOW_S)
+                    time.sleep(0.3)  # the last frames drawn
                 # search
                 words = WORDS[m.value]
                 search.fill(words[i % len(words)] if i % 3 else "")
@@ -361,6 +371,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--modes", choices=("both", *MODES), default="both", help="which click rows to time"
     )
+    parser.add_argument(
+        "--robot",
+        choices=("looping", "stopped"),
+        default="looping",
+        help="keep each try looping while the next steps are timed, or stop it first",
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -379,11 +395,14 @@ def main(argv: list[str] | None = None) -> int:
         load_before = Path("/proc/loadavg").read_text().strip()
         cpu0 = time.process_time()
         wall0 = time.perf_counter()
-        out, split = run(home, rounds, MODES if args.modes == "both" else (args.modes,))
+        out, split = run(
+            home, rounds, MODES if args.modes == "both" else (args.modes,), robot=args.robot
+        )
         cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
         load_after = Path("/proc/loadavg").read_text().strip()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    print(f"robot: {args.robot}   rounds: {rounds}")
     print(f"load before: {load_before}   after: {load_after}   cores: {os.cpu_count()}")
     print(f"this process (server + driver): {cpu_s:.1f} s CPU over {wall_s:.1f} s wall")
     print(f"{'what':<14} {'click':<7} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'target':>7}  ok")
