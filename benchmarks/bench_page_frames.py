@@ -36,7 +36,13 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_page_latency import CHROMIUM_ARGS, TILES, VISIBLE_REFS, button  # noqa: E402
+from bench_page_latency import (  # noqa: E402
+    CHROMIUM_ARGS,
+    TILES,
+    VISIBLE_REFS,
+    button,
+    open_profile,
+)
 
 MEASURE_JS = """async (ms) => {
   let frames = 0, busy = 0;
@@ -82,15 +88,7 @@ def run(home: Path, seconds: float, repeats: int) -> dict[tuple[str, str], list[
         assert app.wait_library(900), services.status
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
-            tab = browser.new_page(viewport={"width": 1400, "height": 900})
-            tab.set_default_timeout(120_000)
-            tab.goto(app.url)
-            button(tab, "Open profile").wait_for()
-            tab.locator("label", has_text="New profile name").locator(
-                "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]"
-            ).locator("input").first.fill("frames")
-            button(tab, "Open profile").click()
-            tab.wait_for_function(f"() => ({VISIBLE_REFS})('{TILES}', '').length > 0")
+            tab = open_profile(browser, app.url, "frames")
             page = next(p for p in app.pages.values() if p.session.user == "frames")
             idle = tab.evaluate(MEASURE_JS, int(1000 * seconds))
             out["nothing playing", "default (no shadows)"] = [idle]

@@ -190,6 +190,21 @@ def button(page, name: str):
     return page.get_by_role("button", name=name, exact=True).first
 
 
+def open_profile(browser, url: str, user: str):
+    """A new 1400 × 900 tab of the app at ``url`` with the new profile ``user`` open and its
+    gallery shown."""
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.set_default_timeout(120_000)
+    page.goto(url)
+    button(page, "Open profile").wait_for()
+    page.locator("label", has_text="New profile name").locator(
+        "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]"
+    ).locator("input").first.fill(user)
+    button(page, "Open profile").click()
+    page.wait_for_function(f"() => ({VISIBLE_REFS})('{TILES}', '').length > 0")
+    return page
+
+
 def refs(page, selector: str, text: str = "") -> str:
     return page.evaluate(REFS_JS, [selector, text])
 
@@ -243,15 +258,7 @@ def run(
         assert app.wait_library(900), services.status
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1400, "height": 900})
-            page.set_default_timeout(120_000)
-            page.goto(app.url)
-            button(page, "Open profile").wait_for()
-            page.locator("label", has_text="New profile name").locator(
-                "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]"
-            ).locator("input").first.fill("bench")
-            button(page, "Open profile").click()
-            page.wait_for_function(f"() => ({VISIBLE_REFS})('{TILES}', '').length > 0")
+            page = open_profile(browser, app.url, "bench")
             server = next(p for p in app.pages.values() if p.session.user == "bench")
             store = services.store
             assert store is not None
