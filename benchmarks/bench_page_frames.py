@@ -63,13 +63,13 @@ MEASURE_JS = """async (ms) => {
 LIGHTINGS = ("default (no shadows)", "shadows on", "no environment map")
 
 
-def light(page, client, lighting: str) -> None:
-    """Put ``lighting`` on the server page ``page`` (its viser client ``client``)."""
+def light(page, lighting: str) -> None:
+    """Put ``lighting`` on the server page ``page``'s scene."""
     page.scene.set_shadows(lighting == "shadows on")
     if lighting == "no environment map":
-        client.scene.configure_environment_map(None)
+        page.client.scene.configure_environment_map(None)
     else:
-        client.scene.configure_environment_map()  # viser's default map
+        page.client.scene.configure_environment_map()  # viser's default map
 
 
 def run(home: Path, seconds: float, repeats: int) -> dict[tuple[str, str], list[dict]]:
@@ -103,13 +103,13 @@ def run(home: Path, seconds: float, repeats: int) -> dict[tuple[str, str], list[
                 time.sleep(2.0)
                 for _ in range(repeats):
                     for lighting in LIGHTINGS:
-                        light(page, page.client, lighting)
+                        light(page, lighting)
                         time.sleep(1.5)  # the new lighting's first frames (shaders compiled)
                         key = (f"{modality} try looping", lighting)
                         out.setdefault(key, []).append(
                             tab.evaluate(MEASURE_JS, int(1000 * seconds))
                         )
-                light(page, page.client, LIGHTINGS[0])
+                light(page, LIGHTINGS[0])
             browser.close()
     finally:
         app.stop()
