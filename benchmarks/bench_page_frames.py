@@ -18,8 +18,9 @@ lighting measures over ``--seconds``, in the page:
   browser's "long tasks").
 
 Lightings: the page's default (viser's default lights without shadows, the environment map),
-with shadows (the **Shadows** switch of the page's Advanced fold), and without the environment
-map (not offered by the page: the robot then looks grey and flat; shown for what it would buy).
+with shadows (the **Shadows** switch of the page's Advanced fold), the robot in **Simple
+shading** (the fold's other switch: viser's toon material), and without the environment map
+(not offered by the page: the robot then looks grey and flat; shown for what it would buy).
 Each lighting is measured ``--repeats`` times in turn. The load (``/proc/loadavg``) is printed:
 the numbers mean something on a quiet machine only.
 """
@@ -60,12 +61,13 @@ MEASURE_JS = """async (ms) => {
 }"""
 """JS: frames per second, long-task share and median frame interval over ``ms``."""
 
-LIGHTINGS = ("default (no shadows)", "shadows on", "no environment map")
+LIGHTINGS = ("default (no shadows)", "shadows on", "simple shading", "no environment map")
 
 
 def light(page, lighting: str) -> None:
     """Put ``lighting`` on the server page ``page``'s scene."""
     page.scene.set_shadows(lighting == "shadows on")
+    page.scene.set_simple_shading(lighting == "simple shading")
     if lighting == "no environment map":
         page.client.scene.configure_environment_map(None)
     else:

@@ -34,6 +34,9 @@ With ``--robot stopped`` the robot is stopped (the page's **Stop**) after each t
 search, answer and switch are timed with a still 3D view (nothing to draw between frames);
 the default keeps the try looping while they are timed, as a person who tries and goes on.
 
+With ``--shading simple`` the page draws the robot with its **Simple shading** (Robot →
+Advanced; viser's toon material, about half a software-drawn frame) instead of its full look.
+
 A step that takes more than ``SLOW_S`` stops the run and prints every thread's stack.
 
 Targets (issue 14): try ≤ 250 ms p95, search ≤ 500 ms, answer ≤ 500 ms, switch ≤ 1 s. The
@@ -237,7 +240,11 @@ Split = dict[str, list[tuple[float, ...]]]
 
 
 def run(
-    home: Path, rounds: int, modes: tuple[str, ...] = MODES, robot: str = "looping"
+    home: Path,
+    rounds: int,
+    modes: tuple[str, ...] = MODES,
+    robot: str = "looping",
+    shading: str = "full",
 ) -> tuple[dict[tuple[str, str], list[float]], Split]:
     from playwright.sync_api import sync_playwright
 
@@ -263,6 +270,13 @@ def run(
             store = services.store
             assert store is not None
             wait(lambda: server.session.player is not None)
+            if shading == "simple":  # as the Advanced fold's switch does
+
+                def simple() -> None:
+                    server.session.set_display("simple_shading", True)
+                    server._show_display()
+
+                server.guard(simple)()
             # warm every signal's ordering once (a fresh install's first lists)
             for s in SIGNALS[1:] + SIGNALS[:1]:
                 before = refs(page, TILES)
@@ -384,6 +398,12 @@ def main(argv: list[str] | None = None) -> int:
         default="looping",
         help="keep each try looping while the next steps are timed, or stop it first",
     )
+    parser.add_argument(
+        "--shading",
+        choices=("full", "simple"),
+        default="full",
+        help="the robot's full look, or the page's Simple shading",
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -403,13 +423,17 @@ def main(argv: list[str] | None = None) -> int:
         cpu0 = time.process_time()
         wall0 = time.perf_counter()
         out, split = run(
-            home, rounds, MODES if args.modes == "both" else (args.modes,), robot=args.robot
+            home,
+            rounds,
+            MODES if args.modes == "both" else (args.modes,),
+            robot=args.robot,
+            shading=args.shading,
         )
         cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
         load_after = Path("/proc/loadavg").read_text().strip()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print(f"robot: {args.robot}   rounds: {rounds}")
+    print(f"robot: {args.robot}   shading: {args.shading}   rounds: {rounds}")
     print(f"load before: {load_before}   after: {load_after}   cores: {os.cpu_count()}")
     print(f"this process (server + driver): {cpu_s:.1f} s CPU over {wall_s:.1f} s wall")
     print(f"{'what':<14} {'click':<7} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'target':>7}  ok")

@@ -241,7 +241,16 @@ class Page:
                     "without a GPU draws each frame about twice as slowly with them.",
                     disabled=self.scene is None,
                 )
+                self.shading_cb = gui.add_checkbox(
+                    "Simple shading",
+                    initial_value=self.scene.simple_shading if self.scene is not None else False,
+                    hint="Draw the robot with flat, cartoon-like shading: a browser without "
+                    "a GPU draws it about twice as fast, so the page answers sooner while "
+                    "the robot moves. Remembered with your profile, as Shadows is.",
+                    disabled=self.scene is None,
+                )
             self.shadows_cb.on_update(self.guard(self._shadows_changed))
+            self.shading_cb.on_update(self.guard(self._shading_changed))
             self.screen_btn.on_click(self.guard(self._look_at_screen))
 
             # The activities get their own panel on the left, so the options and the robot
@@ -263,8 +272,24 @@ class Page:
             self.guard(lambda: self.open_user(self.default_user or "", unfinished=True))()
 
     def _shadows_changed(self) -> None:
+        self.session.set_display("shadows", self.shadows_cb.value)
+        self._show_display()
+
+    def _shading_changed(self) -> None:
+        self.session.set_display("simple_shading", self.shading_cb.value)
+        self._show_display()
+
+    def _show_display(self) -> None:
+        """Put the profile's display switches on this page's scene and checkboxes."""
+        display = self.session.display
         if self.scene is not None:
-            self.scene.set_shadows(self.shadows_cb.value)
+            if self.scene.shadows != display["shadows"]:
+                self.scene.set_shadows(display["shadows"])
+            self.scene.set_simple_shading(display["simple_shading"])
+        if self.shadows_cb.value != display["shadows"]:
+            self.shadows_cb.value = display["shadows"]
+        if self.shading_cb.value != display["simple_shading"]:
+            self.shading_cb.value = display["simple_shading"]
 
     def _set_enabled(self, on: bool) -> None:
         """Show the signal, robot and activity panels only once a profile is open."""
@@ -293,6 +318,7 @@ class Page:
             self.who_dd.value = user
         self.who_name.value = ""
         self.who_md.content = f"Designing as **{html.escape(user)}**."
+        self._show_display()
         self._set_enabled(True)
         self.refresh_signal()
         self.explore.show_modality(self.session.modality, search=True)

@@ -10,7 +10,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypedDict
+from typing import TYPE_CHECKING, Any, Literal, TypedDict
 
 import numpy as np
 
@@ -33,6 +33,14 @@ SHADOWS = False
 software (no GPU, as headless Chromium here) paints a shadowed frame of this scene in about
 twice the time (≈ 200 vs 100 ms), and while a try loops the page's clicks and updates wait
 behind those frames. The "Advanced" fold has a switch."""
+SIMPLE_SHADING = False
+"""Whether the robot is drawn with flat cartoon shading (viser's ``toon5`` material) when a
+page opens, instead of its lit, physically based look. A browser that draws in software
+paints such a frame in about half the time (≈ 50 vs 100 ms here,
+``benchmarks/bench_page_frames.py``); the robot then looks banded and greyer, so it is a
+switch of the "Advanced" fold, off by default."""
+SIMPLE_MATERIAL: Literal["toon3", "toon5"] = "toon5"
+"""viser's material of the simple shading (five tones: the smoothest of its toon ramps)."""
 
 
 class ScreenFrame(TypedDict):
@@ -89,6 +97,7 @@ class RobotScene:
         urdf: Path of the Kuri URDF.
         screen_pose: Where the chest screen is (``Services.robot_model``).
         shadows: Whether the lights cast shadows (see ``SHADOWS``).
+        simple_shading: Whether the robot is drawn with flat shading (``SIMPLE_SHADING``).
     """
 
     def __init__(
@@ -98,6 +107,7 @@ class RobotScene:
         urdf: Path,
         screen_pose: ScreenFrame,
         shadows: bool = SHADOWS,
+        simple_shading: bool = SIMPLE_SHADING,
     ) -> None:
         from viser.extras import ViserUrdf
 
@@ -118,6 +128,11 @@ class RobotScene:
         )
         self.urdf = ViserUrdf(client, Path(urdf), root_node_name="/kuri")
         _drop_shadowed_frames(self.urdf)
+        self.simple_shading = False
+        # (scene name, trimesh posed in its link frame) of each robot mesh, as first added
+        self._visuals = [(h.name, mesh) for h, mesh in viser_compat.urdf_visuals(self.urdf)]
+        if simple_shading:
+            self.set_simple_shading(True)
         names = list(self.urdf.get_actuated_joint_names())
         self._index = [names.index(n) if n in names else -1 for n in JOINT_NAMES]
         self._cfg = np.zeros(len(names))
@@ -146,6 +161,32 @@ class RobotScene:
         """Let the lights cast shadows (``on``) or not, in this client's scene."""
         self.shadows = bool(on)
         self.client.scene.configure_default_lights(enabled=True, cast_shadow=self.shadows)
+
+    def set_simple_shading(self, on: bool) -> None:
+        """Draw the robot's meshes with flat shading (``on``) or their full look, in this
+        client's scene: each mesh is replaced under its own name (its pose follows its
+        joint frame, so a playing head goes on moving)."""
+        on = bool(on)
+        if on == self.simple_shading:
+            return
+        scene = self.client.scene
+        handles: list[Any] = []
+        for name, mesh in self._visuals:
+            if on:
+                rgb = np.asarray(mesh.visual.main_color[:3], dtype=int)
+                handles.append(
+                    scene.add_mesh_simple(
+                        name,
+                        np.asarray(mesh.vertices, dtype=np.float32),
+                        np.asarray(mesh.faces, dtype=np.uint32),
+                        color=(int(rgb[0]), int(rgb[1]), int(rgb[2])),
+                        material=SIMPLE_MATERIAL,
+                    )
+                )
+            else:
+                handles.append(scene.add_mesh_trimesh(name, mesh))
+        viser_compat.set_urdf_meshes(self.urdf, handles)
+        self.simple_shading = on
 
     def reset_camera(self) -> None:
         """Frame Kuri with this client's camera."""

@@ -13,6 +13,7 @@ import zlib
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from kuri_customizer.app.scene import SHADOWS, SIMPLE_SHADING
 from kuri_customizer.app.services import Services
 from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.library.records import Behavior
@@ -32,6 +33,9 @@ if TYPE_CHECKING:
 
 RANK_SIZE = 5
 """Options in one ranking."""
+DISPLAY_DEFAULTS: dict[str, bool] = {"shadows": SHADOWS, "simple_shading": SIMPLE_SHADING}
+"""The page's display switches (Robot → Advanced) and their values for a new profile; a
+profile remembers its own (``ui_state``'s ``display``)."""
 PLAY_LOOP_S = 60.0
 """A try or a whole signal repeats until another play or Stop, for about this long at most
 (at least 2 cycles), so that a forgotten page falls quiet."""
@@ -95,6 +99,8 @@ class ClientSession:
         self.rank: RankState | None = None
         self.suggested: OptionSet | None = None
         self.candidates: dict[Signal, dict[Modality, BehaviorRef]] = {s: {} for s in SIGNALS}
+        self.display: dict[str, bool] = dict(DISPLAY_DEFAULTS)
+        """The page's display switches for this profile (see :data:`DISPLAY_DEFAULTS`)."""
         self.now_playing: list[BehaviorRef] = []
         self.protocol: RankingProtocol | None = None
         """A :class:`~kuri_customizer.app.protocol.RankingProtocol` in protocol mode."""
@@ -148,6 +154,12 @@ class ClientSession:
                 self.queries[m] = (str(value.get("query", "")), tuple(value.get("tags", ())))
             except (KuriError, AttributeError):
                 continue
+        self.display = dict(DISPLAY_DEFAULTS)
+        stored = state.get("display")
+        if isinstance(stored, dict):
+            for key, value in stored.items():
+                if key in DISPLAY_DEFAULTS and isinstance(value, bool):
+                    self.display[key] = value
         self.candidates = {s: {} for s in SIGNALS}
         for s_key, per in (state.get("candidates") or {}).items():
             for m_key, ref in (per or {}).items():
@@ -163,9 +175,19 @@ class ClientSession:
         with self._lock:
             if self.user is None:
                 return
-            signal, modality, queries = self.signal, self.modality, self.queries
+            signal, modality, queries, display = (
+                self.signal,
+                self.modality,
+                self.queries,
+                self.display,
+            )
             self._restore(self.services.ui_state(self.user))
-            self.signal, self.modality, self.queries = signal, modality, queries
+            self.signal, self.modality, self.queries, self.display = (
+                signal,
+                modality,
+                queries,
+                display,
+            )
 
     def _reset_views(self) -> None:
         self.results = {m: OptionSet("search") for m in MODALITIES}
@@ -187,7 +209,18 @@ class ClientSession:
                 for s, per in self.candidates.items()
                 if per
             },
+            "display": dict(self.display),
         }
+
+    def set_display(self, name: str, on: bool) -> None:
+        """Set one of the page's display switches for this profile, and remember it."""
+        if name not in DISPLAY_DEFAULTS:
+            raise ValidationError(
+                f"display: expected one of {', '.join(sorted(DISPLAY_DEFAULTS))}, got {name!r}"
+            )
+        with self._lock:
+            self.display[name] = bool(on)
+            self._save()
 
     def _save(self) -> None:
         if self.user is not None:

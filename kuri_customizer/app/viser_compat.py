@@ -125,3 +125,35 @@ def set_urdf_joint_frames(urdf: Any, frames: list[Any], joints: list[Any]) -> No
     urdf_joint_frames(urdf)
     urdf._joint_frames = list(frames)
     urdf._joint_map_values = list(joints)
+
+
+def urdf_visuals(urdf: Any) -> list[tuple[Any, Any]]:
+    """A ViserUrdf's visual mesh handles, each with its trimesh in its link's frame.
+
+    ViserUrdf adds one mesh per geometry of its yourdfpy scene, in the scene's order, posed
+    by the geometry's transform to its parent frame (at ``scale``); the same is done here,
+    so a mesh added under a handle's name in place of it shows the same shape there.
+    """
+    handles = list(_require(urdf, "_meshes", "ViserUrdf"))
+    model = _require(urdf, "_urdf", "ViserUrdf")
+    scale = float(_require(urdf, "_scale", "ViserUrdf"))
+    scene = model.scene
+    geometry = list(scene.geometry.items())
+    if len(geometry) != len(handles):
+        raise ViserInternalsError(
+            f"viser {viser_version()}: ViserUrdf holds {len(handles)} meshes for "
+            f"{len(geometry)} visual geometries; app/viser_compat.py needs updating"
+        )
+    out = []
+    for handle, (link, mesh) in zip(handles, geometry, strict=True):
+        posed = mesh.copy()
+        posed.apply_scale(scale)
+        posed.apply_transform(model.get_transform(link, scene.graph.transforms.parents[link]))
+        out.append((handle, posed))
+    return out
+
+
+def set_urdf_meshes(urdf: Any, handles: list[Any]) -> None:
+    """Make ``handles`` the meshes a ViserUrdf shows and removes (``remove()``)."""
+    _require(urdf, "_meshes", "ViserUrdf")
+    urdf._meshes = list(handles)

@@ -329,6 +329,62 @@ def test_a_page_draws_without_shadows_until_asked(app):
         other.close()
 
 
+def test_simple_shading_redraws_the_robot_flat_and_the_profile_remembers_it(app):
+    """The Advanced fold's "Simple shading" puts every robot mesh back, under its own name, in
+    viser's toon material (half a software-drawn frame), and the head still moves; switched
+    off, the meshes are the model's own again. A profile remembers both display switches: a
+    new page of the same profile opens with them as left, another profile's does not."""
+    c = Client(f"ws://127.0.0.1:{app.port}", keep={"MeshMessage", "GlbMessage"})
+    before = set(app.pages)
+    page = app.pages[next(iter(wait_for(lambda: set(app.pages) - before)))]
+    wait_for(lambda: page.built and page.session.player is not None)
+    scene = page.scene
+    assert scene is not None
+    robot = [name for name, _ in scene._visuals]
+    try:
+        wait_for(lambda: {m["name"] for m in c.kept} >= set(robot))
+        first = {m["name"]: m["type"] for m in c.kept if m["name"] in robot}
+        assert set(first.values()) == {"GlbMessage"}  # the model's own look at first
+        page.open_user("tess")
+        assert page.shading_cb.value is False and not scene.simple_shading
+        n = len(c.kept)
+        c.set_value(page.shading_cb, True)
+        wait_for(lambda: len(c.kept) >= n + len(robot))
+        flat = [m for m in c.kept[n:] if m["name"] in robot]
+        assert sorted(m["name"] for m in flat) == sorted(robot)
+        assert {(m["type"], m["props"]["material"]) for m in flat} == {("MeshMessage", "toon5")}
+        assert scene.simple_shading
+        body = next(m for m in flat if m["name"].endswith("body"))
+        assert tuple(body["props"]["color"]) == (189, 200, 202)  # the model's own colour
+        q = JOINT_NEUTRAL + np.array([0.3, -0.1, 0.2])
+        scene.set_joints(q)  # the frames the new meshes hang from still follow the joints
+        assert np.allclose(scene.joints, q)
+        c.set_value(page.shadows_cb, True)
+        wait_for(lambda: scene.shadows)
+        stored = app.services.ui_state("tess")["display"]
+        assert stored == {"shadows": True, "simple_shading": True}
+
+        other, page2 = connect_page(app)
+        try:
+            assert page2.scene is not None and not page2.scene.simple_shading
+            page2.open_user("tess")  # the same profile, as after a reload
+            assert page2.scene.simple_shading and page2.scene.shadows
+            assert page2.shading_cb.value is True and page2.shadows_cb.value is True
+            page2.open_user("ursula")  # someone else's profile: the defaults
+            assert not page2.scene.simple_shading and not page2.scene.shadows
+            assert page2.shading_cb.value is False and page2.shadows_cb.value is False
+        finally:
+            other.close()
+
+        n = len(c.kept)
+        c.set_value(page.shading_cb, False)
+        wait_for(lambda: len(c.kept) >= n + len(robot))
+        assert {m["type"] for m in c.kept[n:] if m["name"] in robot} == {"GlbMessage"}
+        assert not scene.simple_shading
+    finally:
+        c.close()
+
+
 def test_a_callback_holds_the_robot_stream_and_a_playback_releases_it(app):
     """While a page callback runs, the robot's joint ticks and screen frames are not sent, so
     the callback's GUI updates reach the browser in batches of their own; a callback that

@@ -87,6 +87,24 @@ def test_a_real_urdf_exposes_its_joint_frames_and_their_removal(server):
     urdf.update_cfg(np.zeros(len(urdf.get_actuated_joint_names())))
 
 
+def test_a_real_urdf_gives_its_meshes_posed_as_shown_and_takes_new_ones(server):
+    urdf = ViserUrdf(server, urdf_path(), root_node_name="/kuri")
+    visuals = viser_compat.urdf_visuals(urdf)
+    handles = [h for h, _ in visuals]
+    assert handles and len({h.name for h in handles}) == len(handles)
+    for handle, mesh in visuals:
+        assert handle.name.startswith("/kuri/visual")
+        assert len(mesh.faces) > 0 and np.all(np.isfinite(mesh.vertices))
+    # posed in its parent frame as ViserUrdf posed it: the two wheels (one cylinder shape,
+    # centred at its origin) sit either side of base_link
+    centre = {h.name.rsplit("/", 1)[-1]: m.bounds.mean(axis=0) for h, m in visuals}
+    assert centre["wheel_left"][1] > 0.05 and centre["wheel_right"][1] < -0.05
+    new = [server.scene.add_mesh_simple(h.name, m.vertices, m.faces) for h, m in visuals]
+    assert all(viser_compat.is_removed(h) for h in handles)  # replaced by name
+    viser_compat.set_urdf_meshes(urdf, new)
+    assert [h for h, _ in viser_compat.urdf_visuals(urdf)] == new
+
+
 def test_a_missing_internal_names_viser_and_the_attribute():
     class Bare:
         """A viser object as a release without the internals would build it."""
@@ -97,5 +115,7 @@ def test_a_missing_internal_names_viser_and_the_attribute():
         viser_compat.set_button_icon_html(Bare(), "<b>x</b>")
     with pytest.raises(ViserInternalsError, match="_joint_frames"):
         viser_compat.urdf_joint_frames(Bare())
+    with pytest.raises(ViserInternalsError, match="_meshes"):
+        viser_compat.urdf_visuals(Bare())
     with pytest.raises(ViserInternalsError, match="_impl"):
         viser_compat.is_removed(Bare())
