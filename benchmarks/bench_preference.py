@@ -10,7 +10,10 @@ Sections (medians over seeds; times are wall-clock per call, one BLAS thread):
    Gaussian-coordinate MALA) vs classic resample-move (the baseline, same run), vs the CLEA
    reference's 10,000 fixed prior samples, and at d = 128 vs a gold standard (2,000 long
    MALA chains, ≥ 100k effective samples in the full run); update time per answer, and (1b)
-   split by kind: a plain reweight vs one or more resample-moves.
+   split by kind: a plain reweight vs one or more resample-moves; (1c) at d = 128 the
+   app's answer path, where an update that tempers in several rounds runs one resample-move
+   and settles the rest after the answer, against the same runs undeferred (the posteriors
+   after settling are checked identical).
 2. Exploratory actions as weak evidence (tries from a 20-item list), weights 0 / .1 / .3 / 1.
 3. Query selection time on a 6,000-item library, and its IG vs random triples.
 4. Suggestion refresh (log an answer in a real SQLite store → sync → top-5), and the same
@@ -87,8 +90,17 @@ CLASSIC = {"n_particles": 512, "chain_length": 1, "n_moves": 6}
 
 
 def run_alignment(
-    d: int, seed: int, noisy: bool, *, n_queries: int = 100, model_kw: dict | None = None
+    d: int,
+    seed: int,
+    noisy: bool,
+    *,
+    n_queries: int = 100,
+    model_kw: dict | None = None,
+    settle: list[float] | None = None,
 ):
+    """One simulated user's 100 answers. With ``settle`` (a list), each update is the app's
+    answer path — one resample-move at most (``max_moves=1``) — and the CPU seconds of each
+    ``settle()`` that finishes a deferred update (after the answer, in the app) go there."""
     rng = np.random.default_rng(seed)
     feats = unit_rows(rng, 2000, d)
     w_true = unit_rows(rng, 1, d)[0]
@@ -104,10 +116,15 @@ def run_alignment(
         table.extend(factors_of(ev))
         before = model.n_resamples
         t, c0 = time.perf_counter(), time.process_time()
-        model.update(ev)
+        model.update(ev, max_moves=None if settle is None else 1)
         times.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c0)
         moves.append(model.n_resamples - before)  # 0: a plain reweight
+        if settle is not None and model.pending:
+            moves[-1] = 2  # deferred: the rest of a tempered update comes after the answer
+            c0 = time.process_time()
+            model.settle()
+            settle.append(time.process_time() - c0)
         curve.append(model.alignment(w_true))
     finite = bool(np.all(np.isfinite(curve)) and np.all(np.isfinite(model.samples)))
     ref = fixed_sample_alignment(table, w_true, np.random.default_rng(seed + 2000))
@@ -203,6 +220,46 @@ def section_alignment(seeds: list[int], gold_cfg: dict[str, int]) -> None:
                 if r["info"]:
                     print(f"       {r['info']}")
     print_update_kinds(by_kind)
+    print_answer_path(seeds)
+
+
+def print_answer_path(seeds: list[int]) -> None:
+    """Section 1c: d = 128 updates as the app runs them on an answer's path — an update
+    that tempers in several rounds runs one resample-move and leaves the rest for after the
+    answer (``Suggester.batch``) — and the same runs undeferred, alternating per seed."""
+    print("\n### 1c. d = 128, CPU ms per update on an answer's path: undeferred vs the app's")
+    print("###     (one resample-move at most; 'settle' = the rest, after the answer is shown)")
+    print(
+        f"{'user':>9} {'way':>10} {'n':>4} {'median':>7} {'p95':>6} {'max':>6} "
+        f"{'2+ rounds':>9} {'their max':>9} {'settle med':>10} {'settle max':>10} {'same':>5}"
+    )
+    for noisy in (False, True):
+        cpu: dict[str, list[np.ndarray]] = {"undeferred": [], "app": []}
+        moves: dict[str, list[np.ndarray]] = {"undeferred": [], "app": []}
+        settle: list[float] = []
+        same = True
+        for seed in seeds:
+            whole = run_alignment(128, seed, noisy)
+            app = run_alignment(128, seed, noisy, settle=settle)
+            same &= bool(np.array_equal(whole[0].samples, app[0].samples))
+            for way, r in (("undeferred", whole), ("app", app)):
+                cpu[way].append(r[4] * 1e3)
+                moves[way].append(r[8])
+        st = np.asarray(settle) * 1e3
+        for way in ("undeferred", "app"):
+            c, m = np.concatenate(cpu[way]), np.concatenate(moves[way])
+            several = m >= 2
+            print(
+                f"{'noisy' if noisy else 'noiseless':>9} {way:>10} {c.size:>4} "
+                f"{np.median(c):7.2f} {np.percentile(c, 95):6.2f} {c.max():6.1f} "
+                f"{int(several.sum()):>9} "
+                f"{(c[several].max() if several.any() else float('nan')):9.1f} "
+                + (
+                    f"{np.median(st):10.2f} {st.max():10.1f} {str(same):>5}"
+                    if way == "app" and st.size
+                    else f"{'-':>10} {'-':>10} {str(same) if way == 'app' else '':>5}"
+                )
+            )
 
 
 def section_exploration(seeds: list[int]) -> None:

@@ -95,7 +95,11 @@ class Page:
             if event is not None and getattr(event, "client", None) is None:
                 return
             try:
-                with self._lock, self._held():
+                with (
+                    self._lock,
+                    self._held(),
+                    self.services.learning_batch(self.session.user),
+                ):
                     fn()
             except KuriError as exc:
                 self.notify(str(exc), error=True)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -403,6 +403,27 @@ class Services:
                 self._warming.add(key)
                 self._executor().submit(self._warm_up, suggester, key)
         return suggester if ready else None
+
+    @contextlib.contextmanager
+    def learning_batch(self, user: str | None) -> Iterator[None]:
+        """One page action of ``user`` (a click): the posterior updates it causes may leave
+        their costly second tempering round (``Suggester.batch``), which runs on the learning
+        thread once the action is done — after the page has been answered."""
+        with self._lock:
+            suggester = self._suggesters.get(user) if user else None
+        if suggester is None or not hasattr(suggester, "batch"):
+            yield
+            return
+        try:
+            with suggester.batch():
+                yield
+        finally:
+            if suggester.pending():
+                self._executor().submit(self._settle, suggester)
+
+    def _settle(self, suggester: SuggesterSurface) -> None:
+        with self._learn_lock:
+            suggester.settle()
 
     def _executor(self) -> Any:
 

@@ -138,3 +138,59 @@ def test_first_features_are_computed_outside_the_learning_lock(fake_services):
     release.set()
     wait_ready(fake_services, "ann", Signal.IDLE, Modality.AUDITORY)
     assert not isinstance(s.suggestions(Modality.AUDITORY), str)
+
+
+def test_a_page_action_leaves_a_second_tempering_round_to_the_learning_thread(fake_services):
+    """An answer's update that tempers in several rounds runs one resample-move while the
+    page waits (inside ``learning_batch``: the suggestions it shows read the interim
+    posterior); the rest runs on the learning thread after the action, and then the
+    posterior is the one an undeferred update gives."""
+    import threading
+
+    import numpy as np
+
+    from kuri_customizer.learning.preference.suggest import Suggester
+
+    rng = np.random.default_rng(0)
+    refs = [BehaviorRef.builtin(Modality.AUDITORY, i) for i in range(100)]
+    feats = rng.standard_normal((100, 8))
+    settled_on: list[str] = []
+
+    class Watched(Suggester):
+        def settle(self) -> int:
+            settled_on.append(threading.current_thread().name)
+            return super().settle()
+
+    def make(user: str) -> Suggester:
+        return Watched(fake_services.store, lambda m, s: (refs, feats), user=user, n_particles=256)
+
+    fake_services.learning = True
+    fake_services._suggester_factory = make
+    user = fake_services.user("ann")
+    assert isinstance(fake_services.suggestions(user, Signal.IDLE, Modality.AUDITORY), str)
+    wait_ready(fake_services, user, Signal.IDLE, Modality.AUDITORY)
+    # forty answers at once against the prior: an update that tempers in several rounds
+    w = rng.standard_normal(8)
+    for _ in range(40):
+        idx = rng.choice(100, 3, replace=False)
+        best = refs[int(idx[np.argmax(feats[idx] @ w)])]
+        fake_services.log_query_answer(
+            user, Signal.IDLE, Modality.AUDITORY, [refs[i] for i in idx], best
+        )
+    suggester = fake_services._suggester(user)
+    assert isinstance(suggester, Watched)
+    with fake_services.learning_batch(user):
+        shown = fake_services.suggestions(user, Signal.IDLE, Modality.AUDITORY)
+        model = suggester._states[Signal.IDLE, Modality.AUDITORY].model
+        assert model.pending and model.n_resamples == 1  # the page waited for one move only
+    assert not isinstance(shown, str) and len(shown) == 5
+    end = time.monotonic() + 10
+    while model.pending:
+        assert time.monotonic() < end, "the learning thread never settled the update"
+        time.sleep(0.02)
+    assert settled_on and settled_on[0].startswith("kuri-learn")
+    undeferred = Suggester(
+        fake_services.store, lambda m, s: (refs, feats), user=user, n_particles=256
+    ).model(Signal.IDLE, Modality.AUDITORY)
+    assert undeferred.n_resamples == model.n_resamples >= 2
+    assert np.array_equal(undeferred.samples, model.samples)

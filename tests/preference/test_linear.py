@@ -207,3 +207,66 @@ def test_kept_gradient_equals_a_fresh_evaluation(unit_features: UnitFeatures) ->
         _, fresh = model._table.log_probs_and_gradient(model.samples[idx], eff, beta=model.beta)
         assert kept is not None and fresh is not None
         np.testing.assert_allclose(kept, fresh, rtol=1e-4, atol=1e-4)
+
+
+def test_a_deferred_update_answers_from_a_reweight_and_settles_to_the_same_particles(
+    unit_features: UnitFeatures,
+) -> None:
+    """``max_moves=1`` runs one resample-move of an update that tempers in several rounds and
+    leaves the rest to ``settle``: meanwhile the posterior holds all the evidence as a
+    reweight of the first round's particles; settled, it is exactly the posterior of the
+    undeferred update, answer after answer."""
+    feats, w_true = unit_features(500, 32, seed=1)
+    answers = simulate_choices(feats, w_true, 80, np.random.default_rng(101))
+
+    def model() -> LinearBayesReward:
+        return LinearBayesReward(32, n_particles=256, rng=np.random.default_rng(7))
+
+    whole, deferred = model(), model()
+    pending = []
+    for ev in answers:
+        before = whole.n_resamples
+        whole.update(ev)
+        deferred.update(ev, max_moves=1)
+        assert deferred.n_resamples - before == min(whole.n_resamples - before, 1)
+        if deferred.pending:
+            wt = deferred.weights
+            assert np.isclose(wt.sum(), 1.0) and np.all(wt >= 0)
+            m, ref = deferred.mean_w, whole.mean_w
+            pending.append(float(m @ ref / (np.linalg.norm(m) * np.linalg.norm(ref))))
+            assert deferred.settle() and not deferred.pending
+        assert not deferred.settle()  # nothing left
+        assert deferred.n_resamples == whole.n_resamples
+        assert np.array_equal(deferred.samples, whole.samples)
+        assert np.array_equal(deferred.weights, whole.weights)
+    assert len(pending) >= 2  # the run has updates that temper in two rounds or more
+    assert min(pending) > 0.95  # the interim posterior mean points where the settled one does
+    assert whole.alignment(w_true) > 0.8
+
+
+def test_a_pending_update_is_settled_by_the_next_update_and_by_to_dict(
+    unit_features: UnitFeatures,
+) -> None:
+    feats, w_true = unit_features(500, 8, seed=11)
+    first = simulate_choices(feats, w_true, 40, np.random.default_rng(12))
+    later = simulate_choices(feats, w_true, 5, np.random.default_rng(14))
+
+    def model() -> LinearBayesReward:
+        return LinearBayesReward(8, n_particles=256, rng=np.random.default_rng(13))
+
+    whole = model()
+    whole.update(first)  # 40 answers at once against the prior: several rounds
+    assert whole.n_resamples >= 2
+    saved = model()
+    saved.update(first, max_moves=1)
+    assert saved.pending and saved.n_resamples == 1
+    assert saved.alignment(w_true) > 0.5  # every answer is in, as weights
+    assert np.array_equal(np.asarray(saved.to_dict()["particles"]), whole.samples)
+    assert not saved.pending
+    again = model()
+    again.update(first, max_moves=1)
+    again.update(later)
+    whole.update(later)
+    assert not again.pending and np.array_equal(again.samples, whole.samples)
+    with pytest.raises(ValidationError, match="max_moves"):
+        again.update(later, max_moves=0)

@@ -308,3 +308,47 @@ def test_tries_refine_the_population_ordering_instead_of_replacing_it(
     expected = z(unit @ unit[5]) + POPULATION_WITH_TRIES * z(unit @ unit[40])
     assert basis == "tries" and not allowed[5]
     assert np.allclose(scores, expected, atol=1e-6)  # no prior: not standardized again
+
+
+def test_a_batch_defers_a_second_tempering_round_and_every_read_after_it_is_exact(
+    library: Items,
+) -> None:
+    """Inside a batch (one page action) an update that tempers in several rounds runs one
+    resample-move and the batch's own reads use that interim posterior; after the batch —
+    settled by ``settle`` (the app's background) or by the next read — the posterior is the
+    one an unbatched suggester holds for the same answers, bit for bit."""
+    from tests.preference.conftest import FakeStore
+
+    refs, feats, bell = library
+    stores = FakeStore(users=["alice"]), FakeStore(users=["alice"])
+    plain, batched = (
+        Suggester(st, _provider(refs, feats), user="alice", seed=1, n_particles=256)
+        for st in stores
+    )
+    options = batched.next_query("idle", "auditory")
+    deferred = 0
+    for i in range(40):
+        choice = _answer_like_a_bell_lover(options, bell, feats)
+        with batched.batch():
+            for st in stores:
+                st.log_query_answer("alice", "idle", "auditory", options, choice)
+            options = batched.next_query("idle", "auditory")  # reads the interim posterior
+            top = batched.top("idle", "auditory", 5)
+            model = batched.model("idle", "auditory")
+            if model.pending:
+                deferred += 1
+                assert not batched.pending()  # the batch in progress keeps its own
+                assert batched.settle() == 0
+        assert len(set(options)) == 3 and len(top) == 5
+        if model.pending:
+            assert batched.pending()
+            if i % 2:
+                assert batched.settle() == 1  # as the app's background does
+        mine = batched.model("idle", "auditory")  # a read after the batch: settled
+        theirs = plain.model("idle", "auditory")
+        assert not mine.pending and mine.n_resamples == theirs.n_resamples
+        assert np.array_equal(mine.samples, theirs.samples)
+        assert np.array_equal(
+            batched.scores("idle", "auditory")[1], plain.scores("idle", "auditory")[1]
+        )
+    assert deferred >= 1  # the run holds answers that temper in two rounds

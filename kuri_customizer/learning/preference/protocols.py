@@ -8,6 +8,7 @@ leave some of it out, and the app's ``hasattr`` checks say what it does without 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -28,6 +29,18 @@ class Ordering(Protocol):
 
 class SuggesterSurface(Ordering, Protocol):
     """One user's suggestions, quick choices and rankings for every (signal, modality)."""
+
+    def batch(self) -> AbstractContextManager[None]:
+        """One page action: its updates may leave resample-moves for :meth:`settle`."""
+        ...
+
+    def pending(self) -> bool:
+        """Whether a finished batch left resample-moves."""
+        ...
+
+    def settle(self) -> int:
+        """Run them (the app: in the background, after the action)."""
+        ...
 
     def prepare(self, signal: Signal, modality: Modality) -> None:
         """Compute or load the features of (signal, modality) (slow the first time)."""

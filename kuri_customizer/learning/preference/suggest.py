@@ -14,14 +14,21 @@ incrementally — one SMC update, then the whole library is re-scored with mean_
 posterior covariance, no retraining and no full MCMC refresh. When the features change (a
 retrained CLEA model) the posterior is rebuilt from the stored events.
 
+A page action (an answer and the lists shown after it) runs inside :meth:`Suggester.batch`:
+there an update that would temper in several rounds runs one resample-move and answers from
+the reweighted cloud (``LinearBayesReward.update(..., max_moves=1)``); :meth:`Suggester.settle`
+runs the rest after the action (the app: in the background), and any read after the batch
+settles first, so what a read returns never depends on whether the background got there.
+
 "Rejected" items, never suggested: every option of a "none of these" answer and the worst
 item of each ranking.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -194,6 +201,7 @@ class _State:
     prior_scores: np.ndarray | None = None  # (N,) aligned with refs
     prior_words: list[str] = field(default_factory=list)
     groups: np.ndarray | None = None  # attribute groups (diversity), computed on demand
+    pending_batch: int | None = None  # the batch whose update left moves (model.pending)
 
 
 class Suggester:
@@ -251,6 +259,49 @@ class Suggester:
         self.exploration_weight = float(exploration_weight)
         self.ranking_mode: RankingMode = ranking_mode
         self._states: dict[tuple[Signal, Modality], _State] = {}
+        self._batch: int | None = None
+        self._n_batches = 0
+
+    # ------------------------------------------------------------------ batches
+    @contextlib.contextmanager
+    def batch(self) -> Iterator[None]:
+        """One page action: inside, an update that tempers in several rounds runs its first
+        resample-move only and the reads of the same batch use that interim posterior (every
+        answer in, as weights); :meth:`settle` runs the rest. A read outside the batch, or in
+        a later one, settles first. (A batch inside a batch is the outer one.)"""
+        if self._batch is not None:
+            yield
+            return
+        self._n_batches += 1
+        self._batch = self._n_batches
+        try:
+            yield
+        finally:
+            self._batch = None
+
+    def pending(self) -> bool:
+        """Whether a finished batch left resample-moves for :meth:`settle`."""
+        return any(
+            st.model.pending and st.pending_batch != self._batch
+            for st in list(self._states.values())
+        )
+
+    def settle(self) -> int:
+        """Run the resample-moves that finished batches' updates left, and re-score those
+        posteriors' libraries; how many posteriors. (The batch in progress keeps its own.)"""
+        n = 0
+        for st in list(self._states.values()):
+            if st.model.pending and st.pending_batch != self._batch:
+                self._settle(st)
+                n += 1
+        return n
+
+    def _settle(self, st: _State) -> None:
+        st.model.settle()
+        st.pending_batch = None
+        with single_blas_thread():
+            st.scores = st.model.expected_reward(st.feats)
+        st.sigma = None
 
     # ------------------------------------------------------------------ state
     def _state(self, signal: Signal, modality: Modality) -> _State:
@@ -309,6 +360,8 @@ class Suggester:
         return st
 
     def _sync(self, st: _State, signal: Signal, modality: Modality) -> None:
+        if st.model.pending and (self._batch is None or st.pending_batch != self._batch):
+            self._settle(st)
         evidence: list[Evidence] = []
         for qa in self.store.query_answers(user=self.user, signal=signal, modality=modality):
             if ("q", qa.id) in st.seen:
@@ -350,7 +403,8 @@ class Suggester:
                         )
                     )
         if evidence:
-            st.model.update(evidence)
+            st.model.update(evidence, max_moves=None if self._batch is None else 1)
+            st.pending_batch = self._batch if st.model.pending else None
             st.n_evidence += len(evidence)
         if evidence or st.scores is None:
             with single_blas_thread():

@@ -22,6 +22,14 @@ The moves run in Gaussian coordinates v ~ N(0, I) that map exactly onto the unif
 preconditioner is the particles' covariance. (In v the chains decorrelate about 7× faster
 than MALA on w itself at d = 128.)
 
+An update that has to temper in several rounds (rare: a sharp answer against a wide cloud)
+can leave its rounds after the first for later (``update(..., max_moves=1)``): the posterior
+then answers from the cloud as the first round left it, reweighted by the rest of the new
+evidence (an importance-weighted estimate of the same posterior, with a lower effective
+sample size), until :meth:`LinearBayesReward.settle` runs the remaining rounds — exactly the
+moves an undeferred update would have run, with the same random draws, so the particles after
+``settle`` are the same either way (the app settles after the answer has been shown).
+
 Unlike a fixed set of prior samples (the CLEA study's 10,000), the particles follow the
 posterior as it shrinks, so the estimate stays accurate at d = 128. Every likelihood is
 computed in log space.
@@ -30,6 +38,7 @@ computed in log space.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -60,6 +69,22 @@ def _systematic_resample(weights: np.ndarray, rng: np.random.Generator, n: int) 
     cum = np.cumsum(weights)
     cum[-1] = 1.0
     return np.searchsorted(cum, positions)
+
+
+@dataclass
+class _Tempering:
+    """An update in progress: the new factors' likelihood tempered in so far."""
+
+    n_old: int
+    """How many factors the posterior held before the update (the new ones follow)."""
+    weights: np.ndarray
+    """(F_new,) the new factors' own weights."""
+    temper: float = 0.0
+    """The exponent of the new factors' likelihood in the particles' weights so far."""
+    rounds: int = 0
+    """Tempering steps taken."""
+    move_due: bool = False
+    """A resample-move at ``temper`` is due before the next step."""
 
 
 class LinearBayesReward:
@@ -120,6 +145,7 @@ class LinearBayesReward:
         self._grad: np.ndarray | None = None
         self._grad_eff = np.zeros(0)
         self._scale = 0.5
+        self._job: _Tempering | None = None
         self.n_resamples = 0
         """How many resample-move steps ran so far."""
         self.last_accept_rate = float("nan")
@@ -133,14 +159,29 @@ class LinearBayesReward:
 
     @property
     def weights(self) -> np.ndarray:
-        """Shape (N,): normalized particle weights (sum to 1)."""
+        """Shape (N,): normalized particle weights (sum to 1), given every answer (while an
+        update is :attr:`pending`, the rest of its evidence is in them as a reweight)."""
+        job = self._job
+        if job is None:
+            return self._own_weights()
+        ll_new = self._lp[:, job.n_old :] @ job.weights
+        logw = self._logw + (1.0 - job.temper) * ll_new
+        return np.exp(logw - logsumexp_rows(logw, axis=0))
+
+    def _own_weights(self) -> np.ndarray:
+        """The particles' weights as the tempering left them (what the moves work on)."""
         return np.exp(self._logw - logsumexp_rows(self._logw, axis=0))
 
     @property
     def ess(self) -> float:
-        """Effective sample size 1 / Σ weight²."""
+        """Effective sample size 1 / Σ weight² (of :attr:`weights`)."""
         wt = self.weights
         return float(1.0 / np.sum(wt * wt))
+
+    @property
+    def pending(self) -> bool:
+        """Whether an update left resample-moves for :meth:`settle` (``max_moves``)."""
+        return self._job is not None
 
     @property
     def mean_w(self) -> np.ndarray:
@@ -208,36 +249,74 @@ class LinearBayesReward:
         return float(self.weights @ cos)
 
     # ---------------------------------------------------------------------- update
-    def update(self, evidence: Evidence | Iterable[Evidence]) -> None:
-        """Condition the posterior on new evidence (one item or several at once)."""
-        self.update_factors(factors_of(evidence))
+    def update(
+        self, evidence: Evidence | Iterable[Evidence], *, max_moves: int | None = None
+    ) -> None:
+        """Condition the posterior on new evidence (one item or several at once).
 
-    def update_factors(self, factors: list[ChoiceFactor]) -> None:
-        """Condition on raw choice factors (see :class:`ChoiceFactor`)."""
+        Args:
+            evidence: the new answers.
+            max_moves: run at most this many resample-moves now and leave the rest of the
+                tempering to :meth:`settle` (None: all of them; see the module docstring).
+        """
+        self.update_factors(factors_of(evidence), max_moves=max_moves)
+
+    def update_factors(self, factors: list[ChoiceFactor], *, max_moves: int | None = None) -> None:
+        """Condition on raw choice factors (see :class:`ChoiceFactor`, and :meth:`update`)."""
+        if max_moves is not None and max_moves < 1:
+            raise ValidationError(f"max_moves: expected ≥ 1 or None, got {max_moves}")
         if not factors:
             return
         with single_blas_thread():
-            self._update_factors(factors)
+            self._settle()
+            new = self._table.extend(factors)
+            self._lp = np.hstack([self._lp, new.factor_log_probs(self._w, beta=self.beta)])
+            self._job = _Tempering(self._table.n_factors - new.n_factors, new.weights.copy())
+            self._temper(max_moves)
 
-    def _update_factors(self, factors: list[ChoiceFactor]) -> None:
-        new = self._table.extend(factors)
-        lp_new = new.factor_log_probs(self._w, beta=self.beta)
-        self._lp = np.hstack([self._lp, lp_new])
-        n_old = self._table.n_factors - new.n_factors
-        ll_new = lp_new @ new.weights
-        temper = 0.0
-        rounds = 0
-        while temper < 1.0:
-            rounds += 1
-            step = 1.0 if rounds >= _MAX_TEMPER_ROUNDS else self._next_temper(ll_new, temper)
-            self._logw = self._logw + (step - temper) * ll_new
-            temper = step
-            self._logw -= logsumexp_rows(self._logw, axis=0)
-            if self.ess < self.ess_threshold * self.n_particles or temper < 1.0:
+    def settle(self) -> bool:
+        """Run the resample-moves an update left (:attr:`pending`); True when there were."""
+        if self._job is None:
+            return False
+        with single_blas_thread():
+            self._settle()
+        return True
+
+    def _settle(self) -> None:
+        if self._job is not None:
+            self._temper(None)
+
+    def _temper(self, max_moves: int | None) -> None:
+        """Go on with the update in progress: reweight the particles by the new factors'
+        likelihood in tempered steps, each keeping the effective sample size above the
+        threshold, with a resample-move after each step that needs one; stop before the
+        move past ``max_moves`` (the update stays :attr:`pending`)."""
+        job = self._job
+        assert job is not None
+        moves = 0
+        while True:
+            if job.move_due:
+                if max_moves is not None and moves >= max_moves:
+                    return
                 eff = self._table.weights.copy()
-                eff[n_old:] *= temper
+                eff[job.n_old :] *= job.temper
                 self._resample_move(eff)
-                ll_new = self._lp[:, n_old:] @ new.weights
+                moves += 1
+                job.move_due = False
+            if job.temper >= 1.0:
+                break
+            ll_new = self._lp[:, job.n_old :] @ job.weights
+            job.rounds += 1
+            step = (
+                1.0 if job.rounds >= _MAX_TEMPER_ROUNDS else self._next_temper(ll_new, job.temper)
+            )
+            self._logw = self._logw + (step - job.temper) * ll_new
+            job.temper = step
+            self._logw -= logsumexp_rows(self._logw, axis=0)
+            wt = self._own_weights()
+            ess = 1.0 / float(np.sum(wt * wt))
+            job.move_due = ess < self.ess_threshold * self.n_particles or step < 1.0
+        self._job = None
 
     def _next_temper(self, ll_new: np.ndarray, current: float) -> float:
         """Largest exponent ≤ 1 keeping the ESS above the threshold (bisection)."""
@@ -284,10 +363,11 @@ class LinearBayesReward:
         return self._grad[idx] + g
 
     def _resample_move(self, effective_weights: np.ndarray, *, waste_free: bool = True) -> None:
-        chol = proposal_factor(self._v, self.weights)
+        own = self._own_weights()
+        chol = proposal_factor(self._v, own)
         p = self.chain_length if waste_free else 1
         n_chains = -(-self.n_particles // p)
-        idx = _systematic_resample(self.weights, self._rng, n_chains)
+        idx = _systematic_resample(own, self._rng, n_chains)
         self._logw = np.zeros(self.n_particles)
         g0 = self._start_gradient(idx, effective_weights)
         v, w, lp, g, stats = gaussian_mala_moves(
@@ -317,11 +397,13 @@ class LinearBayesReward:
         self.n_resamples += 1
 
     def rejuvenate(self, *, n_moves: int) -> None:
-        """Resample and run ``n_moves`` extra Metropolis moves (e.g. in a background task)."""
+        """Resample and run ``n_moves`` extra Metropolis moves (e.g. in a background task);
+        a :attr:`pending` update is settled first."""
         saved = self.n_moves
         self.n_moves = int(n_moves)
         try:
             with single_blas_thread():
+                self._settle()
                 self._resample_move(self._table.weights.copy(), waste_free=False)
         finally:
             self.n_moves = saved
@@ -334,7 +416,9 @@ class LinearBayesReward:
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able state: hyper-parameters, particles, log-weights and evidence."""
+        """Plain JSON-able state: hyper-parameters, particles, log-weights and evidence (a
+        :attr:`pending` update is settled first)."""
+        self.settle()
         return {
             "format": FORMAT,
             "dim": self.dim,
