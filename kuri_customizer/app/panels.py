@@ -10,6 +10,7 @@ import html
 from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app import media, viser_compat
+from kuri_customizer.app.session import GALLERY_PAGE
 from kuri_customizer.library.records import Behavior
 from kuri_customizer.names import MODALITIES, Modality
 
@@ -122,7 +123,8 @@ class _Panel:
 
 
 class ExplorePanel(_Panel):
-    """Search, tag filter and up to 100 options to try per modality."""
+    """Search, tag filter and a gallery of the options to try per modality (the first
+    ``GALLERY_PAGE`` of up to 100, more on "Show more")."""
 
     title = "Explore"
     icon = "search"
@@ -148,6 +150,11 @@ class ExplorePanel(_Panel):
         self.n_shown = 0
         """How many places the shown list fills (the first ``n_shown`` of :attr:`tile_refs`)."""
         self._showing: Modality | None = None
+        # below the gallery (its box is the tab's order 100)
+        self.more_btn = gui.add_button(
+            "Show more", icon="chevron-down", color="gray", order=101, visible=False
+        )
+        self.more_btn.on_click(self.page.guard(self._more))
 
     def new_box(self) -> None:
         """Replace the gallery with an empty one (its tiles go with it)."""
@@ -194,16 +201,23 @@ class ExplorePanel(_Panel):
         wire a remove and a full create per tile; viser's client does not re-sort on an
         ``order`` update, so the tiles keep their places and their contents move.
         """
-        behaviors = options.behaviors
+        behaviors = options.shown
+        listed = len(options.behaviors)
         query, tags = self.page.session.queries[self.page.session.modality]
         what = " ".join(
             x for x in (f"“{query}”" if query else "", f"tag {tags[0]}" if tags else "") if x
         )
         with self.page.client.atomic():
             self.count.content = (
-                f"**{len(behaviors)}** options{' for ' + html.escape(what) if what else ''}"
+                f"**{listed}** options{' for ' + html.escape(what) if what else ''}"
                 + (" — click one to try it." if behaviors else ". Try other words or another tag.")
             )
+            rest = listed - len(behaviors)
+            label = f"Show {min(rest, GALLERY_PAGE)} more ({len(behaviors)} of {listed} shown)"
+            if self.more_btn.label != label:
+                self.more_btn.label = label
+            if self.more_btn.visible != (rest > 0):
+                self.more_btn.visible = rest > 0
             self.buttons = {}
             for i, b in enumerate(behaviors):
                 self.buttons[str(b.ref)] = self._place(i, b)
@@ -212,6 +226,10 @@ class ExplorePanel(_Panel):
                     tile.visible = False
             self.n_shown = len(behaviors)
             self.mark_current()
+
+    def _more(self) -> None:
+        m = self._showing or self.page.session.modality
+        self.render(self.page.session.show_more(m))
 
     def _place(self, i: int, b: Behavior) -> Any:
         """The gallery's tile at place ``i``, showing ``b`` (added on first use)."""

@@ -33,6 +33,10 @@ if TYPE_CHECKING:
 
 RANK_SIZE = 5
 """Options in one ranking."""
+GALLERY_PAGE = 24
+"""Options the Explore gallery shows of a list at first, and how many more each "Show more"
+adds (a list holds up to ``services.RESULT_LIMIT``). Each view is logged as presented with
+what it shows: options never shown are not "ignored"."""
 DISPLAY_DEFAULTS: dict[str, bool] = {"shadows": SHADOWS, "simple_shading": SIMPLE_SHADING}
 """The page's display switches (Robot → Advanced) and their values for a new profile; a
 profile remembers its own (``ui_state``'s ``display``)."""
@@ -51,11 +55,25 @@ class OptionSet:
     """In display order."""
     presented_id: int | None = None
     """Store row of the presented set (None before it is shown)."""
+    n_shown: int | None = None
+    """How many of :attr:`behaviors` (the first) the page shows; None: all of them."""
+    search_id: int | None = None
+    """Store row of the search that found them (Explore lists)."""
 
     @property
     def refs(self) -> list[BehaviorRef]:
-        """The shown refs in display order."""
+        """The listed refs in display order."""
         return [b.ref for b in self.behaviors]
+
+    @property
+    def shown(self) -> list[Behavior]:
+        """The options the page shows (the first :attr:`n_shown`)."""
+        return self.behaviors if self.n_shown is None else self.behaviors[: self.n_shown]
+
+    @property
+    def shown_refs(self) -> list[BehaviorRef]:
+        """The refs of :attr:`shown`."""
+        return [b.ref for b in self.shown]
 
 
 @dataclass
@@ -263,17 +281,11 @@ class ClientSession:
                 user, self.signal, m, query, tags, session=self.session_id
             )
             found = self.services.explore(user, self.signal, m, query, tags)
-            options = OptionSet("search", found)
+            options = OptionSet(
+                "search", found, n_shown=min(len(found), GALLERY_PAGE), search_id=search_id
+            )
             if found:
-                options.presented_id = self.services.log_presented(
-                    user,
-                    self.signal,
-                    m,
-                    options.refs,
-                    context="search",
-                    search_id=search_id,
-                    session=self.session_id,
-                )
+                options.presented_id = self._log_shown(m, options)
             self.results[m] = options
             # A search that finds nothing is not remembered: the modality's next list (another
             # signal's, after a reload) would be empty too, with nothing on the page saying why.
@@ -281,6 +293,31 @@ class ClientSession:
             self.modality = m
             self._save()
             return options
+
+    def show_more(self, modality: Modality | str) -> OptionSet:
+        """Show :data:`GALLERY_PAGE` more options of the modality's list (a new view of it,
+        logged as presented with everything it shows); the list unchanged when all show."""
+        with self._lock:
+            self._need_user()
+            m = parse_modality(modality)
+            options = self.results[m]
+            n = len(options.shown)
+            if n < len(options.behaviors):
+                options.n_shown = min(len(options.behaviors), n + GALLERY_PAGE)
+                options.presented_id = self._log_shown(m, options)
+            return options
+
+    def _log_shown(self, m: Modality, options: OptionSet) -> int:
+        user = self._need_user()
+        return self.services.log_presented(
+            user,
+            self.signal,
+            m,
+            options.shown_refs,
+            context="search",
+            search_id=options.search_id,
+            session=self.session_id,
+        )
 
     def restore_search(self, modality: Modality | str) -> OptionSet:
         """Run the modality's remembered search again (a new page view of the list)."""
@@ -299,7 +336,7 @@ class ClientSession:
         elif context == "suggestions":
             sets = [self.suggested]
         for s in sets:
-            if s is not None and s.presented_id is not None and ref in s.refs:
+            if s is not None and s.presented_id is not None and ref in s.shown_refs:
                 return s
         raise ValidationError(f"try: {ref} is not among the {context} options on this page")
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
+from kuri_customizer.app.session import GALLERY_PAGE
 from kuri_customizer.names import BehaviorRef, Modality, Signal
 
 from .conftest import wait_for
@@ -196,7 +197,7 @@ def run_e2e(home: Path) -> None:
             # Who: a new profile; the explore list of the first modality appears.
             field(page, "New profile name").fill(user)
             button(page, "Open profile").click()
-            wait_until(lambda: len(shown_refs(page)) == 100, what="100 options")
+            wait_until(lambda: len(shown_refs(page)) == GALLERY_PAGE, what="the first options")
             server_page = the_page(app, user)
             wait_until(lambda: server_page.session.player is not None, what="the player")
 

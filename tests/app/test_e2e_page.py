@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from kuri_customizer.app.session import GALLERY_PAGE
 from kuri_customizer.names import Modality, Signal
 
 from . import test_e2e_browser as e2e
@@ -82,7 +83,7 @@ def test_gallery_tiles_are_large_readable_and_marked(browser_app) -> None:
     app, page = browser_app
     server_page = open_profile(app, page, "gallery-user")
     refs = e2e.shown_refs(page)
-    assert len(refs) == 100
+    assert len(refs) == GALLERY_PAGE
     tile = page.locator(f'button:visible:has(img[data-ref="{refs[0]}"])').first
     img = tile.locator("img[data-ref]")
     box, ibox = tile.bounding_box(), img.bounding_box()

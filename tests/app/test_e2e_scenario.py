@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from kuri_customizer.app.scene import CAMERA_POSITION
+from kuri_customizer.app.session import GALLERY_PAGE
 from kuri_customizer.names import MODALITIES, Signal
 
 from . import test_e2e_browser as e2e
@@ -93,12 +94,19 @@ def test_design_all_four_signals(fresh_home: Path, tmp_path: Path) -> None:
             shots.save("who", doc=True)
             e2e.field(page, "New profile name").fill(user)
             click(page, "Open profile")
-            e2e.wait_until(lambda: len(tiles(page)) == 100, 120, what="the idle gallery")
+            e2e.wait_until(lambda: len(tiles(page)) == GALLERY_PAGE, 120, what="the idle gallery")
             server = e2e.the_page(app, user)
             e2e.wait_until(lambda: server.session.player is not None, what="the player")
             galleries = {Signal.IDLE: tiles(page)}
             assert not raw_labels(page)
             shots.save("explore", doc=True)
+            # the gallery shows a page of its list; "Show more" adds the next one below
+            page.get_by_role("button", name=re.compile(r"^Show \d+ more")).click()
+            e2e.wait_until(
+                lambda: len(tiles(page)) == 2 * GALLERY_PAGE, what="the next page of options"
+            )
+            assert tiles(page)[:GALLERY_PAGE] == galleries[Signal.IDLE]
+            galleries[Signal.IDLE] = tiles(page)
 
             # The default gallery follows the signal: searching's differs from idle's.
             click(page, "searching")

@@ -10,6 +10,7 @@ import pytest
 
 from kuri_customizer.app import panels
 from kuri_customizer.app.server import AppServer, is_loopback
+from kuri_customizer.app.session import GALLERY_PAGE
 from kuri_customizer.app.viser_compat import button_icon_html, is_removed
 from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import JOINT_NEUTRAL
@@ -125,7 +126,7 @@ def test_the_page_lists_exactly_the_presented_set(app):
         page.explore.show_modality(Modality.VISUAL, search=True)
         page.explore.query.value = "beep"
         page.explore._search()
-        shown = page.session.results[Modality.VISUAL].refs
+        shown = page.session.results[Modality.VISUAL].shown_refs
         assert list(page.explore.buttons) == [str(r) for r in shown]
         sets = app.services.store.presented_sets(user="carol", modality=Modality.VISUAL)
         assert list(sets[-1].shown) == shown
@@ -144,15 +145,17 @@ def test_a_search_that_finds_nothing_does_not_empty_the_next_signal(app):
         assert page.explore.buttons == {}  # nothing found: no tile shown
         assert not any(t.visible for t in page.explore.tiles)
         page._signal_clicked(Signal.SEARCHING)
-        shown = page.session.results[Modality.VISUAL].refs
-        assert len(shown) == 100 and list(page.explore.buttons) == [str(r) for r in shown]
-        assert all(t.visible for t in page.explore.tiles[:100])
+        listed = page.session.results[Modality.VISUAL]
+        shown = listed.shown_refs
+        assert len(listed.refs) == 100 and len(shown) == GALLERY_PAGE
+        assert list(page.explore.buttons) == [str(r) for r in shown]
+        assert all(t.visible for t in page.explore.tiles[:GALLERY_PAGE])
         assert page.explore.query.value == ""  # the search box says what the list is
         # and a reload (a new page of the same user) shows a list too
         c2, again = connect_page(app)
         try:
             again.open_user("nina")
-            assert len(again.explore.buttons) == 100
+            assert len(again.explore.buttons) == GALLERY_PAGE
         finally:
             c2.close()
     finally:
@@ -164,15 +167,18 @@ def test_a_new_list_updates_the_gallery_tiles_in_place(app):
     try:
         page.open_user("olga")
         page.explore.show_modality(Modality.VISUAL, search=True)
+        # the whole list shown (Show more), so the next, shorter list hides places
+        while page.explore.more_btn.visible:
+            page.explore._more()
         tiles = list(page.explore.tiles)
-        assert len(tiles) == 100
+        assert len(tiles) == 100 and not page.explore.more_btn.visible
         # the first list's 100 tiles reach the client before the window is opened
         wait_for(lambda: c.types.count("GuiButtonMessage") >= 100)
         time.sleep(0.3)
         types_before = len(c.types)
         page.explore.query.value = "beep"
         page.explore._search()
-        shown = page.session.results[Modality.VISUAL].refs
+        shown = page.session.results[Modality.VISUAL].shown_refs
         assert 0 < len(shown) < 100
         assert page.explore.tiles == tiles  # the same tiles: none removed or added
         assert [t.visible for t in tiles] == [i < len(shown) for i in range(100)]
@@ -191,6 +197,37 @@ def test_a_new_list_updates_the_gallery_tiles_in_place(app):
         page.explore._try_place(1)
         assert page.session.candidates[page.session.signal][Modality.VISUAL] == shown[1]
         assert tiles[1].color == panels.CURRENT_COLOR and tiles[0].color is None
+    finally:
+        c.close()
+
+
+def test_the_gallery_shows_a_page_and_show_more_adds_the_next(app):
+    """A list of 100 shows GALLERY_PAGE tiles and a "Show more" button saying how many more;
+    each press adds a page of tiles after the shown ones (the first keep their places) and
+    logs the new view; with all shown the button goes."""
+    c, page = connect_page(app)
+    try:
+        page.open_user("pia")
+        page.explore.show_modality(Modality.KINETIC, search=True)
+        listed = page.session.results[Modality.KINETIC]
+        more = page.explore.more_btn
+        assert len(listed.refs) == 100 and len(page.explore.buttons) == GALLERY_PAGE
+        assert (
+            more.visible and more.label == f"Show {GALLERY_PAGE} more ({GALLERY_PAGE} of 100 shown)"
+        )
+        first = list(page.explore.tiles)
+        n_sets = len(app.services.store.presented_sets(user="pia"))
+        page.explore._more()
+        assert page.explore.tiles[:GALLERY_PAGE] == first
+        assert list(page.explore.buttons) == [str(r) for r in listed.refs[: 2 * GALLERY_PAGE]]
+        assert len(app.services.store.presented_sets(user="pia")) == n_sets + 1
+        while more.visible:
+            page.explore._more()
+        assert list(page.explore.buttons) == [str(r) for r in listed.refs]
+        page.explore._try_place(99)  # the last place tries the last option
+        assert page.session.candidates[page.session.signal][Modality.KINETIC] == listed.refs[99]
+        page.explore._search()  # a new list: a page again
+        assert more.visible and len(page.explore.buttons) == GALLERY_PAGE
     finally:
         c.close()
 
@@ -242,7 +279,7 @@ def test_default_user_opens_on_first_unfinished_signal(fake_services):
         c, page = connect_page(server)
         assert page.session.user == "fay"
         assert page.session.signal == Signal.SEARCHING
-        assert len(page.explore.buttons) == 100
+        assert len(page.explore.buttons) == GALLERY_PAGE
         c.close()
     finally:
         server.stop()

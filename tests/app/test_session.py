@@ -48,12 +48,34 @@ def test_search_logs_the_presented_list_and_tries_split_it(fake_services):
     assert len(plays(s)) == 3
 
 
-def test_full_list_is_capped_at_one_hundred(fake_services):
+def test_a_list_of_a_hundred_is_shown_a_page_at_a_time_and_each_view_is_logged(fake_services):
+    """A list holds up to 100 options; the page shows GALLERY_PAGE of them, and each "Show
+    more" a page more: every view is a presented set of exactly what it shows (what was never
+    shown is not "ignored"), and a try attaches to the view it was clicked in."""
+    from kuri_customizer.app.session import GALLERY_PAGE
+
     s = make_session(fake_services)
-    shown = s.search(Modality.KINETIC, "")
-    assert len(shown.behaviors) == 100
+    listed = s.search(Modality.KINETIC, "")
+    assert len(listed.behaviors) == 100 and len(listed.shown) == GALLERY_PAGE
     (row,) = fake_services.store.presented_sets(user="alice", modality=Modality.KINETIC)
-    assert len(row.shown) == 100 and not row.explored
+    assert list(row.shown) == listed.refs[:GALLERY_PAGE] and not row.explored
+    beyond = listed.refs[GALLERY_PAGE]
+    with pytest.raises(KuriError, match="not among"):
+        s.try_option(beyond)  # listed but not shown yet
+    s.try_option(listed.refs[0])
+    more = s.show_more(Modality.KINETIC)
+    assert len(more.shown) == 2 * GALLERY_PAGE
+    first, second = fake_services.store.presented_sets(user="alice", modality=Modality.KINETIC)
+    assert list(second.shown) == listed.refs[: 2 * GALLERY_PAGE]
+    assert second.search_id == first.search_id is not None
+    s.try_option(beyond)
+    first, second = fake_services.store.presented_sets(user="alice", modality=Modality.KINETIC)
+    assert list(first.explored) == [listed.refs[0]] and list(second.explored) == [beyond]
+    while len(s.results[Modality.KINETIC].shown) < 100:
+        s.show_more(Modality.KINETIC)
+    n = len(fake_services.store.presented_sets(user="alice"))
+    assert s.show_more(Modality.KINETIC).shown == listed.behaviors  # all shown: no new view
+    assert len(fake_services.store.presented_sets(user="alice")) == n
 
 
 def test_trying_an_option_that_was_not_shown_is_refused(fake_services):
