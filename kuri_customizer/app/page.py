@@ -134,7 +134,14 @@ class Page:
         except KuriError as exc:  # the model files are missing: the panels still work
             self.errors.append(f"robot model: {exc}")
             return
-        self.scene = RobotScene(self.client, urdf=urdf, screen_pose=pose)
+        display = self.services.default_display
+        self.scene = RobotScene(
+            self.client,
+            urdf=urdf,
+            screen_pose=pose,
+            shadows=display["shadows"],
+            simple_shading=display["simple_shading"],
+        )
         self.output = SceneOutput(
             self.scene,
             set_audio_html=self._set_audio,

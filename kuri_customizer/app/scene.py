@@ -6,6 +6,7 @@ Everything here uses the per-client handles (``client.scene``), so each page has
 from __future__ import annotations
 
 import contextlib
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -15,6 +16,7 @@ from typing import TYPE_CHECKING, Any, Literal, TypedDict
 import numpy as np
 
 from kuri_customizer.app import media, viser_compat
+from kuri_customizer.errors import KuriError
 from kuri_customizer.library.records import JOINT_NAMES, JOINT_NEUTRAL, AuditoryData
 
 if TYPE_CHECKING:
@@ -41,6 +43,36 @@ paints such a frame in about half the time (≈ 50 vs 100 ms here,
 switch of the "Advanced" fold, off by default."""
 SIMPLE_MATERIAL: Literal["toon3", "toon5"] = "toon5"
 """viser's material of the simple shading (five tones: the smoothest of its toon ramps)."""
+DISPLAY_DEFAULTS: dict[str, bool] = {"shadows": SHADOWS, "simple_shading": SIMPLE_SHADING}
+"""The page's display switches (Robot → Advanced) and their values for a profile that has not
+set them (``launch --shading`` may change the second)."""
+SHADINGS = ("auto", "full", "simple")
+"""``launch --shading``: how a profile's page draws the robot until it sets the switch."""
+
+
+def simple_shading_by_default(
+    shading: str, *, local: bool, platform: str = sys.platform, dri: Path = Path("/dev/dri")
+) -> bool:
+    """Whether pages start in simple shading, for ``launch --shading`` (:data:`SHADINGS`).
+
+    ``simple`` and ``full`` say it; ``auto`` starts in simple shading when the browser is on
+    this computer (``local``: the app listens on a loopback address only) and this is a Linux
+    computer with no GPU render node (``/dev/dri/renderD*``): its browsers then draw WebGL in
+    software, about twice as slowly in the full look. Anywhere else ``auto`` is the full look.
+
+    Raises:
+        KuriError: ``shading`` is not one of :data:`SHADINGS`.
+    """
+    if shading not in SHADINGS:
+        raise KuriError(f"--shading: unknown {shading!r}; expected one of {', '.join(SHADINGS)}")
+    if shading != "auto":
+        return shading == "simple"
+    if not local or not platform.startswith("linux"):
+        return False
+    try:
+        return not any(n.name.startswith("renderD") for n in dri.iterdir())
+    except OSError:  # no /dev/dri at all: no GPU driver
+        return True
 
 
 class ScreenFrame(TypedDict):

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 from kuri_customizer.app import viser_compat
 from kuri_customizer.app.page import Page
+from kuri_customizer.app.scene import simple_shading_by_default
 from kuri_customizer.app.services import LibraryStatus, Services
 from kuri_customizer.errors import KuriError
 
@@ -73,6 +74,9 @@ class AppServer:
         services: Ready-made services (tests).
         protocol: A :class:`~kuri_customizer.app.protocol.RankingProtocol` every page's Rank
             panel runs (``launch --protocol ranking``); None = free ranking.
+        shading: How pages draw the robot until a profile sets its switch
+            (:func:`~kuri_customizer.app.scene.simple_shading_by_default`; ``launch`` gives
+            ``auto``, tests and benchmarks the full look).
     """
 
     def __init__(
@@ -87,6 +91,7 @@ class AppServer:
         token: str | None = None,
         services: Services | None = None,
         protocol: Any = None,
+        shading: str = "full",
     ) -> None:
         if not 0 <= int(port) <= 65535:
             raise KuriError(f"--port: {port} is not a port number; expected 0-65535")
@@ -96,7 +101,9 @@ class AppServer:
         self.requested_port = int(port)
         self.user = user
         self.protocol = protocol
+        simple = simple_shading_by_default(shading, local=is_loopback(host))
         self.services = services or Services(Path(data_dir), backend=backend, speaker=speaker)
+        self.services.default_display["simple_shading"] = simple
         if token is None and not is_loopback(host):
             token = secrets.token_urlsafe(16)
         if token is not None and not token.replace("-", "").replace("_", "").isalnum():

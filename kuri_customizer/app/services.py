@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from kuri_customizer.app import exporting, gallery
+from kuri_customizer.app.scene import DISPLAY_DEFAULTS
 from kuri_customizer.errors import KuriError
 from kuri_customizer.learning.preference import explain
 from kuri_customizer.library import open_library
@@ -128,6 +129,9 @@ class Services:
         self._tags: dict[tuple[Modality, str], list[str]] = {}
         self._suggester_factory = suggester_factory
         self.learning = learning
+        self.default_display: dict[str, bool] = dict(DISPLAY_DEFAULTS)
+        """The display switches of a profile that has not set them (the server sets
+        ``simple_shading`` from ``launch --shading``)."""
         self.explore_wait_s = 5.0
         """How long the first Explore list of a (user, signal, modality) waits for the
         learning layer's ordering (a fresh install's is ready in a few seconds)."""

@@ -13,7 +13,7 @@ import zlib
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from kuri_customizer.app.scene import SHADOWS, SIMPLE_SHADING
+from kuri_customizer.app.scene import DISPLAY_DEFAULTS
 from kuri_customizer.app.services import Services
 from kuri_customizer.errors import KuriError, ValidationError
 from kuri_customizer.library.records import Behavior
@@ -37,9 +37,6 @@ GALLERY_PAGE = 24
 """Options the Explore gallery shows of a list at first, and how many more each "Show more"
 adds (a list holds up to ``services.RESULT_LIMIT``). Each view is logged as presented with
 what it shows: options never shown are not "ignored"."""
-DISPLAY_DEFAULTS: dict[str, bool] = {"shadows": SHADOWS, "simple_shading": SIMPLE_SHADING}
-"""The page's display switches (Robot → Advanced) and their values for a new profile; a
-profile remembers its own (``ui_state``'s ``display``)."""
 PLAY_LOOP_S = 60.0
 """A try or a whole signal repeats until another play or Stop, for about this long at most
 (at least 2 cycles), so that a forgotten page falls quiet."""
@@ -117,8 +114,8 @@ class ClientSession:
         self.rank: RankState | None = None
         self.suggested: OptionSet | None = None
         self.candidates: dict[Signal, dict[Modality, BehaviorRef]] = {s: {} for s in SIGNALS}
-        self.display: dict[str, bool] = dict(DISPLAY_DEFAULTS)
-        """The page's display switches for this profile (see :data:`DISPLAY_DEFAULTS`)."""
+        self._display: dict[str, bool] = {}
+        """The display switches this profile set (the others follow the app's defaults)."""
         self.now_playing: list[BehaviorRef] = []
         self.protocol: RankingProtocol | None = None
         """A :class:`~kuri_customizer.app.protocol.RankingProtocol` in protocol mode."""
@@ -172,12 +169,12 @@ class ClientSession:
                 self.queries[m] = (str(value.get("query", "")), tuple(value.get("tags", ())))
             except (KuriError, AttributeError):
                 continue
-        self.display = dict(DISPLAY_DEFAULTS)
         stored = state.get("display")
-        if isinstance(stored, dict):
-            for key, value in stored.items():
-                if key in DISPLAY_DEFAULTS and isinstance(value, bool):
-                    self.display[key] = value
+        self._display = {
+            key: value
+            for key, value in (stored.items() if isinstance(stored, dict) else ())
+            if key in DISPLAY_DEFAULTS and isinstance(value, bool)
+        }
         self.candidates = {s: {} for s in SIGNALS}
         for s_key, per in (state.get("candidates") or {}).items():
             for m_key, ref in (per or {}).items():
@@ -197,10 +194,10 @@ class ClientSession:
                 self.signal,
                 self.modality,
                 self.queries,
-                self.display,
+                self._display,
             )
             self._restore(self.services.ui_state(self.user))
-            self.signal, self.modality, self.queries, self.display = (
+            self.signal, self.modality, self.queries, self._display = (
                 signal,
                 modality,
                 queries,
@@ -227,8 +224,14 @@ class ClientSession:
                 for s, per in self.candidates.items()
                 if per
             },
-            "display": dict(self.display),
+            "display": dict(self._display),
         }
+
+    @property
+    def display(self) -> dict[str, bool]:
+        """The page's display switches for this profile: what it set, else the app's
+        defaults (``Services.default_display``)."""
+        return {**DISPLAY_DEFAULTS, **self.services.default_display, **self._display}
 
     def set_display(self, name: str, on: bool) -> None:
         """Set one of the page's display switches for this profile, and remember it."""
@@ -237,7 +240,7 @@ class ClientSession:
                 f"display: expected one of {', '.join(sorted(DISPLAY_DEFAULTS))}, got {name!r}"
             )
         with self._lock:
-            self.display[name] = bool(on)
+            self._display[name] = bool(on)
             self._save()
 
     def _save(self) -> None:

@@ -2,6 +2,7 @@
 
 kuri-customizer launch --user alice
 kuri-customizer launch --host 0.0.0.0 --port 8080 --no-open-browser   # prints a token URL
+kuri-customizer launch --shading full      # the robot's full look even without a GPU
 kuri-customizer launch --protocol ranking --modality kinetic --signal idle \
     --study ../shared/clea-study   # study 2's 10 ranking trials for one's own participants
 """
@@ -102,6 +103,15 @@ def launch(
         Path | None,
         typer.Option("--study", help="Study folder with exploration/final_signals.csv."),
     ] = None,
+    shading: Annotated[
+        str,
+        typer.Option(
+            "--shading",
+            help="How pages draw the robot until a profile sets Robot → Advanced → Simple "
+            "shading: auto (simple when the browser is on this computer and it has no GPU), "
+            "full or simple.",
+        ),
+    ] = "auto",
 ) -> None:
     """Open the customization app: browse, try on the simulated Kuri, choose, export."""
     from kuri_customizer.app.server import AppServer
@@ -123,6 +133,7 @@ def launch(
         token=token,
         services=services,
         protocol=plan,
+        shading=shading,
     ).start()
     if app.port != port and port != 0:
         typer.echo(f"port {port} is busy; using {app.port}", err=True)

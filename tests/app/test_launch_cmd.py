@@ -21,10 +21,25 @@ def test_bad_backend_is_one_line_error(tmp_path: Path, capsys) -> None:
     assert err.startswith("error: --backend") and "\n" not in err
 
 
+def test_bad_shading_is_one_line_error(tmp_path: Path, capsys) -> None:
+    code = main(["launch", "--shading", "flat", "--no-open-browser", "--data-dir", str(tmp_path)])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --shading: unknown 'flat'") and "\n" not in err
+
+
 def test_launch_help_lists_the_options(capsys) -> None:
     assert main(["launch", "--help"]) == 0
     out = capsys.readouterr().out
-    for option in ("--user", "--host", "--port", "--data-dir", "--backend", "--speaker"):
+    for option in (
+        "--user",
+        "--host",
+        "--port",
+        "--data-dir",
+        "--backend",
+        "--speaker",
+        "--shading",
+    ):
         assert option in out
     assert "--open-browser" in out and "--no-open-browser" in out
 

@@ -422,6 +422,54 @@ def test_simple_shading_redraws_the_robot_flat_and_the_profile_remembers_it(app)
         c.close()
 
 
+def test_launch_shading_auto_is_simple_only_for_a_local_browser_without_a_gpu(tmp_path):
+    from kuri_customizer.app.scene import simple_shading_by_default
+
+    none, gpu = tmp_path / "none", tmp_path / "dri"
+    gpu.mkdir()
+    (gpu / "card0").touch()
+    bare = tmp_path / "bare"  # a /dev/dri with no render node (a display-only driver)
+    bare.mkdir()
+    (bare / "card0").touch()
+    (gpu / "renderD128").touch()
+    auto = lambda **kw: simple_shading_by_default("auto", **kw)  # noqa: E731
+    assert auto(local=True, platform="linux", dri=none)  # no GPU driver at all
+    assert auto(local=True, platform="linux", dri=bare)
+    assert not auto(local=True, platform="linux", dri=gpu)
+    assert not auto(local=False, platform="linux", dri=none)  # the browser is elsewhere
+    assert not auto(local=True, platform="darwin", dri=none)
+    assert simple_shading_by_default("simple", local=False)
+    assert not simple_shading_by_default("full", local=True, platform="linux", dri=none)
+    with pytest.raises(KuriError, match="--shading: unknown 'flat'"):
+        simple_shading_by_default("flat", local=True)
+
+
+def test_a_server_default_shading_opens_pages_with_it_until_a_profile_sets_it(fake_services):
+    server = AppServer(fake_services.data_dir, port=0, services=fake_services, shading="simple")
+    server.start()
+    try:
+        c, page = connect_page(server)
+        try:
+            assert page.scene is not None and page.scene.simple_shading  # before any profile
+            assert page.shading_cb.value is True
+            page.open_user("vera")
+            assert page.scene.simple_shading and page.session.display["simple_shading"]
+            assert server.services.ui_state("vera")["display"] == {}  # nothing set: default
+            c.set_value(page.shading_cb, False)
+            wait_for(lambda: not page.scene.simple_shading)
+            assert server.services.ui_state("vera")["display"] == {"simple_shading": False}
+            page.open_user("walt")  # another profile: the server's default again
+            assert page.scene.simple_shading and page.shading_cb.value is True
+            page.open_user("vera")  # and vera's own choice back
+            assert not page.scene.simple_shading and page.shading_cb.value is False
+        finally:
+            c.close()
+    finally:
+        server.stop()
+    with pytest.raises(KuriError, match="--shading"):
+        AppServer(fake_services.data_dir, port=0, services=fake_services, shading="flat")
+
+
 def test_a_callback_holds_the_robot_stream_and_a_playback_releases_it(app):
     """While a page callback runs, the robot's joint ticks and screen frames are not sent, so
     the callback's GUI updates reach the browser in batches of their own; a callback that
