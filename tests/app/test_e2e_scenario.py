@@ -284,6 +284,25 @@ def test_design_all_four_signals(fresh_home: Path, tmp_path: Path) -> None:
             e2e.wait_until(lambda: len(tiles(page)) > 0, what="the gallery again")
             assert page.locator("body").inner_text().count("3/3") == 4
             shots.save("resumed", doc=True)
+            # Robot → Advanced → Simple shading: the robot drawn flat, remembered on reload.
+            page.get_by_text("Advanced", exact=True).first.click()
+            e2e.field(page, "Simple shading").check()
+            server = e2e.the_page(app, user)
+            e2e.wait_until(lambda: server.scene is not None and server.scene.simple_shading,
+                           what="simple shading")  # fmt: skip
+            time.sleep(1.0)  # the new meshes drawn
+            shots.save("simple_shading", doc=True)
+            page.reload()
+            wait_text(page, f"go on as {user}")
+            click(page, "Open profile")
+            wait_text(page, f"Designing as {user}")
+            e2e.wait_until(
+                lambda: any(
+                    p is not server and p.scene is not None and p.scene.simple_shading
+                    for p in app.page_of(user) or []
+                ),
+                what="simple shading remembered",
+            )
             browser.close()
     finally:
         app.stop()
