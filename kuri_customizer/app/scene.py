@@ -51,14 +51,16 @@ SHADINGS = ("auto", "full", "simple")
 
 
 def simple_shading_by_default(
-    shading: str, *, local: bool, platform: str = sys.platform, dri: Path = Path("/dev/dri")
+    shading: str, *, local: bool, platform: str = sys.platform, dev: Path = Path("/dev")
 ) -> bool:
     """Whether pages start in simple shading, for ``launch --shading`` (:data:`SHADINGS`).
 
     ``simple`` and ``full`` say it; ``auto`` starts in simple shading when the browser is on
     this computer (``local``: the app listens on a loopback address only) and this is a Linux
-    computer with no GPU render node (``/dev/dri/renderD*``): its browsers then draw WebGL in
-    software, about twice as slowly in the full look. Anywhere else ``auto`` is the full look.
+    computer that shows no GPU device: no render node (``/dev/dri/renderD*``: Intel, AMD,
+    NVIDIA's open and DRM drivers), no ``/dev/nvidia0`` (NVIDIA's own driver) and no
+    ``/dev/dxg`` (WSL 2's GPU). Its browsers then draw WebGL in software, about twice as
+    slowly in the full look. Anywhere else ``auto`` is the full look.
 
     Raises:
         KuriError: ``shading`` is not one of :data:`SHADINGS`.
@@ -69,9 +71,11 @@ def simple_shading_by_default(
         return shading == "simple"
     if not local or not platform.startswith("linux"):
         return False
+    if (dev / "nvidia0").exists() or (dev / "dxg").exists():
+        return False
     try:
-        return not any(n.name.startswith("renderD") for n in dri.iterdir())
-    except OSError:  # no /dev/dri at all: no GPU driver
+        return not any(n.name.startswith("renderD") for n in (dev / "dri").iterdir())
+    except OSError:  # no /dev/dri at all: no GPU driver of that kind
         return True
 
 

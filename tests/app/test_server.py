@@ -425,21 +425,27 @@ def test_simple_shading_redraws_the_robot_flat_and_the_profile_remembers_it(app)
 def test_launch_shading_auto_is_simple_only_for_a_local_browser_without_a_gpu(tmp_path):
     from kuri_customizer.app.scene import simple_shading_by_default
 
-    none, gpu = tmp_path / "none", tmp_path / "dri"
-    gpu.mkdir()
-    (gpu / "card0").touch()
-    bare = tmp_path / "bare"  # a /dev/dri with no render node (a display-only driver)
-    bare.mkdir()
-    (bare / "card0").touch()
-    (gpu / "renderD128").touch()
-    auto = lambda **kw: simple_shading_by_default("auto", **kw)  # noqa: E731
-    assert auto(local=True, platform="linux", dri=none)  # no GPU driver at all
-    assert auto(local=True, platform="linux", dri=bare)
-    assert not auto(local=True, platform="linux", dri=gpu)
-    assert not auto(local=False, platform="linux", dri=none)  # the browser is elsewhere
-    assert not auto(local=True, platform="darwin", dri=none)
+    def dev(*names: str) -> Path:
+        """A /dev with these entries (``dri/...`` inside a dri folder)."""
+        root = tmp_path / f"dev{len(list(tmp_path.iterdir()))}"
+        root.mkdir()
+        for name in names:
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / name).touch()
+        return root
+
+    def auto(**kw) -> bool:
+        return simple_shading_by_default("auto", **kw)
+
+    none, display_only = dev("null"), dev("dri/card0")
+    assert auto(local=True, platform="linux", dev=none)  # no GPU device at all
+    assert auto(local=True, platform="linux", dev=display_only)  # a card without render node
+    for gpu in (dev("dri/card0", "dri/renderD128"), dev("nvidia0", "nvidiactl"), dev("dxg")):
+        assert not auto(local=True, platform="linux", dev=gpu)
+    assert not auto(local=False, platform="linux", dev=none)  # the browser is elsewhere
+    assert not auto(local=True, platform="darwin", dev=none)
     assert simple_shading_by_default("simple", local=False)
-    assert not simple_shading_by_default("full", local=True, platform="linux", dri=none)
+    assert not simple_shading_by_default("full", local=True, platform="linux", dev=none)
     with pytest.raises(KuriError, match="--shading: unknown 'flat'"):
         simple_shading_by_default("flat", local=True)
 
