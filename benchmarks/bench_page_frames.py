@@ -90,8 +90,7 @@ def run(home: Path, seconds: float, repeats: int) -> dict[tuple[str, str], list[
         assert app.wait_library(900), services.status
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
-            tab = open_profile(browser, app.url, "frames")
-            page = next(p for p in app.pages.values() if p.session.user == "frames")
+            tab, page = open_profile(browser, app, "frames")
             idle = tab.evaluate(MEASURE_JS, int(1000 * seconds))
             out["nothing playing", "default (no shadows)"] = [idle]
             for modality in ("kinetic", "visual"):

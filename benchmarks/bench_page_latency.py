@@ -193,19 +193,20 @@ def button(page, name: str):
     return page.get_by_role("button", name=name, exact=True).first
 
 
-def open_profile(browser, url: str, user: str):
-    """A new 1400 × 900 tab of the app at ``url`` with the new profile ``user`` open and its
-    gallery shown."""
+def open_profile(browser, app, user: str):
+    """A new 1400 × 900 tab of ``app`` (an AppServer) with the new profile ``user`` open and
+    its gallery shown, and the server's page of that tab."""
     page = browser.new_page(viewport={"width": 1400, "height": 900})
     page.set_default_timeout(120_000)
-    page.goto(url)
+    page.goto(app.url)
     button(page, "Open profile").wait_for()
     page.locator("label", has_text="New profile name").locator(
         "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]"
     ).locator("input").first.fill(user)
     button(page, "Open profile").click()
     page.wait_for_function(f"() => ({VISIBLE_REFS})('{TILES}', '').length > 0")
-    return page
+    server = next(p for p in app.pages.values() if p.session.user == user)
+    return page, server
 
 
 def refs(page, selector: str, text: str = "") -> str:
@@ -265,18 +266,12 @@ def run(
         assert app.wait_library(900), services.status
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
-            page = open_profile(browser, app.url, "bench")
-            server = next(p for p in app.pages.values() if p.session.user == "bench")
+            page, server = open_profile(browser, app, "bench")
             store = services.store
             assert store is not None
             wait(lambda: server.session.player is not None)
             if shading == "simple":  # as the Advanced fold's switch does
-
-                def simple() -> None:
-                    server.session.set_display("simple_shading", True)
-                    server._show_display()
-
-                server.guard(simple)()
+                server.guard(lambda: server.set_display("simple_shading", True))()
             # warm every signal's ordering once (a fresh install's first lists)
             for s in SIGNALS[1:] + SIGNALS[:1]:
                 before = refs(page, TILES)

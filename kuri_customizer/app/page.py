@@ -283,19 +283,22 @@ class Page:
             self.guard(lambda: self.open_user(self.default_user or "", unfinished=True))()
 
     def _shadows_changed(self) -> None:
-        self.session.set_display("shadows", self.shadows_cb.value)
-        self._show_display()
+        self.set_display("shadows", self.shadows_cb.value)
 
     def _shading_changed(self) -> None:
-        self.session.set_display("simple_shading", self.shading_cb.value)
+        self.set_display("simple_shading", self.shading_cb.value)
+
+    def set_display(self, name: str, on: bool) -> None:
+        """Set one of the Advanced fold's display switches for this profile, as its checkbox
+        does, and show it."""
+        self.session.set_display(name, on)
         self._show_display()
 
     def _show_display(self) -> None:
         """Put the profile's display switches on this page's scene and checkboxes."""
         display = self.session.display
         if self.scene is not None:
-            if self.scene.shadows != display["shadows"]:
-                self.scene.set_shadows(display["shadows"])
+            self.scene.set_shadows(display["shadows"])
             self.scene.set_simple_shading(display["simple_shading"])
         if self.shadows_cb.value != display["shadows"]:
             self.shadows_cb.value = display["shadows"]

@@ -194,7 +194,10 @@ class RobotScene:
         self.reset_camera()
 
     def set_shadows(self, on: bool) -> None:
-        """Let the lights cast shadows (``on``) or not, in this client's scene."""
+        """Let the lights cast shadows (``on``) or not, in this client's scene (nothing is
+        sent when that is already so)."""
+        if bool(on) == self.shadows:
+            return
         self.shadows = bool(on)
         self.client.scene.configure_default_lights(enabled=True, cast_shadow=self.shadows)
 

@@ -231,7 +231,7 @@ class ClientSession:
     def display(self) -> dict[str, bool]:
         """The page's display switches for this profile: what it set, else the app's
         defaults (``Services.default_display``)."""
-        return {**DISPLAY_DEFAULTS, **self.services.default_display, **self._display}
+        return {**self.services.default_display, **self._display}
 
     def set_display(self, name: str, on: bool) -> None:
         """Set one of the page's display switches for this profile, and remember it."""
